@@ -1,0 +1,232 @@
+"""The demonstrations dataset: validation, NPZ load/save, and the reaching generator.
+
+A demonstration set is ``t`` (M,) uniform sample times [s], ``positions``
+(P, M, n_dof) sampled joint (or Cartesian) positions and ``task_params``
+(P, Np) the task parameters of each demonstration. Users bring their own
+recorded demonstrations as an ``.npz`` with exactly these three arrays.
+
+The WAM generator needs Drake's planners and lives in :mod:`tpdrake.planning`.
+"""
+
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+REQUIRED_ARRAYS = ("t", "positions", "task_params")
+
+
+class DemonstrationError(ValueError):
+    """Demonstrations that cannot be used (the message says why and what to do)."""
+
+
+@dataclass(frozen=True, eq=False)
+class Demonstrations:
+    """A validated set of demonstrations.
+
+    Parameters
+    ----------
+    t : array, shape (M,)
+        Uniformly spaced sample times [s], starting anywhere, increasing.
+    positions : array, shape (P, M, n_dof)
+        Demonstrated positions, one trajectory per demonstration.
+    task_params : array, shape (P, Np)
+        Task parameters of each demonstration (e.g. start and end point).
+    """
+
+    t: np.ndarray
+    positions: np.ndarray
+    task_params: np.ndarray
+
+    def __post_init__(self) -> None:
+        t = np.array(self.t, dtype=float)
+        positions = np.array(self.positions, dtype=float)
+        task_params = np.array(self.task_params, dtype=float)
+        if t.ndim != 1 or t.size < 3:
+            raise DemonstrationError(
+                f"t must be a 1-D array of at least 3 sample times, got shape {t.shape}"
+            )
+        if positions.ndim != 3:
+            raise DemonstrationError(
+                f"positions must have shape (P, M, n_dof), got shape {positions.shape}"
+            )
+        n_demos, n_samples, n_dof = positions.shape
+        if n_samples != t.size:
+            raise DemonstrationError(
+                f"positions has {n_samples} samples per demonstration but t has {t.size}"
+            )
+        if n_dof < 1:
+            raise DemonstrationError("positions must have at least one degree of freedom")
+        if n_demos < 2:
+            raise DemonstrationError(
+                f"need at least 2 demonstrations, got {n_demos}: record more demonstrations"
+            )
+        if task_params.ndim != 2 or task_params.shape[0] != n_demos:
+            raise DemonstrationError(
+                f"task_params must have shape (P={n_demos}, Np), got shape {task_params.shape}"
+            )
+        if task_params.shape[1] < 1:
+            raise DemonstrationError("task_params must have at least one column")
+        for name, array in (("t", t), ("positions", positions), ("task_params", task_params)):
+            if not np.all(np.isfinite(array)):
+                raise DemonstrationError(f"{name} contains NaN or inf values; clean the recording")
+        steps = np.diff(t)
+        if np.any(steps <= 0) or not np.allclose(steps, steps[0], rtol=1e-6, atol=1e-12):
+            raise DemonstrationError(
+                "t must be uniformly spaced and increasing; resample the recording"
+            )
+        if np.ptp(positions, axis=0).max() < 1e-12 and np.ptp(task_params, axis=0).max() < 1e-12:
+            raise DemonstrationError(
+                "all demonstrations are identical: demonstrate the task for different "
+                "task parameters"
+            )
+        for array in (t, positions, task_params):
+            array.setflags(write=False)
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "positions", positions)
+        object.__setattr__(self, "task_params", task_params)
+
+    @property
+    def n_demos(self) -> int:
+        """P, the number of demonstrations."""
+        return self.positions.shape[0]
+
+    @property
+    def n_samples(self) -> int:
+        """M, the number of samples per demonstration."""
+        return self.positions.shape[1]
+
+    @property
+    def n_dof(self) -> int:
+        """Number of position dimensions."""
+        return self.positions.shape[2]
+
+    @property
+    def n_task_params(self) -> int:
+        """Np, the number of task parameters."""
+        return self.task_params.shape[1]
+
+    @property
+    def dt(self) -> float:
+        """Sampling period [s]."""
+        return float(self.t[1] - self.t[0])
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the three arrays to ``path`` (.npz), atomically."""
+        save_npz_atomic(path, t=self.t, positions=self.positions, task_params=self.task_params)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "Demonstrations":
+        """Read and validate an ``.npz`` with arrays ``t``, ``positions``, ``task_params``.
+
+        Raises
+        ------
+        DemonstrationError
+            Missing file or arrays, wrong shapes, non-finite values, too few
+            demonstrations; the message names the file.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise DemonstrationError(f"{path}: no such demonstrations file")
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                missing = [name for name in REQUIRED_ARRAYS if name not in data.files]
+                if missing:
+                    raise DemonstrationError(
+                        f"{path}: missing array(s) {', '.join(missing)}; a demonstrations "
+                        "file needs t (M,), positions (P, M, n_dof), task_params (P, Np)"
+                    )
+                arrays = {name: data[name] for name in REQUIRED_ARRAYS}
+        except DemonstrationError:
+            raise
+        except (OSError, ValueError) as error:
+            raise DemonstrationError(f"{path}: not a readable .npz file ({error})") from None
+        try:
+            return cls(**arrays)
+        except DemonstrationError as error:
+            raise DemonstrationError(f"{path}: {error}") from None
+
+    def check_fits(self, n_dof: int, n_task_params: int, source: str = "demonstrations") -> None:
+        """Raise if the dimensions do not fit a scenario's robot and task."""
+        if self.n_dof != n_dof:
+            raise DemonstrationError(
+                f"{source}: positions have {self.n_dof} degrees of freedom but the scenario's "
+                f"robot has {n_dof}"
+            )
+        if self.n_task_params != n_task_params:
+            raise DemonstrationError(
+                f"{source}: task_params have {self.n_task_params} columns but the scenario "
+                f"expects {n_task_params}"
+            )
+
+
+def save_npz_atomic(path: str | os.PathLike, **arrays: np.ndarray) -> None:
+    """Write arrays to an .npz: a temporary file in the same folder, then a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as stream:
+            np.savez(stream, **arrays)
+        os.replace(tmp_name, path)
+    except BaseException:
+        if os.path.exists(tmp_name):
+            os.unlink(tmp_name)
+        raise
+
+
+def minimum_jerk(s: np.ndarray) -> np.ndarray:
+    """Minimum-jerk phase 10 s^3 - 15 s^4 + 6 s^5 for s in [0, 1]."""
+    return s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
+
+
+def reaching_paths(
+    t: np.ndarray, starts: np.ndarray, ends: np.ndarray, lift_gain: float
+) -> np.ndarray:
+    """Bell-shaped 3D reaches from each start to each end point.
+
+    The straight minimum-jerk path is lifted along +z by
+    ``lift_gain * |end - start|^2 * 16 s^2 (1 - s)^2`` (s = normalised time):
+    zero velocity at both ends, and a dependence on the task parameters that
+    is not linear, as in human reaching.
+
+    Parameters
+    ----------
+    t : array, shape (M,)
+    starts, ends : array, shape (P, 3)
+
+    Returns
+    -------
+    positions : array, shape (P, M, 3)
+    """
+    s = (t - t[0]) / (t[-1] - t[0])
+    phase = minimum_jerk(s)[None, :, None]
+    paths = starts[:, None, :] + (ends - starts)[:, None, :] * phase
+    reach_sq = np.sum((ends - starts) ** 2, axis=1)
+    bump = 16.0 * s**2 * (1.0 - s) ** 2
+    paths[:, :, 2] += lift_gain * reach_sq[:, None] * bump[None, :]
+    return paths
+
+
+def generate_reaching(
+    count: int,
+    n_samples: int,
+    dt: float,
+    start_low,
+    start_high,
+    end_low,
+    end_high,
+    lift_gain: float,
+    rng: np.random.Generator,
+) -> Demonstrations:
+    """Random minimum-jerk 3D reaching demonstrations (paper III-A).
+
+    Task parameters are ``[start (3), end (3)]`` (Np = 6).
+    """
+    t = dt * np.arange(n_samples)
+    starts = rng.uniform(start_low, start_high, size=(count, 3))
+    ends = rng.uniform(end_low, end_high, size=(count, 3))
+    positions = reaching_paths(t, starts, ends, lift_gain)
+    return Demonstrations(t=t, positions=positions, task_params=np.hstack([starts, ends]))

@@ -1,0 +1,315 @@
+"""Typed scenario configuration, loaded from ``diagrams/*.yaml``.
+
+Every number of an experiment lives in a :class:`Scenario`: the plant, the
+obstacle, the demonstrations, the DS-GMR trajectory encoding, the exploration,
+the task model and the evaluation protocol. Files are read with
+:func:`pydrake.common.yaml.yaml_load_typed`, so unknown keys and wrong types
+are errors. "The seed is always deterministic in the Scenario; a caller who
+wants randomness must populate this value."
+
+This module imports only the YAML reader of pydrake (no systems), so the
+numerics can be configured without building a diagram.
+"""
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+DIAGRAMS_DIR = Path(__file__).resolve().parent.parent / "diagrams"
+"""Folder of the built-in scenario files (``reaching.yaml``, ``wam.yaml``)."""
+
+
+class ScenarioError(ValueError):
+    """A scenario file or name that cannot be used (the message says why)."""
+
+
+@dataclass
+class BoxObstacle:
+    """An axis-aligned box fixed in the world, used as collision geometry."""
+
+    # Centre of the box in the world frame [m].
+    center: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    # Full edge lengths along world x, y, z [m].
+    size: list[float] = field(default_factory=lambda: [0.1, 0.1, 0.1])
+
+
+@dataclass
+class PlantConfig:
+    """The simulated robot: a URDF under PD joint-position control."""
+
+    # URDF of the robot, a package:// URL (package "tpdrake" = models/) or a path.
+    model: str = "package://tpdrake/point3.urdf"
+    # Name of the frame whose origin is the measured tip.
+    tip_frame: str = "point_tool"
+    # Discrete time step of the MultibodyPlant [s].
+    time_step: float = 0.001
+    # Proportional gain of each joint's PD controller [N/m or N·m/rad].
+    kp: list[float] = field(default_factory=lambda: [400.0, 400.0, 400.0])
+    # Derivative gain of each joint's PD controller [N·s/m or N·m·s/rad].
+    kd: list[float] = field(default_factory=lambda: [40.0, 40.0, 40.0])
+    # Gravity on (True) or off.
+    gravity: bool = True
+    # Feed the plant's gravity torques forward to the actuators (Drake's
+    # InverseDynamics in gravity-compensation mode), as a real WAM controller does.
+    gravity_compensation: bool = True
+    # Joint-space posture the trials start from [rad or m]; empty when the
+    # start is a task parameter (reaching task: the first three parameters).
+    start_posture: list[float] = field(default_factory=list)
+    # Axis-aligned boxes in the world, modelled as collision geometry.
+    obstacles: list[BoxObstacle] = field(default_factory=list)
+
+
+@dataclass
+class ReachingDemoConfig:
+    """Bell-shaped (minimum-jerk) 3D reaches between random start and end points."""
+
+    # Lower corner of the box start points are drawn from [m].
+    start_low: list[float] = field(default_factory=lambda: [-0.1, -0.1, 0.0])
+    # Upper corner of the box start points are drawn from [m].
+    start_high: list[float] = field(default_factory=lambda: [0.1, 0.1, 0.1])
+    # Lower corner of the box end points are drawn from [m].
+    end_low: list[float] = field(default_factory=lambda: [0.3, -0.2, 0.0])
+    # Upper corner of the box end points are drawn from [m].
+    end_high: list[float] = field(default_factory=lambda: [0.5, 0.2, 0.2])
+    # Peak upward lift of the path per squared reach distance [1/m]
+    # (lift = gain * |p1 - p0|^2 at mid-motion): a non-linear task family.
+    lift_gain: float = 1.0
+
+
+@dataclass
+class WamDemoConfig:
+    """Collision-free WAM reaches to targets left and right of the obstacle."""
+
+    # Target x range (ahead of the robot) [m].
+    target_x: list[float] = field(default_factory=lambda: [0.5, 0.7])
+    # Target |y| range (to either side; half the targets left, half right) [m].
+    target_abs_y: list[float] = field(default_factory=lambda: [0.2, 0.4])
+    # Target z range [m].
+    target_z: list[float] = field(default_factory=lambda: [0.3, 0.5])
+    # Minimum distance of every arm link to the obstacle along the path [m].
+    clearance: float = 0.03
+    # Maximum distance of the planned final tip from its target [m].
+    target_tolerance: float = 1e-3
+
+
+@dataclass
+class DemonstrationConfig:
+    """How demonstrations are generated when the user brings none."""
+
+    # Number of demonstrations P.
+    count: int = 12
+    # Number of samples M per demonstration.
+    n_samples: int = 200
+    # Sampling period of the demonstrations (and the paper's dt) [s].
+    dt: float = 0.01
+    # Generator: "reaching" (minimum-jerk 3D paths) or "wam" (planned in Drake).
+    generator: str = "reaching"
+    # Parameters of the reaching generator.
+    reaching: ReachingDemoConfig = field(default_factory=ReachingDemoConfig)
+    # Parameters of the WAM generator.
+    wam: WamDemoConfig = field(default_factory=WamDemoConfig)
+
+
+@dataclass
+class TrajectoryConfig:
+    """DS-GMR encoding of each demonstration (paper II-C)."""
+
+    # Number of Gaussian components K of the tensor GMM over [t, y].
+    n_components: int = 4
+    # Spring stiffness Kp of the virtual spring-damper (Eq. 1) [1/s^2].
+    stiffness: float = 100.0
+    # Damping Kv [1/s]; 0 selects the authors' sqrt(2 Kp).
+    damping: float = 0.0
+    # Regularisation added to every covariance in the tensor-GMM M-step.
+    reg_covar: float = 1e-4
+    # sigma_rec: isotropic term added to w w^T when a covariance is rebuilt.
+    reconstruction_covar: float = 1e-4
+    # EM iteration cap of the tensor GMM.
+    max_iter: int = 200
+    # EM stops when the mean log-likelihood gain falls below this.
+    tol: float = 1e-8
+
+    @property
+    def damping_gain(self) -> float:
+        """Kv actually used: ``damping`` or sqrt(2 Kp) when it is 0."""
+        return self.damping if self.damping > 0 else math.sqrt(2.0 * self.stiffness)
+
+
+@dataclass
+class ExplorationConfig:
+    """Step 2: elitist regression and self-guided exploration (paper II-D)."""
+
+    # Number of exploration trials.
+    n_trials: int = 50
+    # Fraction of the current dataset used by elitist regression (N = P/2).
+    elite_fraction: float = 0.5
+    # Sigma_0 = elite_regularization * I added to the elite covariance.
+    elite_regularization: float = 1e-6
+    # Components of the GMM over demonstrated task parameters queries are
+    # sampled from (1 for reaching; 2 for the WAM's left/right targets).
+    query_components: int = 1
+    # Regularisation of that query GMM.
+    query_reg_covar: float = 1e-6
+
+
+@dataclass
+class TaskModelConfig:
+    """Step 3: GMM over task vectors and GMR x[p] -> x[t] (paper II-E)."""
+
+    # Number of components K* of the task-space GMM.
+    n_components: int = 1
+    # Regularisation added to every covariance in the M-step.
+    reg_covar: float = 1e-6
+    # Number of EM restarts (k-means++ initialisations); the best is kept.
+    n_init: int = 5
+    # EM iteration cap.
+    max_iter: int = 200
+    # EM stops when the mean log-likelihood gain falls below this.
+    tol: float = 1e-8
+
+
+@dataclass
+class SimulationConfig:
+    """How one trial is run and measured."""
+
+    # Time the arm is left to settle after the motion before measuring [s].
+    settle: float = 0.5
+    # Update period of the DS-GMR system (0 = the plant's time step) [s].
+    ds_period: float = 0.0
+
+
+@dataclass
+class EvaluationConfig:
+    """The paper's campaign (section III)."""
+
+    # Number of independent runs of the whole procedure.
+    runs: int = 30
+    # Number of test queries per run and step.
+    tests: int = 10
+    # Number of step-3 reproductions drawn in the recording.
+    recorded_reproductions: int = 3
+
+
+@dataclass
+class Scenario:
+    """One experiment, every number of it."""
+
+    # Scenario name; a model file refuses to load into another scenario.
+    name: str = "reaching"
+    # Base random seed; runs derive their own seeds from it.
+    seed: int = 0
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    demonstrations: DemonstrationConfig = field(default_factory=DemonstrationConfig)
+    trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
+    exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
+    task_model: TaskModelConfig = field(default_factory=TaskModelConfig)
+    simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
+
+    @property
+    def duration(self) -> float:
+        """Length of the motion, (M - 1) dt [s]."""
+        return (self.demonstrations.n_samples - 1) * self.demonstrations.dt
+
+    @property
+    def n_dof(self) -> int:
+        """Number of actuated joints (= length of the PD gain lists)."""
+        return len(self.plant.kp)
+
+    @property
+    def start_in_task_params(self) -> bool:
+        """True when the start point is the first part of the task parameters."""
+        return len(self.plant.start_posture) == 0
+
+    @property
+    def n_task_params(self) -> int:
+        """Np: 6 (start and end point) or 3 (end point)."""
+        return 6 if self.start_in_task_params else 3
+
+    def replace(self, **changes) -> "Scenario":
+        """A copy with top-level fields replaced (``dataclasses.replace``)."""
+        return dataclasses.replace(self, **changes)
+
+
+def scenario_path(name_or_path: str | Path) -> Path:
+    """Resolve a scenario name (``reaching``, ``wam``) or a file path."""
+    text = str(name_or_path)
+    candidate = Path(text)
+    if candidate.suffix in (".yaml", ".yml") or candidate.exists():
+        if not candidate.is_file():
+            raise ScenarioError(f"scenario file {text!r} does not exist")
+        return candidate
+    builtin = DIAGRAMS_DIR / f"{text}.yaml"
+    if not builtin.is_file():
+        names = ", ".join(sorted(p.stem for p in DIAGRAMS_DIR.glob("*.yaml")))
+        raise ScenarioError(
+            f"unknown scenario {text!r}: give one of {names} or a path to a .yaml file"
+        )
+    return builtin
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load and validate a scenario by name or path.
+
+    Raises
+    ------
+    ScenarioError
+        Unknown name, missing file, unknown key, wrong type or an
+        inconsistent value; the message names the file and the problem.
+    """
+    from pydrake.common.yaml import yaml_load_typed
+
+    path = scenario_path(name_or_path)
+    try:
+        scenario = yaml_load_typed(schema=Scenario, filename=str(path))
+    except (RuntimeError, ValueError, TypeError, AssertionError) as error:
+        message = str(error).strip().splitlines()[0] if str(error).strip() else repr(error)
+        raise ScenarioError(f"{path}: {message}") from None
+    validate_scenario(scenario, source=str(path))
+    return scenario
+
+
+def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
+    """Check the values a YAML schema cannot (lengths, signs, ranges)."""
+
+    def fail(key: str, what: str) -> None:
+        raise ScenarioError(f"{source}: {key} {what}")
+
+    plant = scenario.plant
+    if len(plant.kd) != len(plant.kp):
+        fail("plant.kd", f"has {len(plant.kd)} entries but plant.kp has {len(plant.kp)}")
+    if plant.time_step <= 0:
+        fail("plant.time_step", "must be > 0 (PD-controlled actuators need a discrete plant)")
+    if plant.start_posture and len(plant.start_posture) != len(plant.kp):
+        fail("plant.start_posture", f"must have {len(plant.kp)} entries (one per joint)")
+    if not plant.start_posture and len(plant.kp) != 3:
+        fail("plant.start_posture", "may be empty only for a 3-DOF Cartesian point robot")
+    for i, box in enumerate(plant.obstacles):
+        if len(box.center) != 3 or len(box.size) != 3 or min(box.size) <= 0:
+            fail(f"plant.obstacles[{i}]", "needs a 3-vector center and a positive 3-vector size")
+    demos = scenario.demonstrations
+    if demos.count < 2:
+        fail("demonstrations.count", "must be at least 2")
+    if demos.n_samples < 3 or demos.dt <= 0:
+        fail("demonstrations", "needs n_samples >= 3 and dt > 0")
+    if demos.generator not in ("reaching", "wam"):
+        fail("demonstrations.generator", f"is {demos.generator!r}; use 'reaching' or 'wam'")
+    traj = scenario.trajectory
+    if traj.n_components < 1 or traj.stiffness <= 0 or traj.damping < 0:
+        fail("trajectory", "needs n_components >= 1, stiffness > 0 and damping >= 0")
+    if traj.reg_covar < 0 or traj.reconstruction_covar <= 0:
+        fail("trajectory", "needs reg_covar >= 0 and reconstruction_covar > 0")
+    explo = scenario.exploration
+    if explo.n_trials < 0:
+        fail("exploration.n_trials", "must be >= 0")
+    if not 0 < explo.elite_fraction <= 1:
+        fail("exploration.elite_fraction", "must be in (0, 1]")
+    if explo.query_components < 1:
+        fail("exploration.query_components", "must be >= 1")
+    if scenario.task_model.n_components < 1 or scenario.task_model.n_init < 1:
+        fail("task_model", "needs n_components >= 1 and n_init >= 1")
+    if scenario.simulation.settle < 0 or scenario.simulation.ds_period < 0:
+        fail("simulation", "needs settle >= 0 and ds_period >= 0")
+    if scenario.evaluation.runs < 1 or scenario.evaluation.tests < 1:
+        fail("evaluation", "needs runs >= 1 and tests >= 1")
