@@ -1,0 +1,10 @@
+<?xml version="1.0"?>
+<!-- Makes models/ the package "tpdrake" for Drake's PackageMap, so the robots
+     load as package://tpdrake/wam4.urdf and package://tpdrake/point3.urdf. -->
+<package format="2">
+  <name>tpdrake</name>
+  <version>0.1.0</version>
+  <description>Robot models of tpdrake: a 4-DOF Barrett WAM and a 3D point robot.</description>
+  <maintainer email="tpdrake@example.invalid">tpdrake developers</maintainer>
+  <license>BSD-3-Clause</license>
+</package>
