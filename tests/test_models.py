@@ -1,0 +1,243 @@
+"""The robot models against the published WAM numbers, and the loader.
+
+The reference values are typed in here from ``reference/wam4.md`` (Barrett
+manual D1001, libbarrett wam4.conf), independently of the URDF.
+"""
+
+import numpy as np
+import pytest
+from pydrake.geometry import Box, Role
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.systems.framework import DiagramBuilder
+
+from tpdrake.robots import MODELS_DIR, add_obstacles, add_robot, tip_frame
+from tpdrake.scenario import BoxObstacle, PlantConfig
+
+# Standard (Spong) DH rows (alpha, a, d) of joints 1-4 and the tool; theta_i = q_i.
+WAM_DH = [
+    (-np.pi / 2, 0.0, 0.0),
+    (np.pi / 2, 0.0, 0.0),
+    (-np.pi / 2, 0.045, 0.55),
+    (np.pi / 2, -0.045, 0.0),
+    (0.0, 0.0, 0.35),
+]
+WAM_SHOULDER_HEIGHT = 0.346
+WAM_LOWER = np.array([-2.6, -2.0, -2.8, -0.9])
+WAM_UPPER = np.array([2.6, 2.0, 2.8, 3.1])
+WAM_EFFORT = np.array([25.0, 20.0, 15.0, 15.0])
+WAM_MASS = np.array([10.7677, 3.8749, 1.8023, 1.0651])
+# Centre of mass of link i in DH frame i [mm].
+WAM_COM_DH_MM = np.array(
+    [
+        [-4.43, 121.89, -0.66],
+        [-2.37, 31.06, 15.42],
+        [-38.26, 207.51, 0.03],
+        [10.95, -0.03, 140.54],
+    ]
+)
+
+
+def dh_transform(theta: float, alpha: float, a: float, d: float) -> np.ndarray:
+    """Standard DH: Rot_z(theta) Trans_z(d) Trans_x(a) Rot_x(alpha), (4, 4)."""
+    ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
+    return np.array(
+        [
+            [ct, -st * ca, st * sa, a * ct],
+            [st, ct * ca, -ct * sa, a * st],
+            [0.0, sa, ca, d],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
+
+
+def wam_dh_frames(q: np.ndarray) -> list[np.ndarray]:
+    """World poses (4, 4) of DH frames 0..4 and the tool frame at q (4,)."""
+    X = np.eye(4)
+    X[2, 3] = WAM_SHOULDER_HEIGHT
+    frames = [X]
+    for theta, (alpha, a, d) in zip([*q, 0.0], WAM_DH, strict=True):
+        X = X @ dh_transform(theta, alpha, a, d)
+        frames.append(X)
+    return frames
+
+
+def build_plant(config: PlantConfig, time_step: float = 0.001):
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=time_step)
+    robot = add_robot(plant, config)
+    add_obstacles(plant, config)
+    plant.Finalize()
+    diagram = builder.Build()
+    return diagram, plant, scene_graph, robot
+
+
+WAM = PlantConfig(
+    model="package://tpdrake/wam4.urdf",
+    tip_frame="wam_tool",
+    kp=[1.0] * 4,
+    kd=[1.0] * 4,
+)
+POINT = PlantConfig(model="package://tpdrake/point3.urdf", tip_frame="point_tool")
+
+
+@pytest.fixture(scope="module")
+def wam():
+    return build_plant(WAM)
+
+
+@pytest.mark.parametrize("time_step", [0.001, 0.0])
+def test_wam_loads_discrete_and_continuous(time_step):
+    _, plant, _, _ = build_plant(WAM, time_step)
+    assert plant.num_positions() == 4
+    assert plant.num_actuators() == 4
+    assert plant.time_step() == time_step
+    welded = {body.name() for body in plant.GetBodiesWeldedTo(plant.world_body())}
+    assert welded == {"world", "wam_base"}
+
+
+def test_wam_tool_at_zero_posture(wam):
+    _, plant, _, _ = wam
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, np.zeros(4))
+    p_WT = tip_frame(plant, WAM).CalcPoseInWorld(context).translation()
+    np.testing.assert_allclose(p_WT, [0.0, 0.0, 1.246], atol=1e-12)
+
+
+def test_wam_tool_matches_dh_product(wam):
+    _, plant, _, _ = wam
+    context = plant.CreateDefaultContext()
+    rng = np.random.default_rng(1)
+    tool = tip_frame(plant, WAM)
+    for _ in range(20):
+        q = rng.uniform(WAM_LOWER, WAM_UPPER)
+        plant.SetPositions(context, q)
+        X_WT = tool.CalcPoseInWorld(context)
+        X_dh = wam_dh_frames(q)[-1]
+        np.testing.assert_allclose(X_WT.translation(), X_dh[:3, 3], atol=1e-9)
+        np.testing.assert_allclose(X_WT.rotation().matrix(), X_dh[:3, :3], atol=1e-9)
+
+
+def test_wam_masses(wam):
+    _, plant, _, robot = wam
+    context = plant.CreateDefaultContext()
+    masses = [plant.GetBodyByName(f"wam_link_{i}").default_mass() for i in range(1, 5)]
+    np.testing.assert_allclose(masses, WAM_MASS, rtol=0, atol=1e-12)
+    assert plant.CalcTotalMass(context, [robot]) == pytest.approx(WAM_MASS.sum(), abs=1e-9)
+
+
+def test_wam_joint_limits(wam):
+    _, plant, _, _ = wam
+    joints = [plant.GetJointByName(f"wam_joint_{i}") for i in range(1, 5)]
+    np.testing.assert_array_equal([j.position_lower_limits()[0] for j in joints], WAM_LOWER)
+    np.testing.assert_array_equal([j.position_upper_limits()[0] for j in joints], WAM_UPPER)
+    for joint, effort in zip(joints, WAM_EFFORT, strict=True):
+        actuators = [
+            plant.get_joint_actuator(a)
+            for a in plant.GetJointActuatorIndices()
+            if plant.get_joint_actuator(a).joint().index() == joint.index()
+        ]
+        assert len(actuators) == 1
+        assert actuators[0].effort_limit() == effort
+        assert joint.velocity_upper_limits()[0] > 0
+
+
+def test_wam_link_coms_at_zero_posture(wam):
+    _, plant, _, _ = wam
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, np.zeros(4))
+    frames = wam_dh_frames(np.zeros(4))
+    for i in range(1, 5):
+        body = plant.GetBodyByName(f"wam_link_{i}")
+        p_BoBcm_B = body.CalcCenterOfMassInBodyFrame(context)
+        p_WBcm = body.EvalPoseInWorld(context) @ p_BoBcm_B
+        p_WBcm_dh = frames[i][:3, :3] @ (WAM_COM_DH_MM[i - 1] / 1000.0) + frames[i][:3, 3]
+        np.testing.assert_allclose(p_WBcm, p_WBcm_dh, atol=1e-12)
+
+
+def test_wam_link_axes_are_dh_axes(wam):
+    """Each link frame has the axes of its DH frame (origins differ by a_i x_i)."""
+    _, plant, _, _ = wam
+    context = plant.CreateDefaultContext()
+    q = np.array([0.3, -0.7, 1.1, 1.9])
+    plant.SetPositions(context, q)
+    frames = wam_dh_frames(q)
+    for i in range(1, 5):
+        X_WL = plant.GetBodyByName(f"wam_link_{i}").EvalPoseInWorld(context)
+        _, a, _ = WAM_DH[i - 1]
+        np.testing.assert_allclose(X_WL.rotation().matrix(), frames[i][:3, :3], atol=1e-12)
+        p_dh = X_WL.translation() + a * X_WL.rotation().matrix()[:, 0]
+        np.testing.assert_allclose(p_dh, frames[i][:3, 3], atol=1e-12)
+
+
+def test_wam_has_no_self_contact_at_rest(wam):
+    diagram, plant, scene_graph, _ = wam
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    for q in ([0.0, 0.0, 0.0, 0.0], [0.0, -2.0, 0.0, 3.1], [1.0, 1.5, -2.0, 3.0]):
+        plant.SetPositions(plant_context, q)
+        query = scene_graph.get_query_output_port().Eval(scene_graph.GetMyContextFromRoot(context))
+        assert query.ComputePointPairPenetration() == []
+
+
+def test_point3_tip_is_q():
+    _, plant, _, _ = build_plant(POINT)
+    assert plant.num_actuators() == 3
+    assert [
+        plant.get_joint_actuator(a).joint().name() for a in plant.GetJointActuatorIndices()
+    ] == [
+        "point_x",
+        "point_y",
+        "point_z",
+    ]
+    context = plant.CreateDefaultContext()
+    tool = tip_frame(plant, POINT)
+    rng = np.random.default_rng(2)
+    for q in rng.uniform(-2.0, 2.0, size=(5, 3)):
+        plant.SetPositions(context, q)
+        np.testing.assert_allclose(tool.CalcPoseInWorld(context).translation(), q, atol=1e-15)
+    assert plant.GetBodyByName("point_body").default_mass() == 1.0
+
+
+def test_robot_from_filesystem_path():
+    config = PlantConfig(model=str(MODELS_DIR / "point3.urdf"), tip_frame="point_tool")
+    _, plant, _, _ = build_plant(config)
+    assert plant.num_positions() == 3
+
+
+def test_missing_model_file_is_a_clear_error(tmp_path):
+    config = PlantConfig(model=str(tmp_path / "nope.urdf"))
+    with pytest.raises(FileNotFoundError, match=r"nope\.urdf"):
+        build_plant(config)
+
+
+def test_obstacles_are_collision_and_visual_boxes():
+    boxes = [
+        BoxObstacle(center=[0.45, 0.0, 0.45], size=[0.2, 0.1, 0.9]),
+        BoxObstacle(center=[-0.5, 0.3, 0.1], size=[0.05, 0.3, 0.2]),
+    ]
+    config = PlantConfig(
+        model=WAM.model, tip_frame=WAM.tip_frame, kp=WAM.kp, kd=WAM.kd, obstacles=boxes
+    )
+    diagram, plant, scene_graph, _ = build_plant(config)
+    inspector = scene_graph.model_inspector()
+    world_frame = plant.GetBodyFrameIdOrThrow(plant.world_body().index())
+    for role in (Role.kProximity, Role.kIllustration):
+        ids = inspector.GetGeometries(world_frame, role)
+        by_name = {inspector.GetName(g).split("::")[-1]: g for g in ids}
+        assert sorted(by_name) == ["obstacle_0", "obstacle_1"]
+        for i, box in enumerate(boxes):
+            geometry = by_name[f"obstacle_{i}"]
+            shape = inspector.GetShape(geometry)
+            assert isinstance(shape, Box)
+            np.testing.assert_array_equal(shape.size(), box.size)
+            np.testing.assert_array_equal(
+                inspector.GetPoseInFrame(geometry).translation(), box.center
+            )
+    # The arm at q = 0 stands clear of the first box; leaning forward it hits it.
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    sg_context = scene_graph.GetMyContextFromRoot(context)
+    assert scene_graph.get_query_output_port().Eval(sg_context).ComputePointPairPenetration() == []
+    plant.SetPositions(plant_context, [0.0, 1.2, 0.0, 0.0])
+    pairs = scene_graph.get_query_output_port().Eval(sg_context).ComputePointPairPenetration()
+    assert len(pairs) > 0
