@@ -1,0 +1,1202 @@
+"""Gaussian mixture models: EM (plain and tensor/shared-prior) and Gaussian mixture regression.
+
+This module implements the numerics of Bruno, Calinon & Caldwell (2014),
+"Learning adaptive movements from demonstration and self-guided exploration":
+
+* :class:`GaussianMixture`, an immutable mixture with cached Cholesky factors,
+  log densities, Gaussian mixture regression (GMR, Eq. 15-17 with the
+  normalisation of the weights that Eq. 17 omits), conditioning, marginals and
+  sampling;
+* :func:`fit_gmm`, expectation-maximisation (EM) on ``N`` datapoints with a
+  k-means++ initialisation and restarts;
+* :func:`fit_tensor_gmm`, the tensor GMM of Eq. 5-10: ``P`` demonstrations
+  (frames) share the priors and the responsibilities, each has its own means
+  and covariances.
+
+Both fits run the same EM core: an ordinary GMM is the tensor GMM with
+``P = 1``. The numerical steps are small pure functions in the style of
+``sklearn.mixture`` (``_m_step``, ``_compute_precision_cholesky``,
+``_estimate_log_gaussian_prob``, ...). A covariance is never inverted: every
+density and regression uses its Cholesky factor ``L`` (``Sigma = L L^T``) and
+the inverse of that triangular factor, computed once per EM iteration (once per
+mixture and input dimensions for GMR). The E-step works in the log domain.
+
+Conventions
+-----------
+``K`` components, ``D`` features, ``N`` datapoints (``M`` time steps and ``P``
+demonstrations for the tensor GMM). Precision Cholesky factors follow
+scikit-learn: ``U = L^{-T}`` (upper triangular), so that
+``Sigma^{-1} = U U^T`` and the Mahalanobis distance of ``x`` is
+``||(x - mu) U||^2``.
+
+A fit whose covariances become singular raises :class:`ValueError` telling
+what to change; nothing here returns NaN. A fit that stops at ``max_iter``
+before the log-likelihood gain drops below ``tol`` warns with
+:class:`ConvergenceWarning`.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+import numpy as np
+from scipy.linalg import lapack
+
+__all__ = [
+    "ConvergenceWarning",
+    "GMMFitResult",
+    "GaussianMixture",
+    "TensorGMMFitResult",
+    "fit_gmm",
+    "fit_tensor_gmm",
+]
+
+_LOG_2PI = float(np.log(2.0 * np.pi))
+# Added to the responsibility sums as in sklearn.mixture, so that a component
+# that lost all its datapoints gets finite (if useless) parameters.
+_NK_FLOOR = 10.0 * np.finfo(float).eps
+_PRIOR_SUM_TOL = 1e-6
+_SYMMETRY_RTOL = 1e-8
+# Lloyd iterations after the k-means++ seeding of fit_gmm (stops earlier when
+# the assignment no longer changes).
+_LLOYD_ITERATIONS = 10
+
+_DEGENERATE_ADVICE = "decrease n_components, increase reg_covar, or scale the data"
+
+
+class ConvergenceWarning(UserWarning):
+    """EM stopped at ``max_iter`` before the log-likelihood gain fell below ``tol``."""
+
+
+# ---------------------------------------------------------------------------
+# Small helpers
+# ---------------------------------------------------------------------------
+
+
+def _as_generator(rng: np.random.Generator | int | None) -> np.random.Generator:
+    """Return a ``np.random.Generator``; ``None`` means seed 0 (deterministic)."""
+    if rng is None:
+        return np.random.default_rng(0)
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
+        return np.random.default_rng(int(rng))
+    raise TypeError(f"rng must be a numpy.random.Generator, an int seed or None, got {rng!r}")
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array
+
+
+def _logsumexp(a: np.ndarray, axis: int) -> np.ndarray:
+    """Log of the sum of exponentials along ``axis``, robust to ``-inf`` entries.
+
+    Parameters
+    ----------
+    a : array, shape (..., n, ...)
+        Log values.
+    axis : int
+        Axis to reduce.
+
+    Returns
+    -------
+    out : array, shape a.shape without ``axis``
+    """
+    a_max = np.max(a, axis=axis, keepdims=True)
+    a_max = np.where(np.isfinite(a_max), a_max, 0.0)
+    with np.errstate(divide="ignore"):
+        out = np.log(np.sum(np.exp(a - a_max), axis=axis, keepdims=True)) + a_max
+    return np.squeeze(out, axis=axis)
+
+
+def _log_priors(priors: np.ndarray) -> np.ndarray:
+    """``log(priors)`` with ``log(0) = -inf`` and no warning.
+
+    Parameters
+    ----------
+    priors : array, shape (K,)
+
+    Returns
+    -------
+    log_priors : array, shape (K,)
+    """
+    with np.errstate(divide="ignore"):
+        return np.log(priors)
+
+
+def _check_data_matrix(X: Any, name: str = "X") -> np.ndarray:
+    """Validate a 2-D finite data matrix and return it as a float array, shape (N, D)."""
+    X = np.asarray(X, dtype=float)
+    if X.ndim != 2:
+        raise ValueError(f"{name} must be a 2-D array of shape (N, D), got shape {X.shape}")
+    if X.shape[0] < 1 or X.shape[1] < 1:
+        raise ValueError(f"{name} must have at least one row and one column, got {X.shape}")
+    if not np.all(np.isfinite(X)):
+        raise ValueError(f"{name} contains NaN or inf values")
+    return X
+
+
+def _check_fit_parameters(max_iter: int, tol: float, reg_covar: float) -> None:
+    if int(max_iter) != max_iter or max_iter < 0:
+        raise ValueError(f"max_iter must be a non-negative integer, got {max_iter!r}")
+    if not np.isfinite(tol) or tol < 0:
+        raise ValueError(f"tol must be finite and >= 0, got {tol!r}")
+    if not np.isfinite(reg_covar) or reg_covar < 0:
+        raise ValueError(f"reg_covar must be finite and >= 0, got {reg_covar!r}")
+
+
+# ---------------------------------------------------------------------------
+# Numerical steps (pure functions on arrays)
+# ---------------------------------------------------------------------------
+
+
+def _compute_cholesky(covariances: np.ndarray) -> np.ndarray:
+    """Lower Cholesky factors of a batch of covariances.
+
+    Parameters
+    ----------
+    covariances : array, shape (..., D, D)
+        Symmetric matrices (only the lower triangle is read).
+
+    Returns
+    -------
+    cholesky : array, shape (..., D, D)
+        Lower-triangular ``L`` with ``L L^T = covariances``.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If a matrix is not positive-definite (callers turn this into advice).
+    """
+    return np.linalg.cholesky(covariances)
+
+
+def _compute_precision_cholesky(cholesky: np.ndarray) -> np.ndarray:
+    """Precision Cholesky factors ``U = L^{-T}`` from covariance Cholesky factors.
+
+    Triangular inversion (LAPACK ``dtrtri``) of each factor; the covariance
+    itself is never inverted.
+
+    Parameters
+    ----------
+    cholesky : array, shape (..., D, D)
+        Lower-triangular Cholesky factors ``L`` of the covariances.
+
+    Returns
+    -------
+    precisions_cholesky : array, shape (..., D, D)
+        Upper-triangular ``U`` with ``U U^T = Sigma^{-1}``.
+    """
+    shape = cholesky.shape
+    flat = cholesky.reshape(-1, shape[-1], shape[-1])
+    inverse = np.empty_like(flat)
+    for index, factor in enumerate(flat):
+        inverse[index], info = lapack.dtrtri(factor, lower=1)
+        if info != 0:  # pragma: no cover - a successful Cholesky has a positive diagonal
+            raise np.linalg.LinAlgError("singular Cholesky factor")
+    return np.swapaxes(inverse.reshape(shape), -1, -2)
+
+
+def _log_det_cholesky(cholesky: np.ndarray) -> np.ndarray:
+    """Log-determinants of covariances from their Cholesky factors.
+
+    Parameters
+    ----------
+    cholesky : array, shape (..., D, D)
+
+    Returns
+    -------
+    log_det : array, shape (...)
+        ``log det Sigma = 2 sum_d log L_dd``.
+    """
+    diagonal = np.diagonal(cholesky, axis1=-2, axis2=-1)
+    return 2.0 * np.sum(np.log(diagonal), axis=-1)
+
+
+def _estimate_log_gaussian_prob(
+    data: np.ndarray,
+    means: np.ndarray,
+    precisions_cholesky: np.ndarray,
+    log_det: np.ndarray,
+) -> np.ndarray:
+    """Log Gaussian densities of every datapoint under every component, per frame.
+
+    Parameters
+    ----------
+    data : array, shape (P, M, D)
+        ``data[j, n]`` is datapoint ``n`` seen in frame (demonstration) ``j``.
+    means : array, shape (P, K, D)
+    precisions_cholesky : array, shape (P, K, D, D)
+        ``U = L^{-T}`` per frame and component.
+    log_det : array, shape (P, K)
+        Log-determinants of the covariances.
+
+    Returns
+    -------
+    log_prob : array, shape (P, K, M)
+        ``log N(data[j, n] | means[j, i], Sigma[j, i])`` at ``[j, i, n]``.
+    """
+    n_features = data.shape[-1]
+    diff = data[:, None, :, :] - means[:, :, None, :]
+    y = np.matmul(diff, precisions_cholesky)
+    mahalanobis = np.einsum("pkmd,pkmd->pkm", y, y)
+    return -0.5 * (n_features * _LOG_2PI + log_det[:, :, None] + mahalanobis)
+
+
+def _estimate_weighted_log_prob(
+    data: np.ndarray,
+    log_priors: np.ndarray,
+    means: np.ndarray,
+    precisions_cholesky: np.ndarray,
+    log_det: np.ndarray,
+) -> np.ndarray:
+    """``log(pi_i prod_j N(xi_n^j | mu_i^j, Sigma_i^j))`` (Eq. 6-7, log domain).
+
+    Parameters
+    ----------
+    data : array, shape (P, M, D)
+    log_priors : array, shape (K,)
+    means : array, shape (P, K, D)
+    precisions_cholesky : array, shape (P, K, D, D)
+    log_det : array, shape (P, K)
+
+    Returns
+    -------
+    weighted_log_prob : array, shape (M, K)
+    """
+    log_prob = _estimate_log_gaussian_prob(data, means, precisions_cholesky, log_det)
+    return log_prob.sum(axis=0).T + log_priors
+
+
+def _e_step(
+    data: np.ndarray,
+    log_priors: np.ndarray,
+    means: np.ndarray,
+    precisions_cholesky: np.ndarray,
+    log_det: np.ndarray,
+) -> tuple[float, np.ndarray]:
+    """E-step: mean log-likelihood and responsibilities.
+
+    Parameters
+    ----------
+    data : array, shape (P, M, D)
+    log_priors : array, shape (K,)
+    means : array, shape (P, K, D)
+    precisions_cholesky : array, shape (P, K, D, D)
+    log_det : array, shape (P, K)
+
+    Returns
+    -------
+    mean_log_likelihood : float
+        ``(1/M) sum_n log sum_i pi_i prod_j N(xi_n^j | mu_i^j, Sigma_i^j)``.
+    responsibilities : array, shape (M, K)
+        ``gamma_{n,i}``; every row sums to 1.
+    """
+    weighted = _estimate_weighted_log_prob(data, log_priors, means, precisions_cholesky, log_det)
+    log_norm = _logsumexp(weighted, axis=1)
+    mean_log_likelihood = float(np.mean(log_norm))
+    if not np.isfinite(mean_log_likelihood):
+        raise ValueError(
+            "the log-likelihood is not finite (datapoints far outside every component): "
+            f"{_DEGENERATE_ADVICE}"
+        )
+    return mean_log_likelihood, np.exp(weighted - log_norm[:, None])
+
+
+def _m_step(
+    data: np.ndarray, responsibilities: np.ndarray, reg_covar: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """M-step (Eq. 8-10): priors, per-frame means and covariances from responsibilities.
+
+    Parameters
+    ----------
+    data : array, shape (P, M, D)
+    responsibilities : array, shape (M, K)
+    reg_covar : float
+        Added to the diagonal of every covariance.
+
+    Returns
+    -------
+    priors : array, shape (K,)
+    means : array, shape (P, K, D)
+    covariances : array, shape (P, K, D, D)
+        Symmetric; positive-definite is checked by the caller's Cholesky.
+    """
+    n_features = data.shape[-1]
+    nk = responsibilities.sum(axis=0) + _NK_FLOOR
+    resp_t = responsibilities.T
+    means = np.matmul(resp_t, data) / nk[:, None]
+    diff = data[:, None, :, :] - means[:, :, None, :]
+    weighted_diff = diff * resp_t[None, :, :, None]
+    covariances = np.matmul(np.swapaxes(weighted_diff, -1, -2), diff)
+    covariances /= nk[None, :, None, None]
+    covariances = 0.5 * (covariances + np.swapaxes(covariances, -1, -2))
+    covariances[..., np.arange(n_features), np.arange(n_features)] += reg_covar
+    return nk / nk.sum(), means, covariances
+
+
+class _Factors(NamedTuple):
+    """Per-iteration factorisation of the covariances, shapes (P, K, D, D) and (P, K)."""
+
+    cholesky: np.ndarray
+    precisions_cholesky: np.ndarray
+    log_det: np.ndarray
+
+
+def _factorise_for_fit(covariances: np.ndarray, when: str) -> _Factors:
+    """Cholesky factors of fitted covariances, or a ValueError with advice.
+
+    Parameters
+    ----------
+    covariances : array, shape (P, K, D, D)
+    when : str
+        Where in the fit this happens, for the error message.
+    """
+    if not np.all(np.isfinite(covariances)):
+        raise ValueError(f"a covariance became non-finite {when}: {_DEGENERATE_ADVICE}")
+    try:
+        cholesky = _compute_cholesky(covariances)
+    except np.linalg.LinAlgError:
+        raise ValueError(
+            f"fitting the mixture failed {when}: some components have a singular (ill-defined) "
+            f"covariance, the Cholesky factorisation failed; {_DEGENERATE_ADVICE}"
+        ) from None
+    return _Factors(cholesky, _compute_precision_cholesky(cholesky), _log_det_cholesky(cholesky))
+
+
+class _EMResult(NamedTuple):
+    priors: np.ndarray  # (K,)
+    means: np.ndarray  # (P, K, D)
+    covariances: np.ndarray  # (P, K, D, D)
+    log_likelihood: np.ndarray  # (n_iter + 1,)
+    n_iter: int
+    converged: bool
+
+
+def _run_em(
+    data: np.ndarray,
+    priors: np.ndarray,
+    means: np.ndarray,
+    covariances: np.ndarray,
+    *,
+    max_iter: int,
+    tol: float,
+    reg_covar: float,
+) -> _EMResult:
+    """The EM loop shared by :func:`fit_gmm` (``P = 1``) and :func:`fit_tensor_gmm`.
+
+    Parameters
+    ----------
+    data : array, shape (P, M, D)
+    priors : array, shape (K,)
+        Initial priors.
+    means : array, shape (P, K, D)
+        Initial means.
+    covariances : array, shape (P, K, D, D)
+        Initial covariances (used as given; ``reg_covar`` enters at the M-steps).
+    max_iter : int
+        Maximum number of M-steps.
+    tol : float
+        Stop when the mean log-likelihood gain of an iteration is below ``tol``;
+        ``tol = 0`` runs all ``max_iter`` iterations.
+    reg_covar : float
+
+    Returns
+    -------
+    result : _EMResult
+        ``log_likelihood[0]`` is the mean log-likelihood of the initial
+        parameters, ``log_likelihood[k]`` the one after ``k`` M-steps; the
+        returned parameters are those of ``log_likelihood[-1]``.
+    """
+    factors = _factorise_for_fit(covariances, "at the initial parameters")
+    log_likelihood, responsibilities = _e_step(
+        data, _log_priors(priors), means, factors.precisions_cholesky, factors.log_det
+    )
+    history = [log_likelihood]
+    converged = False
+    n_iter = 0
+    for n_iter in range(1, max_iter + 1):
+        priors, means, covariances = _m_step(data, responsibilities, reg_covar)
+        factors = _factorise_for_fit(covariances, f"at EM iteration {n_iter}")
+        log_likelihood, responsibilities = _e_step(
+            data, _log_priors(priors), means, factors.precisions_cholesky, factors.log_det
+        )
+        history.append(log_likelihood)
+        if tol > 0 and history[-1] - history[-2] < tol:
+            converged = True
+            break
+    return _EMResult(priors, means, covariances, np.array(history), n_iter, converged)
+
+
+def _warn_if_not_converged(result: _EMResult, max_iter: int, tol: float, name: str) -> None:
+    if tol > 0 and not result.converged:
+        warnings.warn(
+            f"{name} did not converge: the mean log-likelihood gain was still >= tol={tol:g} "
+            f"after max_iter={max_iter} iterations; increase max_iter or tol",
+            ConvergenceWarning,
+            stacklevel=3,
+        )
+
+
+def _hard_responsibilities(labels: np.ndarray, n_components: int) -> np.ndarray:
+    """One-hot responsibilities, shape (N, K), from labels, shape (N,)."""
+    responsibilities = np.zeros((labels.size, n_components))
+    responsibilities[np.arange(labels.size), labels] = 1.0
+    return responsibilities
+
+
+def _squared_distances(X: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """Squared Euclidean distances, shape (N, C), between X (N, D) and centres (C, D)."""
+    distances = (
+        np.einsum("nd,nd->n", X, X)[:, None]
+        - 2.0 * (X @ centres.T)
+        + np.einsum("cd,cd->c", centres, centres)[None, :]
+    )
+    return np.maximum(distances, 0.0)
+
+
+def _kmeans_labels(X: np.ndarray, n_components: int, rng: np.random.Generator) -> np.ndarray:
+    """k-means++ seeding followed by Lloyd iterations; returns labels, shape (N,).
+
+    The first centre is a uniformly drawn datapoint, each next one is drawn with
+    probability proportional to the squared distance to the nearest chosen
+    centre (uniformly if all distances are zero). Then up to
+    ``_LLOYD_ITERATIONS`` Lloyd iterations (an empty cluster keeps its centre).
+
+    Parameters
+    ----------
+    X : array, shape (N, D)
+    n_components : int
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    labels : array of int, shape (N,)
+        Index of the nearest final centre of every datapoint.
+    """
+    n_samples = X.shape[0]
+    centres = np.empty((n_components, X.shape[1]))
+    centres[0] = X[rng.integers(n_samples)]
+    closest = _squared_distances(X, centres[:1])[:, 0]
+    for index in range(1, n_components):
+        total = closest.sum()
+        if total > 0:
+            chosen = rng.choice(n_samples, p=closest / total)
+        else:
+            chosen = rng.integers(n_samples)
+        centres[index] = X[chosen]
+        closest = np.minimum(closest, _squared_distances(X, centres[index : index + 1])[:, 0])
+    labels = np.argmin(_squared_distances(X, centres), axis=1)
+    for _ in range(_LLOYD_ITERATIONS):
+        counts = np.bincount(labels, minlength=n_components)
+        sums = np.zeros_like(centres)
+        np.add.at(sums, labels, X)
+        nonempty = counts > 0
+        centres[nonempty] = sums[nonempty] / counts[nonempty, None]
+        new_labels = np.argmin(_squared_distances(X, centres), axis=1)
+        if np.array_equal(new_labels, labels):
+            break
+        labels = new_labels
+    return labels
+
+
+# ---------------------------------------------------------------------------
+# The mixture
+# ---------------------------------------------------------------------------
+
+
+class _Regression(NamedTuple):
+    """GMR quantities for one (mixture, input_dims) pair; see :meth:`GaussianMixture.predict`."""
+
+    output_dims: np.ndarray  # (D_out,) int
+    means_in: np.ndarray  # (K, D_in)
+    means_out: np.ndarray  # (K, D_out)
+    precisions_cholesky_in: np.ndarray  # (K, D_in, D_in), U_II = L_II^{-T}
+    log_weight_offsets: np.ndarray  # (K,) log pi_k - 0.5 log det Sigma_II - D_in/2 log 2 pi
+    regression_t: np.ndarray  # (K * D_in, D_out) stacked (Sigma_OI Sigma_II^{-1})^T
+    conditional_covariances: np.ndarray  # (K, D_out, D_out)
+
+
+@dataclass(frozen=True, eq=False)
+class GaussianMixture:
+    r"""An immutable Gaussian mixture with cached Cholesky factors.
+
+    .. math::
+
+        p(x) = \sum_{k=1}^K \pi_k \mathcal{N}(x \mid \mu_k, \Sigma_k)
+
+    Parameters
+    ----------
+    priors : array, shape (K,)
+        Mixing weights, >= 0, summing to 1 within 1e-6 (they are renormalised).
+    means : array, shape (K, D)
+    covariances : array, shape (K, D, D)
+        Symmetric positive-definite (relative asymmetry <= 1e-8; stored
+        symmetrised).
+
+    Raises
+    ------
+    ValueError
+        Wrong shapes, non-finite values, invalid priors, or a covariance that
+        is not symmetric positive-definite.
+
+    Notes
+    -----
+    The arrays are stored as read-only copies. The Cholesky factors, their
+    inverses and the log-determinants are computed once here; the GMR
+    quantities of :meth:`predict` and :meth:`condition` once per tuple of
+    input dimensions.
+    """
+
+    priors: np.ndarray
+    means: np.ndarray
+    covariances: np.ndarray
+    _cholesky: np.ndarray = field(init=False, repr=False)
+    _precisions_cholesky: np.ndarray = field(init=False, repr=False)
+    _log_det: np.ndarray = field(init=False, repr=False)
+    _log_priors: np.ndarray = field(init=False, repr=False)
+    _regressions: dict = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        priors = np.array(self.priors, dtype=float)
+        means = np.array(self.means, dtype=float)
+        covariances = np.array(self.covariances, dtype=float)
+        if priors.ndim != 1 or priors.size < 1:
+            raise ValueError(f"priors must have shape (K,) with K >= 1, got {priors.shape}")
+        n_components = priors.size
+        if means.ndim != 2 or means.shape[0] != n_components or means.shape[1] < 1:
+            raise ValueError(
+                f"means must have shape (K={n_components}, D) with D >= 1, got {means.shape}"
+            )
+        n_features = means.shape[1]
+        if covariances.shape != (n_components, n_features, n_features):
+            raise ValueError(
+                f"covariances must have shape (K, D, D) = ({n_components}, {n_features}, "
+                f"{n_features}), got {covariances.shape}"
+            )
+        for name, array in (("priors", priors), ("means", means), ("covariances", covariances)):
+            if not np.all(np.isfinite(array)):
+                raise ValueError(f"{name} contains NaN or inf values")
+        if np.any(priors < 0):
+            raise ValueError(f"priors must be >= 0, got {priors}")
+        total = priors.sum()
+        if abs(total - 1.0) > _PRIOR_SUM_TOL:
+            raise ValueError(
+                f"priors must sum to 1 (within {_PRIOR_SUM_TOL:g}), they sum to {total}"
+            )
+        priors /= total
+        transposed = np.swapaxes(covariances, -1, -2)
+        scale = np.maximum(np.abs(covariances).max(axis=(-2, -1)), np.finfo(float).tiny)
+        asymmetry = np.abs(covariances - transposed).max(axis=(-2, -1)) / scale
+        if np.any(asymmetry > _SYMMETRY_RTOL):
+            bad = int(np.argmax(asymmetry))
+            raise ValueError(
+                f"covariances[{bad}] is not symmetric (relative asymmetry {asymmetry[bad]:.3g})"
+            )
+        covariances = 0.5 * (covariances + transposed)
+        cholesky = _cholesky_or_raise(covariances, "covariances")
+        set_attribute = object.__setattr__
+        set_attribute(self, "priors", _read_only(priors))
+        set_attribute(self, "means", _read_only(means))
+        set_attribute(self, "covariances", _read_only(covariances))
+        set_attribute(self, "_cholesky", _read_only(cholesky))
+        set_attribute(
+            self, "_precisions_cholesky", _read_only(_compute_precision_cholesky(cholesky))
+        )
+        set_attribute(self, "_log_det", _read_only(_log_det_cholesky(cholesky)))
+        set_attribute(self, "_log_priors", _read_only(_log_priors(priors)))
+        set_attribute(self, "_regressions", {})
+
+    @property
+    def n_components(self) -> int:
+        """Number of components ``K``."""
+        return self.priors.shape[0]
+
+    @property
+    def n_features(self) -> int:
+        """Dimension ``D`` of the space."""
+        return self.means.shape[1]
+
+    @property
+    def cholesky(self) -> np.ndarray:
+        """Lower Cholesky factors of the covariances, shape (K, D, D) (read-only)."""
+        return self._cholesky
+
+    def _check_points(self, X: Any, n_columns: int, name: str = "X") -> np.ndarray:
+        X = np.asarray(X, dtype=float)
+        if X.ndim != 2 or X.shape[1] != n_columns:
+            raise ValueError(f"{name} must have shape (N, {n_columns}), got shape {X.shape}")
+        if not np.all(np.isfinite(X)):
+            raise ValueError(f"{name} contains NaN or inf values")
+        return X
+
+    def log_component_densities(self, X: Any) -> np.ndarray:
+        """Log of the weighted component densities ``log(pi_k N(x_n | mu_k, Sigma_k))``.
+
+        Parameters
+        ----------
+        X : array, shape (N, D)
+
+        Returns
+        -------
+        log_densities : array, shape (N, K)
+            Responsibilities are ``exp(log_densities - log_pdf(X)[:, None])``.
+        """
+        X = self._check_points(X, self.n_features)
+        return _estimate_weighted_log_prob(
+            X[None],
+            self._log_priors,
+            self.means[None],
+            self._precisions_cholesky[None],
+            self._log_det[None],
+        )
+
+    def log_pdf(self, X: Any) -> np.ndarray:
+        """Log density of the mixture.
+
+        Parameters
+        ----------
+        X : array, shape (N, D)
+
+        Returns
+        -------
+        log_pdf : array, shape (N,)
+        """
+        return _logsumexp(self.log_component_densities(X), axis=1)
+
+    def _regression(self, input_dims: Sequence[int]) -> tuple[tuple[int, ...], _Regression]:
+        """Cached GMR quantities for ``input_dims`` (computed on first use)."""
+        key = tuple(int(d) for d in input_dims)
+        cached = self._regressions.get(key)
+        if cached is not None:
+            return key, cached
+        n_features = self.n_features
+        if len(key) == 0 or len(set(key)) != len(key):
+            raise ValueError(f"input_dims must be non-empty and without repeats, got {key}")
+        if min(key) < 0 or max(key) >= n_features:
+            raise ValueError(f"input_dims must lie in [0, {n_features}), got {key}")
+        input_dims_array = np.array(key)
+        output_dims = np.setdiff1d(np.arange(n_features), input_dims_array)
+        if output_dims.size == 0:
+            raise ValueError("input_dims covers every dimension: nothing left to predict")
+        n_in, n_components = len(key), self.n_components
+        cov = self.covariances
+        cov_in = cov[:, input_dims_array][:, :, input_dims_array]
+        cov_in_out = cov[:, input_dims_array][:, :, output_dims]
+        cov_out = cov[:, output_dims][:, :, output_dims]
+        cholesky_in = _cholesky_or_raise(cov_in, "input marginal covariances")
+        precisions_cholesky_in = _compute_precision_cholesky(cholesky_in)
+        # whitened = L_II^{-1} Sigma_IO; Sigma_II^{-1} Sigma_IO = U_II whitened.
+        whitened = np.matmul(np.swapaxes(precisions_cholesky_in, -1, -2), cov_in_out)
+        regression_t = np.matmul(precisions_cholesky_in, whitened)  # (K, D_in, D_out)
+        conditional = cov_out - np.matmul(np.swapaxes(whitened, -1, -2), whitened)
+        conditional = 0.5 * (conditional + np.swapaxes(conditional, -1, -2))
+        regression = _Regression(
+            output_dims=_read_only(output_dims),
+            means_in=_read_only(np.ascontiguousarray(self.means[:, input_dims_array])),
+            means_out=_read_only(np.ascontiguousarray(self.means[:, output_dims])),
+            precisions_cholesky_in=_read_only(precisions_cholesky_in),
+            log_weight_offsets=_read_only(
+                self._log_priors - 0.5 * _log_det_cholesky(cholesky_in) - 0.5 * n_in * _LOG_2PI
+            ),
+            regression_t=_read_only(regression_t.reshape(n_components * n_in, -1)),
+            conditional_covariances=_read_only(conditional),
+        )
+        self._regressions[key] = regression
+        return key, regression
+
+    @staticmethod
+    def _gmr(regression: _Regression, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Weights and conditional mean for queries ``X`` (N, D_in) -> ((N, K), (N, D_out))."""
+        n_queries = X.shape[0]
+        diff = X[None, :, :] - regression.means_in[:, None, :]  # (K, N, D_in)
+        y = np.matmul(diff, regression.precisions_cholesky_in)
+        log_weights = regression.log_weight_offsets - 0.5 * np.einsum("knd,knd->nk", y, y)
+        log_weights -= log_weights.max(axis=1, keepdims=True)
+        weights = np.exp(log_weights)
+        weights /= weights.sum(axis=1, keepdims=True)
+        weighted_diff = diff * weights.T[:, :, None]  # (K, N, D_in)
+        stacked = np.swapaxes(weighted_diff, 0, 1).reshape(n_queries, -1)
+        mean = weights @ regression.means_out + stacked @ regression.regression_t
+        return weights, mean
+
+    def predict(self, input_dims: Sequence[int], X: Any) -> np.ndarray:
+        r"""Gaussian mixture regression: conditional mean of the output dims given the inputs.
+
+        .. math::
+
+            \hat{x}_O = \sum_i h_i(x_I) \left(\mu_{O,i}
+                + \Sigma_{OI,i} \Sigma_{II,i}^{-1} (x_I - \mu_{I,i})\right),
+            \qquad
+            h_i(x_I) = \frac{\pi_i \mathcal{N}(x_I \mid \mu_{I,i}, \Sigma_{II,i})}
+                            {\sum_k \pi_k \mathcal{N}(x_I \mid \mu_{I,k}, \Sigma_{II,k})}
+
+        (Eq. 15-17 of the paper, with the normalisation of :math:`h_i` that
+        Eq. 17 omits). The weights are computed in the log domain; the
+        regression matrices come from triangular solves with the Cholesky
+        factor of :math:`\Sigma_{II}` and are cached per ``tuple(input_dims)``.
+
+        Parameters
+        ----------
+        input_dims : sequence of int, length D_in
+            Dimensions observed; column ``c`` of ``X`` is dimension ``input_dims[c]``.
+        X : array, shape (N, D_in)
+            Query points.
+
+        Returns
+        -------
+        mean : array, shape (N, D_out)
+            Conditional means over the output dims: every dimension not in
+            ``input_dims``, in increasing order.
+        """
+        _, regression = self._regression(input_dims)
+        X = self._check_points(X, regression.means_in.shape[1])
+        return self._gmr(regression, X)[1]
+
+    def output_dims(self, input_dims: Sequence[int]) -> np.ndarray:
+        """Output dimensions of :meth:`predict` for ``input_dims``, shape (D_out,), increasing."""
+        return self._regression(input_dims)[1].output_dims
+
+    def condition(self, input_dims: Sequence[int], x: Any) -> GaussianMixture:
+        r"""The conditional mixture :math:`p(x_O \mid x_I = x)` over the output dims.
+
+        Parameters
+        ----------
+        input_dims : sequence of int, length D_in
+        x : array, shape (D_in,)
+            Observed values of ``input_dims`` (in that order).
+
+        Returns
+        -------
+        conditional : GaussianMixture
+            Weights ``h_i(x)`` (see :meth:`predict`), means
+            ``mu_O + Sigma_OI Sigma_II^{-1} (x - mu_I)`` and covariances
+            ``Sigma_OO - Sigma_OI Sigma_II^{-1} Sigma_IO``, shapes (K,),
+            (K, D_out), (K, D_out, D_out); output dims in increasing order.
+            Its mean ``weights @ means`` equals ``predict(input_dims, x[None])``.
+        """
+        _, regression = self._regression(input_dims)
+        x = np.asarray(x, dtype=float)
+        n_in = regression.means_in.shape[1]
+        if x.shape != (n_in,):
+            raise ValueError(f"x must have shape ({n_in},), got shape {x.shape}")
+        x = self._check_points(x[None], n_in, "x")
+        weights, _ = self._gmr(regression, x)
+        diff = x - regression.means_in  # (K, D_in)
+        n_components = self.n_components
+        regression_t = regression.regression_t.reshape(n_components, n_in, -1)
+        means = regression.means_out + np.einsum("kd,kdo->ko", diff, regression_t)
+        return GaussianMixture(weights[0], means, regression.conditional_covariances)
+
+    def marginal(self, dims: Sequence[int]) -> GaussianMixture:
+        """The marginal mixture over ``dims`` (in the order given).
+
+        Parameters
+        ----------
+        dims : sequence of int, length D_sub
+            Distinct dimensions in ``[0, D)``.
+
+        Returns
+        -------
+        marginal : GaussianMixture
+            Same priors, means (K, D_sub), covariances (K, D_sub, D_sub).
+        """
+        dims_array = np.array([int(d) for d in dims], dtype=int)
+        if dims_array.size == 0 or np.unique(dims_array).size != dims_array.size:
+            raise ValueError(f"dims must be non-empty and without repeats, got {list(dims)}")
+        if dims_array.min() < 0 or dims_array.max() >= self.n_features:
+            raise ValueError(f"dims must lie in [0, {self.n_features}), got {list(dims)}")
+        return GaussianMixture(
+            self.priors,
+            self.means[:, dims_array],
+            self.covariances[:, dims_array][:, :, dims_array],
+        )
+
+    def sample(self, n: int, rng: np.random.Generator | int | None = None) -> np.ndarray:
+        """Draw ``n`` independent samples.
+
+        Parameters
+        ----------
+        n : int
+            Number of samples, >= 0.
+        rng : numpy.random.Generator, int or None
+            Source of randomness; an int is a seed, None means seed 0.
+
+        Returns
+        -------
+        samples : array, shape (n, D)
+            In random component order.
+        """
+        if int(n) != n or n < 0:
+            raise ValueError(f"n must be a non-negative integer, got {n!r}")
+        generator = _as_generator(rng)
+        n = int(n)
+        components = generator.choice(self.n_components, size=n, p=self.priors)
+        standard = generator.standard_normal((n, self.n_features))
+        samples = np.empty((n, self.n_features))
+        for k in range(self.n_components):
+            selected = components == k
+            samples[selected] = self.means[k] + standard[selected] @ self._cholesky[k].T
+        return samples
+
+
+def _cholesky_or_raise(covariances: np.ndarray, name: str) -> np.ndarray:
+    """Cholesky factors of valid covariances, or a ValueError naming the bad one.
+
+    Parameters
+    ----------
+    covariances : array, shape (K, D, D)
+    name : str
+        How to call the matrices in the message.
+
+    Returns
+    -------
+    cholesky : array, shape (K, D, D)
+    """
+    try:
+        return _compute_cholesky(covariances)
+    except np.linalg.LinAlgError:
+        for k, covariance in enumerate(covariances):
+            try:
+                np.linalg.cholesky(covariance)
+            except np.linalg.LinAlgError:
+                raise ValueError(
+                    f"{name}[{k}] is not symmetric positive-definite (its Cholesky "
+                    "factorisation failed)"
+                ) from None
+        raise  # pragma: no cover - the batch failed, so one matrix does
+
+
+# ---------------------------------------------------------------------------
+# Fits
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class GMMFitResult:
+    """Result of :func:`fit_gmm`.
+
+    Attributes
+    ----------
+    mixture : GaussianMixture
+        The fitted mixture (the parameters of ``log_likelihood[-1]``).
+    log_likelihood : array, shape (n_iter + 1,)
+        Mean log-likelihood per datapoint: entry 0 at the initial parameters,
+        entry ``k`` after ``k`` M-steps. Never decreases beyond round-off.
+    n_iter : int
+        Number of M-steps run.
+    converged : bool
+        Whether the last gain was below ``tol`` (always False for ``tol = 0``).
+    """
+
+    mixture: GaussianMixture
+    log_likelihood: np.ndarray
+    n_iter: int
+    converged: bool
+
+
+@dataclass(frozen=True, eq=False)
+class TensorGMMFitResult:
+    """Result of :func:`fit_tensor_gmm`: shared priors, per-demonstration Gaussians.
+
+    Attributes
+    ----------
+    priors : array, shape (K,)
+        Priors shared by all demonstrations.
+    means : array, shape (P, K, D)
+        ``means[j, i]`` is ``mu_i^j``.
+    covariances : array, shape (P, K, D, D)
+        ``covariances[j, i]`` is ``Sigma_i^j``.
+    log_likelihood : array, shape (n_iter + 1,)
+        ``(1/M) sum_n log sum_i pi_i prod_j N(xi_n^j | mu_i^j, Sigma_i^j)``: per
+        time step, summed over demonstrations. Entry 0 at the initial
+        parameters, entry ``k`` after ``k`` M-steps. Never decreases beyond
+        round-off.
+    n_iter : int
+        Number of M-steps run.
+    converged : bool
+        Whether the last gain was below ``tol`` (always False for ``tol = 0``).
+    """
+
+    priors: np.ndarray
+    means: np.ndarray
+    covariances: np.ndarray
+    log_likelihood: np.ndarray
+    n_iter: int
+    converged: bool
+
+    def __post_init__(self) -> None:
+        for name in ("priors", "means", "covariances", "log_likelihood"):
+            object.__setattr__(self, name, _read_only(np.array(getattr(self, name), dtype=float)))
+
+    @property
+    def n_demos(self) -> int:
+        """Number of demonstrations ``P``."""
+        return self.means.shape[0]
+
+    def mixture(self, j: int) -> GaussianMixture:
+        """The mixture of demonstration ``j``: shared priors, ``means[j]``, ``covariances[j]``."""
+        return GaussianMixture(self.priors, self.means[j], self.covariances[j])
+
+
+def fit_gmm(
+    X: Any,
+    n_components: int,
+    *,
+    rng: np.random.Generator | int | None = None,
+    n_init: int = 1,
+    max_iter: int = 100,
+    tol: float = 1e-6,
+    reg_covar: float = 1e-6,
+    init: GaussianMixture | None = None,
+) -> GMMFitResult:
+    """Fit a Gaussian mixture with full covariances by EM.
+
+    Initialisation (without ``init``): k-means++ seeding from ``rng``, up to 10
+    Lloyd iterations, then the parameters of the hard assignment to the nearest
+    centre (one M-step on one-hot responsibilities, so priors are the cluster
+    fractions and ``reg_covar`` is added). ``n_init`` such restarts are run,
+    consecutively from the same generator, and the one with the best final
+    mean log-likelihood is kept.
+
+    Parameters
+    ----------
+    X : array, shape (N, D)
+        Datapoints, finite.
+    n_components : int
+        Number of components ``K``, ``1 <= K <= N``.
+    rng : numpy.random.Generator, int or None
+        Randomness of the initialisation; an int is a seed, None means seed 0.
+    n_init : int
+        Number of restarts (ignored with ``init``).
+    max_iter : int
+        Maximum number of EM iterations (M-steps), >= 0.
+    tol : float
+        Stop when the gain of the mean (per-datapoint) log-likelihood of one
+        iteration is below ``tol``; ``tol = 0`` runs all ``max_iter`` iterations.
+    reg_covar : float
+        Added to the diagonal of every covariance in the M-step.
+    init : GaussianMixture, optional
+        EM starts from exactly these parameters (K and D must match).
+
+    Returns
+    -------
+    result : GMMFitResult
+        ``result.log_likelihood[0]`` is at the initial parameters,
+        ``result.log_likelihood[k]`` after ``k`` M-steps.
+
+    Raises
+    ------
+    ValueError
+        Invalid input, or a degenerate fit (a covariance becomes singular): the
+        message says to decrease n_components, increase reg_covar, or scale the data.
+
+    Warns
+    -----
+    ConvergenceWarning
+        If ``tol > 0`` and the gain is still >= ``tol`` after ``max_iter`` iterations.
+    """
+    X = _check_data_matrix(X)
+    n_samples, n_features = X.shape
+    if int(n_components) != n_components or n_components < 1:
+        raise ValueError(f"n_components must be an integer >= 1, got {n_components!r}")
+    n_components = int(n_components)
+    if n_components > n_samples:
+        raise ValueError(
+            f"more components ({n_components}) than datapoints ({n_samples}): "
+            "decrease n_components or add data"
+        )
+    if int(n_init) != n_init or n_init < 1:
+        raise ValueError(f"n_init must be an integer >= 1, got {n_init!r}")
+    _check_fit_parameters(max_iter, tol, reg_covar)
+    data = X[None]
+
+    if init is not None:
+        if not isinstance(init, GaussianMixture):
+            raise TypeError(f"init must be a GaussianMixture, got {type(init).__name__}")
+        if init.n_components != n_components or init.n_features != n_features:
+            raise ValueError(
+                f"init has K={init.n_components}, D={init.n_features}; expected "
+                f"K={n_components}, D={n_features}"
+            )
+        starts = [(init.priors.copy(), init.means[None].copy(), init.covariances[None].copy())]
+    else:
+        generator = _as_generator(rng)
+        starts = []
+        for _ in range(int(n_init)):
+            labels = _kmeans_labels(X, n_components, generator)
+            responsibilities = _hard_responsibilities(labels, n_components)
+            starts.append(_m_step(data, responsibilities, reg_covar))
+
+    best: _EMResult | None = None
+    for priors, means, covariances in starts:
+        result = _run_em(
+            data, priors, means, covariances, max_iter=int(max_iter), tol=tol, reg_covar=reg_covar
+        )
+        if best is None or result.log_likelihood[-1] > best.log_likelihood[-1]:
+            best = result
+    assert best is not None
+    _warn_if_not_converged(best, int(max_iter), tol, "fit_gmm")
+    mixture = GaussianMixture(best.priors, best.means[0], best.covariances[0])
+    return GMMFitResult(
+        mixture=mixture,
+        log_likelihood=_read_only(best.log_likelihood),
+        n_iter=best.n_iter,
+        converged=best.converged,
+    )
+
+
+def _time_based_initialisation(
+    data: np.ndarray, n_components: int, reg_covar: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Initial tensor-GMM parameters from K equal consecutive bins of sample indices.
+
+    Bin ``i`` holds the samples ``n`` with ``floor(n K / M) = i``. Means and
+    (biased) covariances of every bin in every demonstration, plus
+    ``reg_covar`` on the diagonal; equal priors.
+
+    Parameters
+    ----------
+    data : array, shape (P, M, D)
+    n_components : int
+    reg_covar : float
+
+    Returns
+    -------
+    priors : array, shape (K,)
+    means : array, shape (P, K, D)
+    covariances : array, shape (P, K, D, D)
+    """
+    n_samples = data.shape[1]
+    labels = (np.arange(n_samples) * n_components) // n_samples
+    _, means, covariances = _m_step(data, _hard_responsibilities(labels, n_components), reg_covar)
+    return np.full(n_components, 1.0 / n_components), means, covariances
+
+
+def _tensor_init_arrays(
+    init: Any, shape: tuple[int, int, int], n_components: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Validated (priors (K,), means (P,K,D), covariances (P,K,D,D)) from ``init``."""
+    if isinstance(init, tuple | list) and len(init) == 3:
+        priors, means, covariances = init
+    elif all(hasattr(init, name) for name in ("priors", "means", "covariances")):
+        priors, means, covariances = init.priors, init.means, init.covariances
+    else:
+        raise TypeError(
+            "init must be a (priors, means, covariances) tuple or have those attributes "
+            f"(e.g. a TensorGMMFitResult), got {type(init).__name__}"
+        )
+    n_demos, _, n_features = shape
+    priors = np.array(priors, dtype=float)
+    means = np.array(means, dtype=float)
+    covariances = np.array(covariances, dtype=float)
+    expected = {
+        "priors": (n_components,),
+        "means": (n_demos, n_components, n_features),
+        "covariances": (n_demos, n_components, n_features, n_features),
+    }
+    for name, array in (("priors", priors), ("means", means), ("covariances", covariances)):
+        if array.shape != expected[name]:
+            raise ValueError(f"init {name} must have shape {expected[name]}, got {array.shape}")
+    for j in range(n_demos):  # validates priors and SPD covariances, with clear messages
+        GaussianMixture(priors, means[j], covariances[j])
+    return priors / priors.sum(), means, covariances
+
+
+def fit_tensor_gmm(
+    data: Any,
+    n_components: int,
+    *,
+    max_iter: int = 100,
+    tol: float = 1e-6,
+    reg_covar: float = 1e-6,
+    init: Any = None,
+) -> TensorGMMFitResult:
+    r"""Fit the tensor GMM of Eq. 5-10: demonstrations share priors and responsibilities.
+
+    .. math::
+
+        \gamma_{n,i} \propto \pi_i \prod_{j=1}^P
+            \mathcal{N}(\xi_n^j \mid \mu_i^j, \Sigma_i^j)
+
+    and the M-step updates the shared :math:`\pi_i` and every demonstration's
+    :math:`\mu_i^j, \Sigma_i^j` with these responsibilities. The E-step is in
+    the log domain (a product of ``P`` Gaussians underflows). With ``P = 1``
+    this is exactly :func:`fit_gmm` started from the same parameters (the same
+    EM code runs).
+
+    Parameters
+    ----------
+    data : array, shape (P, M, D)
+        ``data[j, n]`` is datapoint ``xi_n`` of demonstration ``j`` (time is
+        dimension 0 by convention; the initialisation bins by sample index).
+    n_components : int
+        Number of components ``K``, ``1 <= K <= M``.
+    max_iter : int
+        Maximum number of EM iterations (M-steps), >= 0.
+    tol : float
+        Stop when the gain of the mean log-likelihood of one iteration is below
+        ``tol``; ``tol = 0`` runs all ``max_iter`` iterations.
+    reg_covar : float
+        Added to the diagonal of every covariance (initial and M-step).
+    init : tuple or object, optional
+        ``(priors (K,), means (P, K, D), covariances (P, K, D, D))``, or an object
+        with these attributes (e.g. a :class:`TensorGMMFitResult`). Default:
+        time-based initialisation, the samples split into ``K`` equal
+        consecutive bins of sample indices, per-demonstration bin means and
+        covariances (+ ``reg_covar``), equal priors.
+
+    Returns
+    -------
+    result : TensorGMMFitResult
+        ``log_likelihood[k]`` is ``(1/M) sum_n log sum_i pi_i prod_j N(...)``
+        (per time step, summed over demonstrations) after ``k`` M-steps;
+        entry 0 at the initial parameters.
+
+    Raises
+    ------
+    ValueError
+        Invalid input, or a degenerate fit (the message says what to change).
+
+    Warns
+    -----
+    ConvergenceWarning
+        If ``tol > 0`` and the gain is still >= ``tol`` after ``max_iter`` iterations.
+    """
+    data = np.asarray(data, dtype=float)
+    if data.ndim != 3:
+        raise ValueError(f"data must be a 3-D array of shape (P, M, D), got shape {data.shape}")
+    n_demos, n_samples, n_features = data.shape
+    if n_demos < 1 or n_samples < 1 or n_features < 1:
+        raise ValueError(f"data must have P, M, D >= 1, got shape {data.shape}")
+    if not np.all(np.isfinite(data)):
+        raise ValueError("data contains NaN or inf values")
+    if int(n_components) != n_components or n_components < 1:
+        raise ValueError(f"n_components must be an integer >= 1, got {n_components!r}")
+    n_components = int(n_components)
+    if n_components > n_samples:
+        raise ValueError(
+            f"more components ({n_components}) than time steps ({n_samples}): "
+            "decrease n_components or add data"
+        )
+    _check_fit_parameters(max_iter, tol, reg_covar)
+    if init is None:
+        priors, means, covariances = _time_based_initialisation(data, n_components, reg_covar)
+    else:
+        priors, means, covariances = _tensor_init_arrays(init, data.shape, n_components)
+    result = _run_em(
+        data, priors, means, covariances, max_iter=int(max_iter), tol=tol, reg_covar=reg_covar
+    )
+    _warn_if_not_converged(result, int(max_iter), tol, "fit_tensor_gmm")
+    return TensorGMMFitResult(
+        priors=result.priors,
+        means=result.means,
+        covariances=result.covariances,
+        log_likelihood=result.log_likelihood,
+        n_iter=result.n_iter,
+        converged=result.converged,
+    )
