@@ -1,0 +1,308 @@
+"""The three steps of the paper over an :class:`Executor` (paper II-B).
+
+1. Demonstrations -> task vectors; elitist regression on them (step-1 predictor).
+2. Exploration: sample task parameters from the demonstrated distribution,
+   regress a trajectory, *execute* it, measure what it achieved, and add
+   ``[x[t], x*[p]]`` to the dataset (step-2 predictor = elitist regression
+   on the grown dataset).
+3. A GMM over all task vectors with GMR (step-3 predictor).
+
+The learner knows nothing of Drake: trials go through the ``Executor``
+protocol. :class:`IdealExecutor` runs the spring-damper exactly in numpy for
+tasks whose positions are the measured tip (the reaching task).
+"""
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from tpdrake.demonstrations import Demonstrations
+from tpdrake.gmm import GaussianMixture, fit_gmm
+from tpdrake.scenario import Scenario
+from tpdrake.task_model import TaskModel, elitist_regression, fit_task_model
+from tpdrake.trajectory import (
+    EncodedDemonstrations,
+    SpringDamper,
+    TrajectoryModel,
+    encode_demonstrations,
+)
+
+
+class Executor(Protocol):
+    """Runs one trial of a trajectory model and measures the achieved task parameters."""
+
+    def execute(self, model: TrajectoryModel, task_params: np.ndarray) -> np.ndarray:
+        """Run ``model`` for the query ``task_params`` (Np,); return the measured (Np,)."""
+        ...
+
+
+class Predictor(Protocol):
+    """Maps task parameters to a trajectory model."""
+
+    def predict(self, task_params: np.ndarray) -> TrajectoryModel: ...
+
+
+def spring_damper_of(scenario: Scenario) -> SpringDamper:
+    """The scenario's spring-damper (Kp, Kv)."""
+    return SpringDamper(scenario.trajectory.stiffness, scenario.trajectory.damping_gain)
+
+
+def start_position(scenario: Scenario, task_params: np.ndarray) -> np.ndarray:
+    """Where a trial starts: the first three task parameters (reaching) or the fixed posture."""
+    if scenario.start_in_task_params:
+        return np.asarray(task_params[:3], dtype=float)
+    return np.asarray(scenario.plant.start_posture, dtype=float)
+
+
+def final_point_error(desired: np.ndarray, measured: np.ndarray) -> float:
+    """Distance between desired and achieved final tip position (the last 3 parameters) [m]."""
+    return float(np.linalg.norm(np.asarray(measured)[-3:] - np.asarray(desired)[-3:]))
+
+
+@dataclass(frozen=True, eq=False)
+class ElitistPredictor:
+    """Elitist regression (Eq. 12-13) on a fixed dataset of task vectors."""
+
+    task_vectors: np.ndarray
+    n_traj: int
+    trajectory_priors: np.ndarray
+    fraction: float
+    regularization: float
+    reconstruction_covar: float
+
+    def predict(self, task_params: np.ndarray) -> TrajectoryModel:
+        vector = elitist_regression(
+            self.task_vectors,
+            self.n_traj,
+            task_params,
+            fraction=self.fraction,
+            regularization=self.regularization,
+        )
+        return TrajectoryModel.from_vector(
+            vector, self.trajectory_priors, self.reconstruction_covar
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class Trial:
+    """One exploration trial: the query, the trajectory vector and what was measured."""
+
+    query: np.ndarray
+    vector: np.ndarray
+    measured: np.ndarray
+
+    @property
+    def error(self) -> float:
+        """Final-point error of the trial [m]."""
+        return final_point_error(self.query, self.measured)
+
+
+@dataclass(frozen=True, eq=False)
+class LearningResult:
+    """Everything the three steps produce.
+
+    Attributes
+    ----------
+    encoded : EncodedDemonstrations
+        Step 1's task vectors (P, N_t + Np) and the tensor-GMM fit.
+    query_mixture : GaussianMixture
+        Distribution of the demonstrated task parameters (queries are drawn from it).
+    trials : list of Trial
+        The exploration trials in order.
+    step1, step2 : ElitistPredictor
+        Elitist regression on the demonstrations / on demonstrations + trials.
+    step3 : TaskModel
+        The final GMM + GMR.
+    """
+
+    encoded: EncodedDemonstrations
+    query_mixture: GaussianMixture
+    trials: list[Trial]
+    step1: ElitistPredictor
+    step2: ElitistPredictor
+    step3: TaskModel
+    dataset: np.ndarray = field(repr=False)
+
+    def predictor(self, step: int) -> Predictor:
+        """The predictor of step 1, 2 or 3."""
+        return {1: self.step1, 2: self.step2, 3: self.step3}[step]
+
+
+def fit_query_mixture(
+    task_params: np.ndarray, scenario: Scenario, rng: np.random.Generator
+) -> GaussianMixture:
+    """GMM over the demonstrated task parameters (queries are sampled from it)."""
+    config = scenario.exploration
+    if config.query_components > task_params.shape[0]:
+        raise ValueError(
+            f"exploration.query_components = {config.query_components} exceeds the "
+            f"{task_params.shape[0]} demonstrations"
+        )
+    return fit_gmm(
+        task_params,
+        config.query_components,
+        rng=rng,
+        n_init=5,
+        max_iter=200,
+        tol=1e-10,
+        reg_covar=config.query_reg_covar,
+    ).mixture
+
+
+def make_elitist(dataset: np.ndarray, encoded: EncodedDemonstrations, scenario: Scenario):
+    """An elitist predictor over ``dataset`` with the scenario's settings."""
+    return ElitistPredictor(
+        task_vectors=dataset,
+        n_traj=encoded.vectors.shape[1],
+        trajectory_priors=encoded.priors,
+        fraction=scenario.exploration.elite_fraction,
+        regularization=scenario.exploration.elite_regularization,
+        reconstruction_covar=encoded.reconstruction_covar,
+    )
+
+
+def encode(demos: Demonstrations, scenario: Scenario) -> EncodedDemonstrations:
+    """Step 1's encoding of the demonstrations with the scenario's settings."""
+    config = scenario.trajectory
+    return encode_demonstrations(
+        demos,
+        config.n_components,
+        spring_damper_of(scenario),
+        reg_covar=config.reg_covar,
+        reconstruction_covar=config.reconstruction_covar,
+        max_iter=config.max_iter,
+        tol=config.tol,
+    )
+
+
+def learn(
+    demos: Demonstrations,
+    scenario: Scenario,
+    executor: Executor,
+    rng: np.random.Generator,
+    *,
+    n_trials: int | None = None,
+    on_trial: Callable[[int, Trial], None] | None = None,
+) -> LearningResult:
+    """Run the three steps of the paper.
+
+    Parameters
+    ----------
+    demos : Demonstrations
+        P demonstrations with their task parameters.
+    scenario : Scenario
+        All settings (K, K*, regularisations, trial count, ...).
+    executor : Executor
+        Runs exploration trials and measures achieved task parameters.
+    rng : numpy.random.Generator
+        Source of every random choice (query sampling, EM initialisation).
+    n_trials : int, optional
+        Overrides ``scenario.exploration.n_trials``.
+    on_trial : callable, optional
+        Called as ``on_trial(index, trial)`` after each exploration trial.
+    """
+    demos.check_fits(scenario.n_dof, scenario.n_task_params)
+    encoded = encode(demos, scenario)
+    n_traj = encoded.vectors.shape[1]
+    query_mixture = fit_query_mixture(encoded.task_params, scenario, rng)
+    step1 = make_elitist(encoded.task_vectors, encoded, scenario)
+
+    # Step 2: exploration. The measured x*[p] is stored, never the query.
+    rows = [row for row in encoded.task_vectors]
+    trials: list[Trial] = []
+    count = scenario.exploration.n_trials if n_trials is None else n_trials
+    queries = query_mixture.sample(count, rng) if count > 0 else np.empty((0, 0))
+    for index in range(count):
+        query = queries[index]
+        current = make_elitist(np.asarray(rows), encoded, scenario)
+        model = current.predict(query)
+        measured = np.asarray(executor.execute(model, query), dtype=float)
+        if measured.shape != query.shape or not np.all(np.isfinite(measured)):
+            raise RuntimeError(
+                f"executor returned task parameters of shape {measured.shape} "
+                f"(finite: {np.all(np.isfinite(measured))}); expected {query.shape}"
+            )
+        trial = Trial(query=query, vector=model.to_vector(), measured=measured)
+        trials.append(trial)
+        rows.append(np.concatenate([trial.vector, measured]))
+        if on_trial is not None:
+            on_trial(index, trial)
+    dataset = np.asarray(rows)
+    step2 = make_elitist(dataset, encoded, scenario)
+
+    # Step 3: the task-parameterised model over all task vectors.
+    config = scenario.task_model
+    step3 = fit_task_model(
+        dataset,
+        n_traj,
+        encoded.priors,
+        scenario=scenario.name,
+        n_components=config.n_components,
+        rng=rng,
+        reconstruction_covar=encoded.reconstruction_covar,
+        reg_covar=config.reg_covar,
+        n_init=config.n_init,
+        max_iter=config.max_iter,
+        tol=config.tol,
+    )
+    return LearningResult(
+        encoded=encoded,
+        query_mixture=query_mixture,
+        trials=trials,
+        step1=step1,
+        step2=step2,
+        step3=step3,
+        dataset=dataset,
+    )
+
+
+@dataclass
+class IdealExecutor:
+    """Runs the spring-damper exactly (numpy) as an ideal point in Cartesian space.
+
+    The trial starts at rest at :func:`start_position`, runs for
+    ``duration + settle`` seconds at step ``dt``, and measures the start and
+    end point (reaching: Np = 6) or only the end point (Np = 3). Only for
+    tasks whose positions are the tip position (3 DOF).
+    """
+
+    scenario: Scenario
+    dt: float = 0.001
+
+    def __post_init__(self) -> None:
+        if self.scenario.n_dof != 3:
+            raise ValueError("IdealExecutor needs a 3-DOF Cartesian task (positions = tip)")
+        self._spring_damper = spring_damper_of(self.scenario)
+
+    def rollout(self, model: TrajectoryModel, task_params: np.ndarray):
+        """Times and positions (T + 1, 3) of the ideal trial."""
+        start = start_position(self.scenario, task_params)
+        duration = self.scenario.duration + self.scenario.simulation.settle
+        times, positions, _ = model.rollout(
+            self._spring_damper, start, duration, self.dt, hold_after=self.scenario.duration
+        )
+        return times, positions
+
+    def execute(self, model: TrajectoryModel, task_params: np.ndarray) -> np.ndarray:
+        _, positions = self.rollout(model, task_params)
+        if self.scenario.start_in_task_params:
+            return np.concatenate([positions[0], positions[-1]])
+        return positions[-1].copy()
+
+
+def evaluate_predictor(
+    predictor: Predictor, queries: np.ndarray, executor: Executor
+) -> tuple[np.ndarray, np.ndarray]:
+    """Execute the predictor's trajectory for each query (T, Np).
+
+    Returns
+    -------
+    errors : array, shape (T,)
+        Final-point error of each query [m].
+    measured : array, shape (T, Np)
+    """
+    measured = np.array([executor.execute(predictor.predict(q), q) for q in queries])
+    errors = np.linalg.norm(measured[:, -3:] - queries[:, -3:], axis=1)
+    return errors, measured

@@ -1,0 +1,5 @@
+"""Drake LeafSystems of tpdrake."""
+
+from tpdrake.systems.ds_gmr import DsGmrParameters, DsGmrSystem
+
+__all__ = ["DsGmrParameters", "DsGmrSystem"]
