@@ -150,7 +150,7 @@ class DrakeExecutor:
         self.reset(model, task_params, start_time)
         trial = self.trial_diagram
         plant = trial.plant
-        n_samples = int(round(self._duration / self._sample_period))
+        n_samples = round(self._duration / self._sample_period)
         times = np.empty(n_samples + 1)
         tips = np.empty((n_samples + 1, 3))
         joints = np.empty((n_samples + 1, plant.num_positions(trial.robot)))

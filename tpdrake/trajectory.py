@@ -292,7 +292,7 @@ class TrajectoryModel:
         times : array, shape (T + 1,)
         positions, velocities : arrays, shape (T + 1, n_dof)
         """
-        n_steps = int(round(duration / dt))
+        n_steps = round(duration / dt)
         times = dt * np.arange(n_steps + 1)
         positions, velocities = spring_damper.rollout(
             self.attractor(attractor_times(times[:-1], hold_after)),

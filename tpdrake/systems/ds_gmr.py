@@ -160,7 +160,7 @@ class DsGmrSystem(LeafSystem):
         context.SetDiscreteState(self._state_index, np.concatenate([position, velocity]))
 
     def _step(self, context: Context, parameters: DsGmrParameters) -> int:
-        return int(round((context.get_time() - parameters.start_time) / self._period))
+        return round((context.get_time() - parameters.start_time) / self._period)
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         parameters = self.GetParameters(context)
