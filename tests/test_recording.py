@@ -1,0 +1,234 @@
+"""Meshcat recordings: a self-contained HTML file that really draws the robot."""
+
+import base64
+import re
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from matplotlib.image import imread
+from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from tpdrake.recording import (
+    draw_growing_trace,
+    draw_paths,
+    draw_targets,
+    finish_recording,
+    is_listening,
+    local_meshcat,
+    save_recording_html,
+)
+from tpdrake.robots import add_obstacles, add_robot, tip_frame
+from tpdrake.scenario import BoxObstacle, PlantConfig
+
+WAM = PlantConfig(
+    model="package://tpdrake/wam4.urdf",
+    tip_frame="wam_tool",
+    kp=[1.0] * 4,
+    kd=[1.0] * 4,
+    start_posture=[0.0, -0.6, 0.0, 2.2],
+    obstacles=[BoxObstacle(center=[0.45, 0.0, 0.45], size=[0.2, 0.1, 0.9])],
+)
+TRACE_SAMPLES = 201  # more than the 100-piece cap of draw_growing_trace
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--enable-unsafe-swiftshader",
+    "--window-size=800,600",
+    "--timeout=10000",
+]
+
+
+def record_wam(path, *, show_robot: bool = True):
+    """Simulate the unactuated WAM for 0.2 s with recording; save the HTML.
+
+    Returns the tip positions (M, 3) of the trace. With ``show_robot=False``
+    the robot's visual geometry is hidden (everything else identical), as
+    the background for the screenshot comparison.
+    """
+    with local_meshcat() as meshcat:
+        builder = DiagramBuilder()
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.001)
+        add_robot(plant, WAM)
+        add_obstacles(plant, WAM)
+        plant.Finalize()
+        visualizer = MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat, MeshcatVisualizerParams()
+        )
+        diagram = builder.Build()
+        simulator = Simulator(diagram)
+        plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+        plant.SetPositions(plant_context, WAM.start_posture)
+        plant.get_actuation_input_port().FixValue(plant_context, np.zeros(4))
+        tool = tip_frame(plant, WAM)
+
+        visualizer.StartRecording()
+        times = np.linspace(0.0, 0.2, TRACE_SAMPLES)
+        tip = []
+        for t in times:
+            simulator.AdvanceTo(t)
+            tip.append(tool.CalcPoseInWorld(plant_context).translation())
+        tip = np.array(tip)
+
+        meshcat.SetCameraPose(camera_in_world=[1.3, -1.5, 1.1], target_in_world=[0.2, 0.0, 0.6])
+        if not show_robot:
+            meshcat.SetProperty("visualizer/wam4", "visible", False)
+        draw_targets(meshcat, [[0.6, 0.3, 0.4], [0.6, -0.3, 0.4]])
+        offset = np.array([0.0, 0.1, 0.0])
+        draw_paths(meshcat, [tip + offset, tip - offset])
+        draw_growing_trace(meshcat, "trial_0", times, tip)
+        written = finish_recording(visualizer, meshcat, path)
+        assert written == path
+        del meshcat, visualizer, diagram, simulator, plant, scene_graph, plant_context, tool
+    return tip
+
+
+def embedded_commands(html: str) -> list[bytes]:
+    """The msgpack-encoded Meshcat commands StaticHtml embeds as data: URLs."""
+    blobs = re.findall(r'fetch\("data:application/octet-binary;base64,([^"]*)"\)', html)
+    return [base64.b64decode(blob) for blob in blobs]
+
+
+@pytest.fixture(scope="module")
+def recordings(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("recording")
+    with_robot, without_robot = folder / "wam.html", folder / "no_robot.html"
+    tip = record_wam(with_robot)
+    record_wam(without_robot, show_robot=False)
+    return with_robot, without_robot, tip
+
+
+def test_recording_is_one_self_contained_html_file(recordings):
+    path, _, _ = recordings
+    html = path.read_text(encoding="utf-8")
+    assert html.lstrip().lower().startswith("<!doctype html") or html.lstrip().startswith("<html")
+    assert html.rstrip().endswith("</html>")
+    assert not re.search(r"<script[^>]*\ssrc\s*=", html, re.IGNORECASE)
+    assert not re.search(r"<link[^>]*\shref\s*=\s*[\"']https?://", html, re.IGNORECASE)
+    # Atomic write: no temporary file left beside it; readable permissions.
+    assert sorted(p.name for p in path.parent.iterdir()) == ["no_robot.html", "wam.html"]
+    assert path.stat().st_mode & 0o044
+
+
+def test_recording_holds_the_animation_and_the_extras(recordings):
+    path, _, _ = recordings
+    commands = embedded_commands(path.read_text(encoding="utf-8"))
+    animations = [c for c in commands if b"set_animation" in c]
+    assert len(animations) == 1
+    animation = animations[0]
+    # The robot's links move in the recording.
+    for link in ("wam_link_1", "wam_link_4"):
+        assert f"/drake/visualizer/wam4/{link}".encode() in animation
+    # The growing trace: at most 100 pieces, each with "visible" keyframes.
+    pieces = set(re.findall(rb"/drake/traces/trial_0/(\d{3})", animation))
+    assert len(pieces) == 100
+    assert animation.count(b"visible") == 100
+    objects = b"".join(c for c in commands if b"set_object" in c)
+    for extra in (b"/drake/targets/0", b"/drake/targets/1", b"/drake/demonstrations/1"):
+        assert extra in objects
+    assert b"/drake/visualizer/obstacle_0" in objects
+
+
+def test_trace_validates_its_input():
+    with local_meshcat() as meshcat:
+        with pytest.raises(ValueError, match="shape"):
+            draw_growing_trace(meshcat, "bad", np.zeros(3), np.zeros((4, 3)))
+        with pytest.raises(ValueError, match="non-decreasing"):
+            draw_growing_trace(meshcat, "bad", [0.0, 1.0, 0.5], np.zeros((3, 3)))
+        with pytest.raises(ValueError, match=r"\(N, 3\)"):
+            draw_targets(meshcat, np.zeros((2, 2)))
+        del meshcat
+
+
+def screenshot(html_path, png_path, profile_dir) -> subprocess.Popen:
+    command = [
+        shutil.which("chromium"),
+        *CHROMIUM_FLAGS,
+        f"--user-data-dir={profile_dir}",
+        f"--screenshot={png_path}",
+        html_path.resolve().as_uri(),
+    ]
+    return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+@pytest.mark.skipif(shutil.which("chromium") is None, reason="chromium is not installed")
+@pytest.mark.skipif(sys.platform != "linux", reason="headless chromium check runs on Linux")
+def test_headless_chromium_draws_the_robot(recordings, tmp_path):
+    with_robot, without_robot, _ = recordings
+    jobs = {}
+    for html in (with_robot, without_robot):
+        png = tmp_path / f"{html.stem}.png"
+        jobs[png] = screenshot(html, png, tmp_path / f"profile_{html.stem}")
+    for png, job in jobs.items():
+        try:
+            job.wait(timeout=90)
+        except subprocess.TimeoutExpired:
+            job.kill()
+            job.wait()
+            pytest.fail(f"chromium did not write {png.name} within 90 s")
+        assert png.is_file(), f"chromium exited with {job.returncode} and wrote no {png.name}"
+    image = imread(tmp_path / "wam.png")[..., :3]
+    background = imread(tmp_path / "no_robot.png")[..., :3]
+    assert image.shape == background.shape == (600, 800, 3)
+
+    # Pixels that change when only the robot's visual geometry is hidden.
+    robot = np.abs(image - background).max(axis=2) > 0.1
+    count = int(robot.sum())
+    assert count > 3000, f"only {count} pixels show the robot"
+    rows, cols = np.nonzero(robot)
+    # The camera looks at the arm: it is drawn in the middle of the image.
+    assert 150 < rows.mean() < 450 and 200 < cols.mean() < 600
+    # Both the light links and the dark joints are drawn.
+    brightness = image[robot].mean(axis=1)
+    assert (brightness > 0.75).sum() > 500
+    assert (brightness < 0.3).sum() > 200
+
+
+def _open_and_close_meshcat() -> int:
+    with local_meshcat() as meshcat:
+        port = meshcat.port()
+        assert is_listening(port)
+        assert meshcat.web_url().startswith("http://localhost:")
+    return port
+
+
+def test_server_is_closed_after_the_block():
+    with local_meshcat() as meshcat:
+        port = meshcat.port()
+        assert is_listening(port)
+        del meshcat
+    assert not is_listening(port)
+    # Used inside a function: the names die on return, so does the server.
+    assert not is_listening(_open_and_close_meshcat())
+
+
+def test_server_listens_on_localhost_only():
+    with local_meshcat() as meshcat:
+        port = meshcat.port()
+        with open("/proc/net/tcp") as table:
+            listening = [
+                line.split()[1] for line in table.read().splitlines()[1:] if line.split()[3] == "0A"
+            ]
+        local_addresses = {entry for entry in listening if int(entry.split(":")[1], 16) == port}
+        assert local_addresses == {f"0100007F:{port:04X}"}
+        del meshcat
+
+
+def test_save_recording_html_creates_folders(tmp_path):
+    with local_meshcat() as meshcat:
+        draw_targets(meshcat, [[0.0, 0.0, 0.0]])
+        path = save_recording_html(meshcat, tmp_path / "deep" / "scene.html")
+        del meshcat
+    assert path.read_text(encoding="utf-8").rstrip().endswith("</html>")
+    assert [p.name for p in path.parent.iterdir()] == ["scene.html"]

@@ -1,0 +1,273 @@
+"""Meshcat scene extras and recordings saved as self-contained HTML.
+
+Only Drake's own :class:`~pydrake.geometry.Meshcat` is used (never the
+separate ``meshcat`` PyPI client). The server listens on localhost only, on a
+port the operating system picks.
+
+Recording workflow::
+
+    with local_meshcat() as meshcat:
+        builder = DiagramBuilder()
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.001)
+        ...  # robots.add_robot, robots.add_obstacles, controllers
+        plant.Finalize()
+        visualizer = MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat, MeshcatVisualizerParams()
+        )
+        diagram = builder.Build()
+        simulator = Simulator(diagram)
+        visualizer.StartRecording()          # before simulating
+        simulator.AdvanceTo(duration)
+        draw_targets(meshcat, targets)       # scene extras, before finishing
+        draw_paths(meshcat, demonstrated_tip_paths)
+        draw_growing_trace(meshcat, "trial_0", times, tip_positions)
+        finish_recording(visualizer, meshcat, "out/recording.html")
+
+The obstacles need no extra drawing: :func:`tpdrake.robots.add_obstacles`
+registers them as visual geometry, which the ``MeshcatVisualizer`` shows
+(illustration role) and records like the robot.
+
+Extras live under their own top-level paths (``/targets``,
+``/demonstrations``, ``/traces``), apart from the visualizer's
+``/visualizer``, so redrawing one kind replaces only that kind.
+"""
+
+import gc
+import itertools
+import os
+import socket
+import tempfile
+import weakref
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import Meshcat, MeshcatParams, MeshcatVisualizer, Rgba, Sphere
+from pydrake.math import RigidTransform
+
+TARGET_RGBA = Rgba(0.1, 0.65, 0.2, 1.0)
+"""Targets: green spheres."""
+DEMONSTRATION_RGBA = Rgba(0.45, 0.45, 0.45, 1.0)
+"""Demonstrated tip paths: grey lines."""
+TRACE_RGBA = Rgba(0.85, 0.1, 0.1, 1.0)
+"""Reproduced tip traces: red lines."""
+
+ColorLike = Rgba | Sequence[float]
+
+
+def _rgba(color: ColorLike) -> Rgba:
+    """An :class:`Rgba` from an ``Rgba`` or an (r, g, b[, a]) sequence in [0, 1]."""
+    if isinstance(color, Rgba):
+        return color
+    values = [float(c) for c in color]
+    if len(values) not in (3, 4):
+        raise ValueError(f"a colour needs 3 or 4 components in [0, 1], got {values}")
+    return Rgba(*values)
+
+
+def _points(points, name: str) -> np.ndarray:
+    array = np.asarray(points, dtype=float)
+    if array.ndim != 2 or array.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (N, 3), got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} contains NaN or infinite values")
+    return array
+
+
+def is_listening(port: int, host: str = "127.0.0.1") -> bool:
+    """True if something accepts TCP connections on ``host:port``."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.settimeout(1.0)
+        return probe.connect_ex((host, port)) == 0
+
+
+@contextmanager
+def local_meshcat(port: int = 0) -> Iterator[Meshcat]:
+    """A Drake Meshcat server bound to localhost only, closed when unused.
+
+    Parameters
+    ----------
+    port : int
+        TCP port; 0 (default) lets the operating system pick a free one,
+        so parallel tests and scripts never collide. Read it back with
+        ``meshcat.port()``.
+
+    Notes
+    -----
+    Drake's Meshcat has no close method: its server thread stops in the C++
+    destructor, when the last reference is gone. On exit this context
+    manager clears the scene, drops its own reference and runs the garbage
+    collector. References held elsewhere keep the server alive until they
+    go too: the ``as`` name and any diagram holding a ``MeshcatVisualizer``
+    on it. Use it inside a function (the names die on return) or ``del``
+    them before leaving the block.
+    """
+    meshcat = Meshcat(MeshcatParams(host="localhost", port=port))
+    alive = weakref.ref(meshcat)
+    try:
+        yield meshcat
+    finally:
+        meshcat.Delete()
+        meshcat.DeleteAddedControls()
+        del meshcat
+        if alive() is not None:
+            gc.collect()
+
+
+def draw_targets(
+    meshcat: Meshcat,
+    points,
+    radius: float = 0.015,
+    rgba: ColorLike = TARGET_RGBA,
+    prefix: str = "targets",
+) -> None:
+    """Draw one sphere per target point, replacing earlier ones under ``prefix``.
+
+    Parameters
+    ----------
+    points : array, shape (N, 3)
+        Target positions in the world frame [m].
+    radius : float
+        Sphere radius [m].
+    """
+    points = _points(points, "points")
+    root = prefix
+    meshcat.Delete(root)
+    color = _rgba(rgba)
+    for i, p_WT in enumerate(points):
+        path = f"{root}/{i}"
+        meshcat.SetObject(path, Sphere(radius), color)
+        meshcat.SetTransform(path, RigidTransform(p_WT))
+
+
+def draw_paths(
+    meshcat: Meshcat,
+    paths,
+    rgba: ColorLike = DEMONSTRATION_RGBA,
+    prefix: str = "demonstrations",
+    line_width: float = 2.0,
+) -> None:
+    """Draw each path as a polyline, replacing earlier ones under ``prefix``.
+
+    Parameters
+    ----------
+    paths : list of array, shape (M, 3)
+        Tip paths in the world frame [m] (e.g. the demonstrations), one line
+        each; the lengths M may differ.
+    line_width : float
+        Width in pixels (WebGL may draw 1 regardless).
+    """
+    root = prefix
+    meshcat.Delete(root)
+    color = _rgba(rgba)
+    for i, path in enumerate(paths):
+        vertices = _points(path, f"paths[{i}]")
+        meshcat.SetLine(f"{root}/{i}", vertices.T, line_width, color)
+
+
+def draw_growing_trace(
+    meshcat: Meshcat,
+    path_name: str,
+    times,
+    points,
+    rgba: ColorLike = TRACE_RGBA,
+    prefix: str = "traces",
+    line_width: float = 3.0,
+    max_segments: int = 100,
+) -> None:
+    """A tip trace that grows during playback of the recording.
+
+    The polyline is cut into at most ``max_segments`` consecutive pieces
+    (every sample kept; pieces share their end points). Piece ``k`` is
+    hidden at frame 0 of the recording and shown at the time of its last
+    sample, as ``visible`` keyframes in ``meshcat.get_mutable_recording()``
+    (frames at the recording's frame rate). The live view shows the whole
+    trace.
+
+    Call it after ``StartRecording()`` (so the recording has the
+    visualizer's frame rate) and before ``PublishRecording()`` /
+    :func:`finish_recording`; calling it again with the same ``path_name``
+    replaces the trace.
+
+    Parameters
+    ----------
+    path_name : str
+        Name of this trace under ``/prefix``.
+    times : array, shape (M,)
+        Simulation time of each sample [s], non-decreasing, >= the
+        recording's start time.
+    points : array, shape (M, 3)
+        Tip positions in the world frame [m], M >= 2.
+    max_segments : int
+        Upper bound on the number of pieces (scene objects).
+    """
+    points = _points(points, "points")
+    times = np.asarray(times, dtype=float)
+    if times.shape != (len(points),):
+        raise ValueError(f"times must have shape ({len(points)},), got {times.shape}")
+    if len(points) < 2:
+        raise ValueError("a trace needs at least 2 points")
+    if np.any(np.diff(times) < 0):
+        raise ValueError("times must be non-decreasing")
+    if max_segments < 1:
+        raise ValueError("max_segments must be >= 1")
+    root = f"{prefix}/{path_name}"
+    meshcat.Delete(root)
+    color = _rgba(rgba)
+    n_pieces = min(max_segments, len(points) - 1)
+    bounds = np.unique(np.linspace(0, len(points) - 1, n_pieces + 1).round().astype(int))
+    recording = meshcat.get_mutable_recording()
+    for k, (first, last) in enumerate(itertools.pairwise(bounds)):
+        piece = f"{root}/{k:03d}"
+        meshcat.SetLine(piece, points[first : last + 1].T, line_width, color)
+        recording.SetProperty(recording.frame(recording.start_time()), piece, "visible", False)
+        recording.SetProperty(recording.frame(times[last]), piece, "visible", True)
+
+
+def _current_umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def save_recording_html(meshcat: Meshcat, path: str | os.PathLike) -> Path:
+    """Write ``meshcat.StaticHtml()`` to ``path`` atomically and return the path.
+
+    The file is one self-contained HTML page (scene, published recording and
+    the viewer's JavaScript inlined; no server or network needed). It is
+    written to a temporary file in the same folder and renamed over
+    ``path``, so readers never see a partial file. Missing parent folders
+    are created.
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    html = meshcat.StaticHtml()
+    handle, temporary = tempfile.mkstemp(
+        dir=target.parent, prefix=f".{target.name}.", suffix=".tmp"
+    )
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8") as stream:
+            stream.write(html)
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.chmod(temporary, 0o666 & ~_current_umask())
+        os.replace(temporary, target)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+    return target
+
+
+def finish_recording(
+    visualizer: MeshcatVisualizer, meshcat: Meshcat, path: str | os.PathLike
+) -> Path:
+    """Stop and publish the visualizer's recording, then save it as HTML.
+
+    ``visualizer.StopRecording()``, ``visualizer.PublishRecording()`` (the
+    animation, with any trace keyframes added so far, is sent to the scene)
+    and :func:`save_recording_html`. Returns the written path.
+    """
+    visualizer.StopRecording()
+    visualizer.PublishRecording()
+    return save_recording_html(meshcat, path)
