@@ -217,19 +217,33 @@ def _log_det_cholesky(cholesky: np.ndarray) -> np.ndarray:
     return 2.0 * np.sum(np.log(diagonal), axis=-1)
 
 
+def _residuals(data_t: np.ndarray, means: np.ndarray) -> np.ndarray:
+    """Residuals of every datapoint about every component mean, per frame.
+
+    Parameters
+    ----------
+    data_t : array, shape (P, D, M)
+        ``data_t[j, :, n]`` is datapoint ``n`` seen in frame (demonstration) ``j``
+        (features first, so that the ``M`` datapoints are contiguous).
+    means : array, shape (P, K, D)
+
+    Returns
+    -------
+    residuals : array, shape (P, K, D, M)
+        ``data_t[j, :, n] - means[j, i]`` at ``[j, i, :, n]``.
+    """
+    return data_t[:, None, :, :] - means[:, :, :, None]
+
+
 def _estimate_log_gaussian_prob(
-    data: np.ndarray,
-    means: np.ndarray,
-    precisions_cholesky: np.ndarray,
-    log_det: np.ndarray,
+    residuals: np.ndarray, precisions_cholesky: np.ndarray, log_det: np.ndarray
 ) -> np.ndarray:
     """Log Gaussian densities of every datapoint under every component, per frame.
 
     Parameters
     ----------
-    data : array, shape (P, M, D)
-        ``data[j, n]`` is datapoint ``n`` seen in frame (demonstration) ``j``.
-    means : array, shape (P, K, D)
+    residuals : array, shape (P, K, D, M)
+        ``x - mu`` (see :func:`_residuals`).
     precisions_cholesky : array, shape (P, K, D, D)
         ``U = L^{-T}`` per frame and component.
     log_det : array, shape (P, K)
@@ -240,17 +254,15 @@ def _estimate_log_gaussian_prob(
     log_prob : array, shape (P, K, M)
         ``log N(data[j, n] | means[j, i], Sigma[j, i])`` at ``[j, i, n]``.
     """
-    n_features = data.shape[-1]
-    diff = data[:, None, :, :] - means[:, :, None, :]
-    y = np.matmul(diff, precisions_cholesky)
-    mahalanobis = np.einsum("pkmd,pkmd->pkm", y, y)
+    n_features = residuals.shape[2]
+    whitened = np.matmul(np.swapaxes(precisions_cholesky, -1, -2), residuals)  # U^T (x - mu)
+    mahalanobis = np.einsum("pkdm,pkdm->pkm", whitened, whitened)
     return -0.5 * (n_features * _LOG_2PI + log_det[:, :, None] + mahalanobis)
 
 
 def _estimate_weighted_log_prob(
-    data: np.ndarray,
+    residuals: np.ndarray,
     log_priors: np.ndarray,
-    means: np.ndarray,
     precisions_cholesky: np.ndarray,
     log_det: np.ndarray,
 ) -> np.ndarray:
@@ -258,24 +270,22 @@ def _estimate_weighted_log_prob(
 
     Parameters
     ----------
-    data : array, shape (P, M, D)
+    residuals : array, shape (P, K, D, M)
     log_priors : array, shape (K,)
-    means : array, shape (P, K, D)
     precisions_cholesky : array, shape (P, K, D, D)
     log_det : array, shape (P, K)
 
     Returns
     -------
-    weighted_log_prob : array, shape (M, K)
+    weighted_log_prob : array, shape (K, M)
     """
-    log_prob = _estimate_log_gaussian_prob(data, means, precisions_cholesky, log_det)
-    return log_prob.sum(axis=0).T + log_priors
+    log_prob = _estimate_log_gaussian_prob(residuals, precisions_cholesky, log_det)
+    return log_prob.sum(axis=0) + log_priors[:, None]
 
 
 def _e_step(
-    data: np.ndarray,
+    residuals: np.ndarray,
     log_priors: np.ndarray,
-    means: np.ndarray,
     precisions_cholesky: np.ndarray,
     log_det: np.ndarray,
 ) -> tuple[float, np.ndarray]:
@@ -283,9 +293,9 @@ def _e_step(
 
     Parameters
     ----------
-    data : array, shape (P, M, D)
+    residuals : array, shape (P, K, D, M)
+        Datapoints minus the current means.
     log_priors : array, shape (K,)
-    means : array, shape (P, K, D)
     precisions_cholesky : array, shape (P, K, D, D)
     log_det : array, shape (P, K)
 
@@ -293,29 +303,34 @@ def _e_step(
     -------
     mean_log_likelihood : float
         ``(1/M) sum_n log sum_i pi_i prod_j N(xi_n^j | mu_i^j, Sigma_i^j)``.
-    responsibilities : array, shape (M, K)
-        ``gamma_{n,i}``; every row sums to 1.
+    responsibilities : array, shape (K, M)
+        ``gamma_{n,i}`` at ``[i, n]``; every column sums to 1.
     """
-    weighted = _estimate_weighted_log_prob(data, log_priors, means, precisions_cholesky, log_det)
-    log_norm = _logsumexp(weighted, axis=1)
+    weighted = _estimate_weighted_log_prob(residuals, log_priors, precisions_cholesky, log_det)
+    log_norm = _logsumexp(weighted, axis=0)
     mean_log_likelihood = float(np.mean(log_norm))
     if not np.isfinite(mean_log_likelihood):
         raise ValueError(
             "the log-likelihood is not finite (datapoints far outside every component): "
             f"{_DEGENERATE_ADVICE}"
         )
-    return mean_log_likelihood, np.exp(weighted - log_norm[:, None])
+    weighted -= log_norm
+    return mean_log_likelihood, np.exp(weighted, out=weighted)
 
 
 def _m_step(
-    data: np.ndarray, responsibilities: np.ndarray, reg_covar: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    data_t: np.ndarray, responsibilities: np.ndarray, reg_covar: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """M-step (Eq. 8-10): priors, per-frame means and covariances from responsibilities.
+
+    Covariances are accumulated from the residuals about the new means (two
+    passes, no subtraction of second moments); the residuals are returned for
+    the next E-step.
 
     Parameters
     ----------
-    data : array, shape (P, M, D)
-    responsibilities : array, shape (M, K)
+    data_t : array, shape (P, D, M)
+    responsibilities : array, shape (K, M)
     reg_covar : float
         Added to the diagonal of every covariance.
 
@@ -325,18 +340,19 @@ def _m_step(
     means : array, shape (P, K, D)
     covariances : array, shape (P, K, D, D)
         Symmetric; positive-definite is checked by the caller's Cholesky.
+    residuals : array, shape (P, K, D, M)
+        ``data - means`` (see :func:`_residuals`).
     """
-    n_features = data.shape[-1]
-    nk = responsibilities.sum(axis=0) + _NK_FLOOR
-    resp_t = responsibilities.T
-    means = np.matmul(resp_t, data) / nk[:, None]
-    diff = data[:, None, :, :] - means[:, :, None, :]
-    weighted_diff = diff * resp_t[None, :, :, None]
-    covariances = np.matmul(np.swapaxes(weighted_diff, -1, -2), diff)
+    n_features = data_t.shape[1]
+    nk = responsibilities.sum(axis=1) + _NK_FLOOR
+    means = np.swapaxes(np.matmul(data_t, responsibilities.T), -1, -2) / nk[:, None]
+    residuals = _residuals(data_t, means)
+    weighted = residuals * responsibilities[None, :, None, :]
+    covariances = np.matmul(weighted, np.swapaxes(residuals, -1, -2))
     covariances /= nk[None, :, None, None]
     covariances = 0.5 * (covariances + np.swapaxes(covariances, -1, -2))
     covariances[..., np.arange(n_features), np.arange(n_features)] += reg_covar
-    return nk / nk.sum(), means, covariances
+    return nk / nk.sum(), means, covariances, residuals
 
 
 class _Factors(NamedTuple):
@@ -412,18 +428,22 @@ def _run_em(
         parameters, ``log_likelihood[k]`` the one after ``k`` M-steps; the
         returned parameters are those of ``log_likelihood[-1]``.
     """
+    data_t = np.ascontiguousarray(np.swapaxes(data, -1, -2))
     factors = _factorise_for_fit(covariances, "at the initial parameters")
     log_likelihood, responsibilities = _e_step(
-        data, _log_priors(priors), means, factors.precisions_cholesky, factors.log_det
+        _residuals(data_t, means),
+        _log_priors(priors),
+        factors.precisions_cholesky,
+        factors.log_det,
     )
     history = [log_likelihood]
     converged = False
     n_iter = 0
     for n_iter in range(1, max_iter + 1):
-        priors, means, covariances = _m_step(data, responsibilities, reg_covar)
+        priors, means, covariances, residuals = _m_step(data_t, responsibilities, reg_covar)
         factors = _factorise_for_fit(covariances, f"at EM iteration {n_iter}")
         log_likelihood, responsibilities = _e_step(
-            data, _log_priors(priors), means, factors.precisions_cholesky, factors.log_det
+            residuals, _log_priors(priors), factors.precisions_cholesky, factors.log_det
         )
         history.append(log_likelihood)
         if tol > 0 and history[-1] - history[-2] < tol:
@@ -443,9 +463,9 @@ def _warn_if_not_converged(result: _EMResult, max_iter: int, tol: float, name: s
 
 
 def _hard_responsibilities(labels: np.ndarray, n_components: int) -> np.ndarray:
-    """One-hot responsibilities, shape (N, K), from labels, shape (N,)."""
-    responsibilities = np.zeros((labels.size, n_components))
-    responsibilities[np.arange(labels.size), labels] = 1.0
+    """One-hot responsibilities, shape (K, N), from labels, shape (N,)."""
+    responsibilities = np.zeros((n_components, labels.size))
+    responsibilities[labels, np.arange(labels.size)] = 1.0
     return responsibilities
 
 
@@ -647,13 +667,10 @@ class GaussianMixture:
             Responsibilities are ``exp(log_densities - log_pdf(X)[:, None])``.
         """
         X = self._check_points(X, self.n_features)
+        residuals = _residuals(np.ascontiguousarray(X.T)[None], self.means[None])
         return _estimate_weighted_log_prob(
-            X[None],
-            self._log_priors,
-            self.means[None],
-            self._precisions_cholesky[None],
-            self._log_det[None],
-        )
+            residuals, self._log_priors, self._precisions_cholesky[None], self._log_det[None]
+        ).T
 
     def log_pdf(self, X: Any) -> np.ndarray:
         """Log density of the mixture.
@@ -1014,6 +1031,7 @@ def fit_gmm(
         raise ValueError(f"n_init must be an integer >= 1, got {n_init!r}")
     _check_fit_parameters(max_iter, tol, reg_covar)
     data = X[None]
+    data_t = np.ascontiguousarray(X.T)[None]
 
     if init is not None:
         if not isinstance(init, GaussianMixture):
@@ -1030,7 +1048,7 @@ def fit_gmm(
         for _ in range(int(n_init)):
             labels = _kmeans_labels(X, n_components, generator)
             responsibilities = _hard_responsibilities(labels, n_components)
-            starts.append(_m_step(data, responsibilities, reg_covar))
+            starts.append(_m_step(data_t, responsibilities, reg_covar)[:3])
 
     best: _EMResult | None = None
     for priors, means, covariances in starts:
@@ -1073,7 +1091,9 @@ def _time_based_initialisation(
     """
     n_samples = data.shape[1]
     labels = (np.arange(n_samples) * n_components) // n_samples
-    _, means, covariances = _m_step(data, _hard_responsibilities(labels, n_components), reg_covar)
+    data_t = np.ascontiguousarray(np.swapaxes(data, -1, -2))
+    responsibilities = _hard_responsibilities(labels, n_components)
+    _, means, covariances, _ = _m_step(data_t, responsibilities, reg_covar)
     return np.full(n_components, 1.0 / n_components), means, covariances
 
 
