@@ -9,11 +9,12 @@ The WAM generator needs Drake's planners and lives in :mod:`tpdrake.planning`.
 """
 
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from tpdrake.atomic import atomic_path
 
 REQUIRED_ARRAYS = ("t", "positions", "task_params")
 
@@ -163,18 +164,9 @@ class Demonstrations:
 
 
 def save_npz_atomic(path: str | os.PathLike, **arrays: np.ndarray) -> None:
-    """Write arrays to an .npz: a temporary file in the same folder, then a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as stream:
-            np.savez(stream, **arrays)
-        os.replace(tmp_name, path)
-    except BaseException:
-        if os.path.exists(tmp_name):
-            os.unlink(tmp_name)
-        raise
+    """Write arrays to an .npz atomically (temporary file beside it, then a rename)."""
+    with atomic_path(path) as temporary, open(temporary, "wb") as stream:
+        np.savez(stream, **arrays)
 
 
 def minimum_jerk(s: np.ndarray) -> np.ndarray:

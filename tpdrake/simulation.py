@@ -113,6 +113,8 @@ class DrakeExecutor:
         self._lower = plant.GetPositionLowerLimits()
         self._upper = plant.GetPositionUpperLimits()
         self._obstacle_ids = _obstacle_geometry_ids(trial)
+        self.last_result: TrialResult | None = None
+        """The result of the latest trial (diagnostics of exploration trials)."""
 
     @property
     def duration(self) -> float:
@@ -187,7 +189,8 @@ class DrakeExecutor:
             peak_joint_speed=peak_speed,
             max_tracking_error=tracking,
         )
-        return TrialResult(measured, diagnostics, times, tips, joints)
+        self.last_result = TrialResult(measured, diagnostics, times, tips, joints)
+        return self.last_result
 
     def tip_path(self, joint_positions: np.ndarray) -> np.ndarray:
         """Tip positions (S, 3) of a joint-space path (S, n_dof), by forward kinematics."""

@@ -1,0 +1,495 @@
+"""The paper's campaign (section III): runs of the three steps, errors per step, plots.
+
+For each of R runs, with its own seed derived from the campaign seed:
+demonstrations (generated, or the user's), the three steps with exploration
+trials executed in Drake, then T test queries sampled from the demonstrated
+task parameters, each reproduced in Drake with the predictor of step 1, 2
+and 3. A run's error for a step is the mean final-point error over its T
+queries.
+
+A campaign writes each finished run to ``DIR/runs/`` as it completes
+(atomically), so an interrupted campaign resumes where it stopped; runs are
+independent, so ``--jobs J`` worker processes (or a Dask cluster) give
+bit-for-bit the same numbers as one process.
+"""
+
+import hashlib
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+
+from tpdrake.atomic import atomic_path, write_text_atomic
+from tpdrake.demonstrations import Demonstrations, generate_reaching, save_npz_atomic
+from tpdrake.learner import learn
+from tpdrake.scenario import Scenario
+from tpdrake.task_model import TaskModel
+
+STEPS = ("demonstrations", "exploration", "task_model")
+"""Names of the three steps, in order, as used in results.json."""
+
+RESULTS_FORMAT_VERSION = 1
+
+
+class CampaignError(ValueError):
+    """A campaign that cannot run as asked (the message says what to change)."""
+
+
+def make_demonstrations(
+    scenario: Scenario, rng: np.random.Generator, count: int | None = None
+) -> Demonstrations:
+    """Generate the scenario's demonstrations (reaching: minimum jerk; wam: planned)."""
+    config = scenario.demonstrations
+    count = config.count if count is None else count
+    if count < 2:
+        raise CampaignError(f"need at least 2 demonstrations, asked for {count}")
+    if config.generator == "reaching":
+        reaching = config.reaching
+        return generate_reaching(
+            count,
+            config.n_samples,
+            config.dt,
+            reaching.start_low,
+            reaching.start_high,
+            reaching.end_low,
+            reaching.end_high,
+            reaching.lift_gain,
+            rng,
+        )
+    from tpdrake.planning import generate_wam_demonstrations
+
+    return generate_wam_demonstrations(scenario, count, rng)
+
+
+# One executor per worker process and scenario: diagrams are built where they
+# run, never pickled.
+_EXECUTORS: dict[str, object] = {}
+
+
+def _executor_for(scenario: Scenario):
+    from tpdrake.simulation import DrakeExecutor
+
+    key = repr(scenario)
+    if key not in _EXECUTORS:
+        _EXECUTORS.clear()
+        _EXECUTORS[key] = DrakeExecutor(scenario)
+    return _EXECUTORS[key]
+
+
+def run_seeds(seed: int, run_index: int) -> list[np.random.SeedSequence]:
+    """Independent seed streams of one run: demonstrations, learning, tests, recording."""
+    return np.random.SeedSequence([seed, run_index]).spawn(4)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """What one run needs; picklable (no Drake objects)."""
+
+    scenario: Scenario
+    run_index: int
+    seed: int
+    trials: int
+    tests: int
+    demos: Demonstrations | None = None
+    recorded: int = 3
+
+
+def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) -> dict:
+    """Run the whole procedure once; a JSON-friendly record plus the step-3 model.
+
+    Returns
+    -------
+    dict
+        ``record`` (errors per step and query, diagnostics), ``model``
+        (the step-3 :class:`TaskModel`), ``demos`` and ``recording_queries``.
+    """
+    scenario = spec.scenario
+    demo_seed, learn_seed, test_seed, record_seed = run_seeds(spec.seed, spec.run_index)
+    demos = spec.demos
+    if demos is None:
+        demos = make_demonstrations(scenario, np.random.default_rng(demo_seed))
+    executor = _executor_for(scenario)
+    started = time.perf_counter()
+    exploration_contacts = 0
+
+    def trial_done(index, trial):
+        nonlocal exploration_contacts
+        exploration_contacts += int(executor.last_result.diagnostics.obstacle_contact)
+        if on_trial is not None:
+            on_trial(index)
+
+    result = learn(
+        demos,
+        scenario,
+        executor,
+        np.random.default_rng(learn_seed),
+        n_trials=spec.trials,
+        on_trial=trial_done,
+    )
+    queries = result.query_mixture.sample(spec.tests, np.random.default_rng(test_seed))
+    errors: dict[str, list[float]] = {}
+    contacts: dict[str, int] = {}
+    min_distance: dict[str, float | None] = {}
+    for step, name in enumerate(STEPS, start=1):
+        predictor = result.predictor(step)
+        step_errors = []
+        step_contacts = 0
+        step_distance = math.inf
+        for query in queries:
+            trial = executor.run(predictor.predict(query), query)
+            step_errors.append(float(np.linalg.norm(trial.measured[-3:] - query[-3:])))
+            step_contacts += int(trial.diagnostics.obstacle_contact)
+            step_distance = min(step_distance, trial.diagnostics.min_obstacle_distance)
+        errors[name] = step_errors
+        contacts[name] = step_contacts
+        min_distance[name] = None if math.isinf(step_distance) else step_distance
+    record = {
+        "run": spec.run_index,
+        "seed": spec.seed,
+        "errors_m": errors,
+        "mean_error_m": {name: float(np.mean(values)) for name, values in errors.items()},
+        "test_contacts": contacts,
+        "test_min_obstacle_distance_m": min_distance,
+        "exploration_trial_errors_m": [trial.error for trial in result.trials],
+        "exploration_contacts": exploration_contacts,
+        "queries": queries.tolist(),
+        "n_demos": demos.n_demos,
+        "tensor_gmm_iterations": int(result.encoded.fit.n_iter),
+        "wall_time_s": time.perf_counter() - started,
+    }
+    recording_queries = result.query_mixture.sample(
+        spec.recorded, np.random.default_rng(record_seed)
+    )
+    return {
+        "record": record,
+        "model": result.step3,
+        "demos": demos,
+        "recording_queries": recording_queries,
+    }
+
+
+def _fingerprint(scenario: Scenario, runs: int, trials: int, tests: int, seed: int, demos):
+    digest = None
+    if demos is not None:
+        hasher = hashlib.sha256()
+        for array in (demos.t, demos.positions, demos.task_params):
+            hasher.update(np.ascontiguousarray(array).tobytes())
+        digest = hasher.hexdigest()
+    return {
+        "format_version": RESULTS_FORMAT_VERSION,
+        "scenario": asdict(scenario),
+        "runs": runs,
+        "trials": trials,
+        "tests": tests,
+        "seed": seed,
+        "demos_sha256": digest,
+    }
+
+
+def write_json_atomic(path: Path, data) -> None:
+    """Write JSON to ``path`` atomically."""
+    write_text_atomic(path, json.dumps(data, indent=1) + "\n")
+
+
+class Progress:
+    """A one-line progress bar on stderr, silent when stderr is not a terminal."""
+
+    def __init__(self, total_runs: int, trials: int, enabled: bool | None = None):
+        self.total_runs = total_runs
+        self.trials = trials
+        self.done_runs = 0
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+
+    def show(self, trial: int | None = None) -> None:
+        if not self.enabled:
+            return
+        width = 30
+        filled = int(width * self.done_runs / max(self.total_runs, 1))
+        bar = "#" * filled + "-" * (width - filled)
+        extra = f" trial {trial + 1}/{self.trials}" if trial is not None else ""
+        sys.stderr.write(f"\r[{bar}] run {self.done_runs}/{self.total_runs}{extra}   ")
+        sys.stderr.flush()
+
+    def run_done(self) -> None:
+        self.done_runs += 1
+        self.show()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+def _run_path(out_dir: Path, index: int) -> Path:
+    return out_dir / "runs" / f"run_{index:03d}.json"
+
+
+def _model_path(out_dir: Path, index: int) -> Path:
+    return out_dir / "runs" / f"run_{index:03d}_model.npz"
+
+
+def _iter_local(specs: list[RunSpec], jobs: int, progress: Progress) -> Iterable[dict]:
+    if jobs <= 1:
+        for spec in specs:
+            yield execute_run(spec, on_trial=progress.show)
+        return
+    context = get_context("spawn")
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+        futures = [pool.submit(execute_run, spec) for spec in specs]
+        for future in as_completed(futures):
+            yield future.result()
+
+
+def _iter_dask(specs: list[RunSpec], scheduler: str) -> Iterable[dict]:
+    try:
+        from distributed import Client
+        from distributed import as_completed as dask_completed
+    except ImportError:
+        raise CampaignError(
+            "--scheduler needs the Dask `distributed` package: pip install 'tpdrake[dask]'"
+        ) from None
+    try:
+        client = Client(scheduler, timeout="10s")
+    except (OSError, TimeoutError) as error:
+        raise CampaignError(f"cannot reach the Dask scheduler at {scheduler}: {error}") from None
+    with client:
+        futures = client.map(execute_run, specs, pure=False)
+        for future in dask_completed(futures):
+            yield future.result()
+
+
+def run_campaign(
+    scenario: Scenario,
+    out_dir: str | os.PathLike,
+    *,
+    runs: int,
+    trials: int,
+    tests: int,
+    seed: int,
+    jobs: int = 1,
+    demos: Demonstrations | None = None,
+    scheduler: str | None = None,
+    progress: bool | None = None,
+    record: bool = True,
+) -> dict:
+    """Run (or resume) a campaign into ``out_dir`` and write its results.
+
+    Writes ``runs/run_NNN.json`` per finished run, then ``results.json``,
+    ``errors.png``, ``paths.png`` and ``recording.html``. Re-running with
+    the same arguments skips finished runs; other arguments on a folder
+    holding a campaign are refused.
+
+    Returns
+    -------
+    dict
+        The content of ``results.json``.
+    """
+    if runs < 1 or tests < 1 or trials < 0 or jobs < 1:
+        raise CampaignError("need runs >= 1, tests >= 1, trials >= 0 and jobs >= 1")
+    if demos is not None:
+        demos.check_fits(scenario.n_dof, scenario.n_task_params, source="--demos")
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise CampaignError(f"{out_dir} exists and is not a folder; give another -o DIR")
+    fingerprint = _fingerprint(scenario, runs, trials, tests, seed, demos)
+    manifest = out_dir / "campaign.json"
+    if manifest.exists():
+        try:
+            stored = json.loads(manifest.read_text())
+        except json.JSONDecodeError:
+            stored = None
+        if stored != fingerprint:
+            raise CampaignError(
+                f"{out_dir} holds a campaign with other arguments (scenario, runs, trials, "
+                "tests, seed or demonstrations); use another -o DIR or delete that one"
+            )
+    else:
+        write_json_atomic(manifest, fingerprint)
+    started = time.perf_counter()
+    pending = [i for i in range(runs) if not _run_path(out_dir, i).exists()]
+    specs = [
+        RunSpec(scenario, i, seed, trials, tests, demos, scenario.evaluation.recorded_reproductions)
+        for i in pending
+    ]
+    bar = Progress(runs, trials, progress)
+    bar.done_runs = runs - len(pending)
+    bar.show()
+    first_run: dict | None = None
+    outputs = _iter_dask(specs, scheduler) if scheduler else _iter_local(specs, jobs, bar)
+    for output in outputs:
+        index = output["record"]["run"]
+        output["model"].save(_model_path(out_dir, index))
+        if index == 0:
+            first_run = output
+            save_npz_atomic(
+                out_dir / "runs" / "run_000_recording.npz",
+                queries=output["recording_queries"],
+                t=output["demos"].t,
+                positions=output["demos"].positions,
+                task_params=output["demos"].task_params,
+            )
+        write_json_atomic(_run_path(out_dir, index), output["record"])
+        bar.run_done()
+    bar.close()
+    records = [json.loads(_run_path(out_dir, i).read_text()) for i in range(runs)]
+    results = summarise(scenario, records, runs=runs, seed=seed, trials=trials, tests=tests)
+    results["wall_time_s"] = time.perf_counter() - started
+    results["jobs"] = jobs
+    results["resumed_runs"] = runs - len(pending)
+    plot_errors(results, out_dir / "errors.png")
+    if record:
+        model = first_run["model"] if first_run else TaskModel.load(_model_path(out_dir, 0))
+        with np.load(out_dir / "runs" / "run_000_recording.npz") as data:
+            demo_arrays = {key: data[key] for key in data.files}
+        queries = demo_arrays.pop("queries")
+        record_reproductions(
+            scenario,
+            model,
+            Demonstrations(**demo_arrays),
+            queries,
+            html_path=out_dir / "recording.html",
+            plot_path=out_dir / "paths.png",
+        )
+    write_json_atomic(out_dir / "results.json", results)
+    return results
+
+
+def summarise(
+    scenario: Scenario, records: list[dict], *, runs: int, seed: int, trials: int, tests: int
+) -> dict:
+    """results.json content from the run records (without wall time)."""
+    errors = {name: [record["mean_error_m"][name] for record in records] for name in STEPS}
+    summary = {}
+    for name, values in errors.items():
+        q1, median, q3 = np.percentile(values, [25, 50, 75])
+        summary[name] = {
+            "median_m": float(median),
+            "q1_m": float(q1),
+            "q3_m": float(q3),
+            "mean_m": float(np.mean(values)),
+            "max_m": float(np.max(values)),
+        }
+    contacts = {name: int(sum(r["test_contacts"][name] for r in records)) for name in STEPS}
+    exploration_contacts = int(sum(r["exploration_contacts"] for r in records))
+    exploration_trials = int(sum(len(r["exploration_trial_errors_m"]) for r in records))
+    return {
+        "scenario": scenario.name,
+        "runs": runs,
+        "seed": seed,
+        "trials": trials,
+        "tests": tests,
+        "errors_m": errors,
+        "summary": summary,
+        "test_contacts": contacts,
+        "exploration_contacts": exploration_contacts,
+        "exploration_trials": exploration_trials,
+        "per_run": records,
+    }
+
+
+def plot_errors(results: dict, path: Path) -> None:
+    """Box plots of the per-run errors of each step (the paper's Figs. 2-3), in mm."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(figsize=(4.5, 3.5), dpi=120)
+    data = [np.asarray(results["errors_m"][name]) * 1000.0 for name in STEPS]
+    axes.boxplot(data, tick_labels=["1", "2", "3"])
+    axes.set_xlabel("step")
+    axes.set_ylabel("final-point error [mm]")
+    axes.set_title(
+        f"{results['scenario']}: {results['runs']} runs, {results['trials']} trials",
+        fontsize=10,
+    )
+    axes.grid(axis="y", alpha=0.3)
+    figure.tight_layout()
+    _save_figure(figure, path)
+    plt.close(figure)
+
+
+def _save_figure(figure, path: Path) -> None:
+    with atomic_path(path) as temporary:
+        figure.savefig(temporary, format=path.suffix.lstrip(".") or "png")
+
+
+def record_reproductions(
+    scenario: Scenario,
+    model: TaskModel,
+    demos: Demonstrations,
+    queries: np.ndarray,
+    *,
+    html_path: Path | None,
+    plot_path: Path | None = None,
+) -> list:
+    """Reproduce ``model`` for each query in Drake, one after another, into a recording.
+
+    The Meshcat scene shows the demonstrations' tip paths in grey, the
+    targets, and each reproduction's tip trace in red, growing as it plays.
+    Returns the trial results.
+    """
+    from tpdrake.recording import (
+        draw_growing_trace,
+        draw_paths,
+        draw_targets,
+        finish_recording,
+        local_meshcat,
+    )
+    from tpdrake.simulation import DrakeExecutor
+
+    results = []
+    with local_meshcat() as meshcat:
+        executor = DrakeExecutor(scenario, meshcat=meshcat if html_path else None)
+        demo_tips = [
+            demos.positions[j] if scenario.n_dof == 3 and scenario.start_in_task_params
+            else executor.tip_path(demos.positions[j])
+            for j in range(demos.n_demos)
+        ]  # fmt: skip
+        visualizer = executor.trial_diagram.visualizer
+        if html_path:
+            draw_paths(meshcat, demo_tips)
+            draw_targets(meshcat, np.asarray(queries)[:, -3:])
+            visualizer.StartRecording()
+        gap = math.ceil(executor.duration + 0.5)
+        for i, query in enumerate(queries):
+            trial = executor.run(model.predict(query), query, start_time=float(i * gap))
+            results.append(trial)
+            if html_path:
+                draw_growing_trace(meshcat, f"reproduction_{i}", trial.times, trial.tip_positions)
+        if html_path:
+            finish_recording(visualizer, meshcat, html_path)
+        del visualizer, executor
+    if plot_path is not None:
+        plot_paths(demo_tips, [r.tip_positions for r in results], queries, plot_path)
+    return results
+
+
+def plot_paths(demo_tips, reproduced, queries, path: Path) -> None:
+    """3D plot: demonstrated tip paths (grey), reproductions (red), targets (black)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure = plt.figure(figsize=(5, 4.5), dpi=120)
+    axes = figure.add_subplot(projection="3d")
+    for tips in demo_tips:
+        axes.plot(*np.asarray(tips).T, color="0.6", linewidth=1)
+    for tips in reproduced:
+        axes.plot(*np.asarray(tips).T, color="tab:red", linewidth=2)
+    targets = np.asarray(queries)[:, -3:]
+    axes.scatter(*targets.T, color="k", marker="x")
+    axes.set_xlabel("x [m]")
+    axes.set_ylabel("y [m]")
+    axes.set_zlabel("z [m]")
+    figure.tight_layout()
+    _save_figure(figure, path)
+    plt.close(figure)
