@@ -151,35 +151,48 @@ def test_trace_validates_its_input():
         del meshcat
 
 
-def screenshot(html_path, png_path, profile_dir) -> subprocess.Popen:
-    command = [
-        shutil.which("chromium"),
-        *CHROMIUM_FLAGS,
-        f"--user-data-dir={profile_dir}",
-        f"--screenshot={png_path}",
-        html_path.resolve().as_uri(),
-    ]
-    return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+def screenshots(jobs, folder, extra_flags=()) -> dict:
+    """Render each ``{name: html_path}`` with headless Chromium, in parallel.
+
+    Returns ``{name: image (H, W, 3) floats in [0, 1]}``.
+    """
+    running = {}
+    for name, html_path in jobs.items():
+        png = folder / f"{name}.png"
+        command = [
+            shutil.which("chromium"),
+            *CHROMIUM_FLAGS,
+            *extra_flags,
+            f"--user-data-dir={folder / f'profile_{name}'}",
+            f"--screenshot={png}",
+            html_path.resolve().as_uri(),
+        ]
+        process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        running[name] = (png, process)
+    images = {}
+    for name, (png, process) in running.items():
+        try:
+            process.wait(timeout=90)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+            pytest.fail(f"chromium did not write {png.name} within 90 s")
+        assert png.is_file(), f"chromium exited with {process.returncode}, wrote no {png.name}"
+        images[name] = imread(png)[..., :3]
+    return images
 
 
-@pytest.mark.skipif(shutil.which("chromium") is None, reason="chromium is not installed")
-@pytest.mark.skipif(sys.platform != "linux", reason="headless chromium check runs on Linux")
+needs_chromium = pytest.mark.skipif(
+    shutil.which("chromium") is None or sys.platform != "linux",
+    reason="chromium is not installed (Debian package 'chromium'; .ci/run installs it)",
+)
+
+
+@needs_chromium
 def test_headless_chromium_draws_the_robot(recordings, tmp_path):
     with_robot, without_robot, _ = recordings
-    jobs = {}
-    for html in (with_robot, without_robot):
-        png = tmp_path / f"{html.stem}.png"
-        jobs[png] = screenshot(html, png, tmp_path / f"profile_{html.stem}")
-    for png, job in jobs.items():
-        try:
-            job.wait(timeout=90)
-        except subprocess.TimeoutExpired:
-            job.kill()
-            job.wait()
-            pytest.fail(f"chromium did not write {png.name} within 90 s")
-        assert png.is_file(), f"chromium exited with {job.returncode} and wrote no {png.name}"
-    image = imread(tmp_path / "wam.png")[..., :3]
-    background = imread(tmp_path / "no_robot.png")[..., :3]
+    images = screenshots({"wam": with_robot, "no_robot": without_robot}, tmp_path)
+    image, background = images["wam"], images["no_robot"]
     assert image.shape == background.shape == (600, 800, 3)
 
     # Pixels that change when only the robot's visual geometry is hidden.
@@ -193,6 +206,41 @@ def test_headless_chromium_draws_the_robot(recordings, tmp_path):
     brightness = image[robot].mean(axis=1)
     assert (brightness > 0.75).sum() > 500
     assert (brightness < 0.3).sum() > 200
+
+
+def record_circle_trace(path, duration: float) -> None:
+    """A red circle trace drawn over ``duration`` seconds, seen from above."""
+    with local_meshcat() as meshcat:
+        meshcat.StartRecording()
+        times = np.linspace(0.0, duration, 200)
+        angle = 2.0 * np.pi * times / duration
+        points = np.column_stack([0.5 * np.cos(angle), 0.5 * np.sin(angle), 0.3 + 0.0 * angle])
+        meshcat.SetCameraPose(camera_in_world=[0.0, -0.01, 2.0], target_in_world=[0.0, 0.0, 0.0])
+        draw_growing_trace(meshcat, "circle", times, points, line_width=5.0)
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
+        save_recording_html(meshcat, path)
+        del meshcat
+
+
+@needs_chromium
+def test_trace_grows_during_playback(tmp_path):
+    """3 s (virtual) into playback, an 8 s trace is partly drawn, a 0.1 s one fully."""
+    record_circle_trace(tmp_path / "short.html", 0.1)
+    record_circle_trace(tmp_path / "long.html", 8.0)
+    images = screenshots(
+        {"short": tmp_path / "short.html", "long": tmp_path / "long.html"},
+        tmp_path,
+        extra_flags=["--virtual-time-budget=3000"],
+    )
+
+    def red_pixels(image):
+        r, g, b = image[..., 0], image[..., 1], image[..., 2]
+        return int(((r > 0.45) & (r > g + 0.2) & (r > b + 0.2)).sum())
+
+    full, partial = red_pixels(images["short"]), red_pixels(images["long"])
+    assert full > 300, f"the finished trace shows only {full} red pixels"
+    assert 0.1 * full < partial < 0.8 * full, (partial, full)
 
 
 def _open_and_close_meshcat() -> int:
@@ -213,16 +261,29 @@ def test_server_is_closed_after_the_block():
     assert not is_listening(_open_and_close_meshcat())
 
 
+def listening_addresses(port: int) -> set[str]:
+    """Hex local addresses (``/proc/net/tcp*`` notation) listening on ``port``."""
+    addresses = set()
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        try:
+            with open(table) as stream:
+                rows = [line.split() for line in stream.read().splitlines()[1:]]
+        except FileNotFoundError:
+            continue
+        for row in rows:
+            address, hex_port = row[1].split(":")
+            if row[3] == "0A" and int(hex_port, 16) == port:  # 0A = LISTEN
+                addresses.add(address)
+    return addresses
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="reads /proc/net/tcp")
 def test_server_listens_on_localhost_only():
+    loopback = {"0100007F", "00000000000000000000000001000000"}  # 127.0.0.1, ::1
     with local_meshcat() as meshcat:
-        port = meshcat.port()
-        with open("/proc/net/tcp") as table:
-            listening = [
-                line.split()[1] for line in table.read().splitlines()[1:] if line.split()[3] == "0A"
-            ]
-        local_addresses = {entry for entry in listening if int(entry.split(":")[1], 16) == port}
-        assert local_addresses == {f"0100007F:{port:04X}"}
+        addresses = listening_addresses(meshcat.port())
         del meshcat
+    assert addresses and addresses <= loopback, addresses
 
 
 def test_save_recording_html_creates_folders(tmp_path):
