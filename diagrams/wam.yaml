@@ -12,15 +12,33 @@ plant:
   kd: [40.0, 80.0, 40.0, 10.0]
   gravity: true
   gravity_compensation: true
-  start_posture: [0.0, -0.6, 0.0, 2.2]
+  # Start: upper arm upright (tilted 0.2 rad back), elbow bent 1.5 rad so the
+  # forearm points forward: tip at (0.26, 0, 1.03) m, 0.13 m above the pillar's
+  # top and 0.14 m in front of it, elbow at (-0.07, 0, 0.89) m; 0.16 m from the
+  # pillar, in the symmetry plane y = 0 (the same start for both sides).
+  start_posture: [0.0, -0.2, 0.0, 1.5]
+  # A 0.2 x 0.1 x 0.9 m pillar standing on the floor, x in [0.4, 0.6] m, |y| <=
+  # 0.05 m, top at 0.9 m (0.55 m above the shoulder): it splits the target box
+  # (x 0.5-0.7 m) in two, so a reach passes it with the upper arm and elbow on
+  # the target's side (the elbow ends 0.12-0.30 m to that side, beside the
+  # pillar). On a 3x3x3 grid of targets per side, IK finds no collision-free
+  # posture with the elbow on the other side, and the straight joint-space
+  # line from the start to every planned goal passes through the pillar (the
+  # tip descends before the base has turned): the demonstrations need the
+  # planner (tpdrake/planning.py).
   obstacles:
-    - center: [0.45, 0.0, 0.45]
+    - center: [0.5, 0.0, 0.45]
       size: [0.2, 0.1, 0.9]
 demonstrations:
   count: 10
   n_samples: 200
   dt: 0.01
   generator: wam
+  # Targets 0.5-0.7 m ahead and 0.2-0.4 m to either side, at 0.3-0.5 m high
+  # (about shoulder height, 0.4-0.6 m below the pillar's top so no reach goes
+  # over it): 0.65-0.81 m from the shoulder, inside the 0.9 m reach, with
+  # 0.15 m between the pillar's side and the nearest target. Demonstrations
+  # keep every link 3 cm from the pillar (the final posture 4.5 cm).
   wam:
     target_x: [0.5, 0.7]
     target_abs_y: [0.2, 0.4]
