@@ -7,6 +7,7 @@ The trial diagram reads, left to right::
     plant <--> scene_graph (obstacle collision geometry) [--> meshcat visualizer]
 """
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -126,8 +127,47 @@ def build_trial_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> T
 
 
 def diagram_dot(scenario: Scenario) -> str:
-    """The built trial diagram as Graphviz source (one level deep)."""
-    return build_trial_diagram(scenario).diagram.GetGraphvizString(max_depth=1)
+    """The built trial diagram as Graphviz source (one level deep), reproducibly.
+
+    ``GetGraphvizString`` names each node after its system's id, a process-wide
+    counter, and lists the edges in an order that varies between builds; see
+    :func:`normalize_graphviz`.
+    """
+    return normalize_graphviz(build_trial_diagram(scenario).diagram.GetGraphvizString(max_depth=1))
+
+
+_SYSTEM_ID = re.compile(
+    r"\b(digraph _|cluster|clusters|s)(\d+)(?=diagram\b|subsystems\b|out\b|in\b|\b)"
+)
+
+
+def normalize_graphviz(dot_source: str) -> str:
+    """Graphviz source of a Drake diagram made independent of the build.
+
+    Drake's system ids (``s67``, ``cluster70diagram``, ...) are renumbered
+    0, 1, ... in order of first appearance (the diagram, then its subsystems
+    in the order they were added), and every run of consecutive edge lines
+    (``a -> b``) is sorted. Two builds of the same diagram then give the same
+    text, so its digest can tell whether a rendered SVG is current.
+    """
+    renumbered: dict[str, str] = {}
+
+    def replace(match: re.Match) -> str:
+        number = renumbered.setdefault(match.group(2), str(len(renumbered)))
+        return match.group(1) + number
+
+    lines = _SYSTEM_ID.sub(replace, dot_source).split("\n")
+    result: list[str] = []
+    edges: list[str] = []
+    for line in lines:
+        if " -> " in line:
+            edges.append(line)
+            continue
+        result.extend(sorted(edges))
+        edges.clear()
+        result.append(line)
+    result.extend(sorted(edges))
+    return "\n".join(result)
 
 
 DOT_SOURCE_MARKER = "tpdrake-dot-sha256:"
