@@ -213,7 +213,10 @@ class TaskModel:
         if not path.is_file():
             raise ModelFileError(f"{path}: no such model file")
         try:
-            with np.load(path, allow_pickle=False) as data:
+            loaded = np.load(path, allow_pickle=False)
+            if not isinstance(loaded, np.lib.npyio.NpzFile):  # a .npy: one bare array
+                raise ValueError("it holds a single .npy array, not an .npz archive")
+            with loaded as data:
                 arrays = {name: data[name] for name in data.files}
         except (OSError, ValueError) as error:
             raise ModelFileError(f"{path}: not a readable model .npz ({error})") from None
