@@ -132,7 +132,10 @@ class Demonstrations:
         if not path.is_file():
             raise DemonstrationError(f"{path}: no such demonstrations file")
         try:
-            with np.load(path, allow_pickle=False) as data:
+            loaded = np.load(path, allow_pickle=False)
+            if not isinstance(loaded, np.lib.npyio.NpzFile):  # a .npy: one bare array
+                raise ValueError("it holds a single .npy array, not an .npz archive")
+            with loaded as data:
                 missing = [name for name in REQUIRED_ARRAYS if name not in data.files]
                 if missing:
                     raise DemonstrationError(
