@@ -36,6 +36,7 @@ check a simulated trial.
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.geometry import QueryObject
 from pydrake.math import BsplineBasis, KnotVectorType
 from pydrake.multibody.inverse_kinematics import (
     InverseKinematics,
@@ -44,7 +45,7 @@ from pydrake.multibody.inverse_kinematics import (
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import Frame, ModelInstanceIndex
 from pydrake.planning import KinematicTrajectoryOptimization
-from pydrake.solvers import SnoptSolver, SolverOptions
+from pydrake.solvers import SnoptSolver, SnoptSolverDetails, SolverOptions
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.trajectories import BsplineTrajectory
 
@@ -181,7 +182,7 @@ def min_obstacle_distance(
     query object is read from the plant's geometry input port), discrete or
     continuous. Set the positions in ``plant_context`` first.
     """
-    query_object = plant.get_geometry_query_input_port().Eval(plant_context)
+    query_object: QueryObject = plant.get_geometry_query_input_port().Eval(plant_context)
     inspector = query_object.inspector()
     robot_bodies = set(plant.GetBodyIndices(robot))
 
@@ -382,10 +383,11 @@ def plan_path(
         trajopt.AddPathPositionConstraint(collision, float(s))
     trajopt.SetInitialGuess(polyline_spline(waypoints, options.control_points, duration))
     result = _solver().Solve(prog, None, _solver_options(options))
+    details: SnoptSolverDetails = result.get_solver_details()
     return PathSolution(
         trajectory=trajopt.ReconstructTrajectory(result),
         solver_success=result.is_success(),
-        snopt_info=int(result.get_solver_details().info),
+        snopt_info=int(details.info),
     )
 
 
@@ -402,12 +404,12 @@ def retime_minimum_jerk(path: BsplineTrajectory, t: np.ndarray, n_fine: int = 20
     positions : array, shape (M, n_dof)
     """
     times = np.linspace(path.start_time(), path.end_time(), n_fine)
-    fine = path.vector_values(times).T
+    fine = path.vector_values(times.tolist()).T
     arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(fine, axis=0), axis=1))]
     phase = minimum_jerk((t - t[0]) / (t[-1] - t[0]))
     sample_times = np.interp(phase * arc[-1], arc, times)
     sample_times[0], sample_times[-1] = path.start_time(), path.end_time()
-    return path.vector_values(sample_times).T
+    return path.vector_values(sample_times.tolist()).T
 
 
 def demonstration_problems(
