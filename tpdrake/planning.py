@@ -5,7 +5,7 @@ separates the two areas. Each demonstration is planned in three stages:
 
 1. **Final posture** by :class:`~pydrake.multibody.inverse_kinematics.InverseKinematics`:
    tip at the target, elbow on the target's side, every arm link at least
-   ``clearance`` from the obstacles, joint limits; several initial guesses
+   ``clearance`` (plus a margin) from the obstacles, joint limits; several initial guesses
    (the start posture turned towards the target, the start posture, then
    random ones from ``rng``); the feasible posture nearest the start posture
    turned towards the target wins.
@@ -26,7 +26,12 @@ from SceneGraph, joint limits, velocity limits, final tip error, elbow side);
 a failed solve or check is retried with a new target.
 
 Solver: SNOPT, which the ``drake`` PyPI wheel ships. It is deterministic, so
-the same ``rng`` seed gives identical demonstrations.
+the same ``rng`` seed gives identical demonstrations. About 0.05 s per
+demonstration on one core.
+
+The distance constraints cover every geometry pair the collision filters
+allow; ``wam4.urdf`` filters the arm's self-collisions, so they are arm
+versus obstacle.
 
 :func:`min_obstacle_distance` (robot versus anchored geometry, from a plant
 context inside any diagram with a SceneGraph) is meant for reuse, e.g. to
@@ -34,6 +39,7 @@ check a simulated trial.
 """
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from pydrake.geometry import QueryObject
@@ -88,7 +94,7 @@ class PlannerOptions:
     # SNOPT major iteration limit of each solve.
     major_iterations: int = 300
     # SNOPT major optimality tolerance: a feasible, nearly optimal path is
-    # enough (the default 1e-6 costs 10x the time for the same path).
+    # enough (the default 1e-6 costs about 10x the time).
     optimality_tolerance: float = 1e-3
 
 
@@ -182,7 +188,7 @@ def min_obstacle_distance(
     query object is read from the plant's geometry input port), discrete or
     continuous. Set the positions in ``plant_context`` first.
     """
-    query_object: QueryObject = plant.get_geometry_query_input_port().Eval(plant_context)
+    query_object = cast(QueryObject, plant.get_geometry_query_input_port().Eval(plant_context))
     inspector = query_object.inspector()
     robot_bodies = set(plant.GetBodyIndices(robot))
 
@@ -206,16 +212,21 @@ def path_obstacle_distances(scene: PlanningScene, positions: np.ndarray) -> np.n
     return distances
 
 
-def sample_targets(config: WamDemoConfig, count: int, rng: np.random.Generator) -> np.ndarray:
-    """``count`` targets (count, 3), uniform in the box; even rows left (y > 0), odd right."""
-    sides = np.where(np.arange(count) % 2 == 0, 1.0, -1.0)
-    return np.column_stack(
-        [
-            rng.uniform(*config.target_x, size=count),
-            sides * rng.uniform(*config.target_abs_y, size=count),
-            rng.uniform(*config.target_z, size=count),
-        ]
+def sample_target(config: WamDemoConfig, side: float, rng: np.random.Generator) -> np.ndarray:
+    """A target (3,) uniform in the configured box, left (``side`` = 1) or right (-1)."""
+    (x_low, x_high), (y_low, y_high), (z_low, z_high) = (
+        config.target_x,
+        config.target_abs_y,
+        config.target_z,
     )
+    x = rng.uniform(x_low, x_high)
+    y = side * rng.uniform(y_low, y_high)
+    return np.array([x, y, rng.uniform(z_low, z_high)])
+
+
+def target_side(target: np.ndarray) -> float:
+    """1.0 for a target on the left (y >= 0), -1.0 on the right."""
+    return 1.0 if target[1] >= 0.0 else -1.0
 
 
 def _solver_options(options: PlannerOptions) -> SolverOptions:
@@ -256,7 +267,7 @@ def solve_final_posture(
     """
     plant = scene.plant
     target = np.asarray(target, dtype=float)
-    side = np.sign(target[1])
+    side = target_side(target)
     half_box = 0.5 * config.target_tolerance / np.sqrt(3.0)
     margin = options.elbow_side_margin
     elbow_lower = np.array([-np.inf, margin if side > 0 else -np.inf, -np.inf])
@@ -383,7 +394,7 @@ def plan_path(
         trajopt.AddPathPositionConstraint(collision, float(s))
     trajopt.SetInitialGuess(polyline_spline(waypoints, options.control_points, duration))
     result = _solver().Solve(prog, None, _solver_options(options))
-    details: SnoptSolverDetails = result.get_solver_details()
+    details = cast(SnoptSolverDetails, result.get_solver_details())
     return PathSolution(
         trajectory=trajopt.ReconstructTrajectory(result),
         solver_success=result.is_success(),
@@ -445,7 +456,7 @@ def demonstration_problems(
     if error > config.target_tolerance:
         problems.append(f"final tip error {error:.2e} m > {config.target_tolerance} m")
     elbow_y = elbow_position(scene, positions[-1])[1]
-    if np.sign(target[1]) * elbow_y < options.elbow_side_margin - 1e-6:
+    if target_side(target) * elbow_y < options.elbow_side_margin - 1e-6:
         problems.append(f"final elbow y = {elbow_y:.3f} m is not on the target's side")
     return problems
 
@@ -495,8 +506,7 @@ def generate_wam_demonstrations(
         side = 1.0 if i % 2 == 0 else -1.0
         reasons = []
         for _ in range(options.max_attempts):
-            target = sample_targets(config, 1, rng)[0]
-            target[1] = side * abs(target[1])
+            target = sample_target(config, side, rng)
             q_goal = solve_final_posture(scene, target, q_start, config, rng, options)
             if q_goal is None:
                 reasons.append(f"no IK posture for target {np.round(target, 3)}")
