@@ -535,9 +535,10 @@ class _Regression(NamedTuple):
     output_dims: np.ndarray  # (D_out,) int
     means_in: np.ndarray  # (K, D_in)
     means_out: np.ndarray  # (K, D_out)
-    precisions_cholesky_in: np.ndarray  # (K, D_in, D_in), U_II = L_II^{-T}
-    log_weight_offsets: np.ndarray  # (K,) log pi_k - 0.5 log det Sigma_II - D_in/2 log 2 pi
-    regression_t: np.ndarray  # (K * D_in, D_out) stacked (Sigma_OI Sigma_II^{-1})^T
+    whitening_in: np.ndarray  # (K, D_in, D_in), L_II^{-1} (lower triangular)
+    log_weight_offsets: np.ndarray  # (K, 1) log pi_k - 0.5 log det Sigma_II - D_in/2 log 2 pi
+    regression_t: np.ndarray  # (K, D_in, D_out) (Sigma_OI Sigma_II^{-1})^T = Sigma_II^{-1} Sigma_IO
+    stacked: np.ndarray  # (K + K * D_in, D_out) means_out on top of regression_t, stacked
     conditional_covariances: np.ndarray  # (K, D_out, D_out)
 
 
@@ -712,15 +713,22 @@ class GaussianMixture:
         regression_t = np.matmul(precisions_cholesky_in, whitened)  # (K, D_in, D_out)
         conditional = cov_out - np.matmul(np.swapaxes(whitened, -1, -2), whitened)
         conditional = 0.5 * (conditional + np.swapaxes(conditional, -1, -2))
+        means_out = np.ascontiguousarray(self.means[:, output_dims])
+        log_weight_offsets = (
+            self._log_priors - 0.5 * _log_det_cholesky(cholesky_in) - 0.5 * n_in * _LOG_2PI
+        )
         regression = _Regression(
             output_dims=_read_only(output_dims),
             means_in=_read_only(np.ascontiguousarray(self.means[:, input_dims_array])),
-            means_out=_read_only(np.ascontiguousarray(self.means[:, output_dims])),
-            precisions_cholesky_in=_read_only(precisions_cholesky_in),
-            log_weight_offsets=_read_only(
-                self._log_priors - 0.5 * _log_det_cholesky(cholesky_in) - 0.5 * n_in * _LOG_2PI
+            means_out=_read_only(means_out),
+            whitening_in=_read_only(
+                np.ascontiguousarray(np.swapaxes(precisions_cholesky_in, -1, -2))
             ),
-            regression_t=_read_only(regression_t.reshape(n_components * n_in, -1)),
+            log_weight_offsets=_read_only(log_weight_offsets[:, None]),
+            regression_t=_read_only(regression_t),
+            stacked=_read_only(
+                np.concatenate([means_out, regression_t.reshape(n_components * n_in, -1)])
+            ),
             conditional_covariances=_read_only(conditional),
         )
         self._regressions[key] = regression
@@ -728,18 +736,39 @@ class GaussianMixture:
 
     @staticmethod
     def _gmr(regression: _Regression, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Weights and conditional mean for queries ``X`` (N, D_in) -> ((N, K), (N, D_out))."""
-        n_queries = X.shape[0]
-        diff = X[None, :, :] - regression.means_in[:, None, :]  # (K, N, D_in)
-        y = np.matmul(diff, regression.precisions_cholesky_in)
-        log_weights = regression.log_weight_offsets - 0.5 * np.einsum("knd,knd->nk", y, y)
-        log_weights -= log_weights.max(axis=1, keepdims=True)
-        weights = np.exp(log_weights)
-        weights /= weights.sum(axis=1, keepdims=True)
-        weighted_diff = diff * weights.T[:, :, None]  # (K, N, D_in)
-        stacked = np.swapaxes(weighted_diff, 0, 1).reshape(n_queries, -1)
-        mean = weights @ regression.means_out + stacked @ regression.regression_t
-        return weights, mean
+        """GMR weights and conditional means for queries.
+
+        Features-first internally, so that the loops run over the queries.
+
+        Parameters
+        ----------
+        regression : _Regression
+        X : array, shape (N, D_in)
+
+        Returns
+        -------
+        weights : array, shape (K, N)
+            ``h_i(x_n)`` at ``[i, n]``; every column sums to 1.
+        mean : array, shape (N, D_out)
+        """
+        n_components, n_in = regression.means_in.shape
+        diff = X.T[None, :, :] - regression.means_in[:, :, None]  # (K, D_in, N)
+        whitened = np.matmul(regression.whitening_in, diff)
+        log_weights = regression.log_weight_offsets - 0.5 * np.einsum(
+            "kdn,kdn->kn", whitened, whitened
+        )
+        log_weights -= log_weights.max(axis=0)
+        weights = np.exp(log_weights, out=log_weights)
+        weights /= weights.sum(axis=0)
+        # [h_1..h_K, h_1 (x - mu_1), ..., h_K (x - mu_K)] @ [means_out; regression_t]
+        features = np.empty((n_components * (n_in + 1), X.shape[0]))
+        features[:n_components] = weights
+        np.multiply(
+            diff,
+            weights[:, None, :],
+            out=features[n_components:].reshape(n_components, n_in, -1),
+        )
+        return weights, features.T @ regression.stacked
 
     def predict(self, input_dims: Sequence[int], X: Any) -> np.ndarray:
         r"""Gaussian mixture regression: conditional mean of the output dims given the inputs.
@@ -804,10 +833,8 @@ class GaussianMixture:
         x = self._check_points(x[None], n_in, "x")
         weights, _ = self._gmr(regression, x)
         diff = x - regression.means_in  # (K, D_in)
-        n_components = self.n_components
-        regression_t = regression.regression_t.reshape(n_components, n_in, -1)
-        means = regression.means_out + np.einsum("kd,kdo->ko", diff, regression_t)
-        return GaussianMixture(weights[0], means, regression.conditional_covariances)
+        means = regression.means_out + np.einsum("kd,kdo->ko", diff, regression.regression_t)
+        return GaussianMixture(weights[:, 0], means, regression.conditional_covariances)
 
     def marginal(self, dims: Sequence[int]) -> GaussianMixture:
         """The marginal mixture over ``dims`` (in the order given).
