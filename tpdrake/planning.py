@@ -87,8 +87,9 @@ class PlannerOptions:
     control_points: int = 10
     # Path parameters s in (0, 1) where the minimum distance is constrained.
     collision_samples: int = 24
-    # Fine samples used to re-parameterise the path by arc length.
-    arc_length_samples: int = 2001
+    # Fine samples used to re-parameterise the path by arc length (20001 keeps
+    # the finite-difference accelerations within 1e-4 rad/s^2 of the limit).
+    arc_length_samples: int = 20001
     # Targets tried per demonstration before giving up.
     max_attempts: int = 5
     # SNOPT major iteration limit of each solve.
@@ -402,7 +403,7 @@ def plan_path(
     )
 
 
-def retime_minimum_jerk(path: BsplineTrajectory, t: np.ndarray, n_fine: int = 2001) -> np.ndarray:
+def retime_minimum_jerk(path: BsplineTrajectory, t: np.ndarray, n_fine: int = 20001) -> np.ndarray:
     """Sample ``path`` at times ``t`` (M,) with a minimum-jerk arc-length profile.
 
     The path is re-parameterised by its joint-space arc length L (from
