@@ -88,7 +88,8 @@ class PlannerOptions:
     # Path parameters s in (0, 1) where the minimum distance is constrained.
     collision_samples: int = 24
     # Fine samples used to re-parameterise the path by arc length (20001 keeps
-    # the finite-difference accelerations within 1e-4 rad/s^2 of the limit).
+    # the finite-difference accelerations within 1e-4 rad/s^2 of their
+    # converged values; 2001 gives 1.5e-2).
     arc_length_samples: int = 20001
     # Targets tried per demonstration before giving up.
     max_attempts: int = 5
