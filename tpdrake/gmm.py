@@ -930,7 +930,9 @@ class GMMFitResult:
         The fitted mixture (the parameters of ``log_likelihood[-1]``).
     log_likelihood : array, shape (n_iter + 1,)
         Mean log-likelihood per datapoint: entry 0 at the initial parameters,
-        entry ``k`` after ``k`` M-steps. Never decreases beyond round-off.
+        entry ``k`` after ``k`` M-steps. Never decreases beyond round-off
+        while ``reg_covar`` is negligible next to the covariances (see the
+        notes of :func:`fit_gmm`).
     n_iter : int
         Number of M-steps run.
     converged : bool
@@ -959,7 +961,8 @@ class TensorGMMFitResult:
         ``(1/M) sum_n log sum_i pi_i prod_j N(xi_n^j | mu_i^j, Sigma_i^j)``: per
         time step, summed over demonstrations. Entry 0 at the initial
         parameters, entry ``k`` after ``k`` M-steps. Never decreases beyond
-        round-off.
+        round-off while ``reg_covar`` is negligible next to the covariances
+        (see the notes of :func:`fit_gmm`).
     n_iter : int
         Number of M-steps run.
     converged : bool
@@ -1043,6 +1046,15 @@ def fit_gmm(
     -----
     ConvergenceWarning
         If ``tol > 0`` and the gain is still >= ``tol`` after ``max_iter`` iterations.
+
+    Notes
+    -----
+    EM never lowers the likelihood when ``reg_covar = 0``. Adding ``reg_covar``
+    makes the M-step an approximate maximiser: the history can then dip by
+    amounts of the order of the regularisation's effect (about 1e-13 near
+    convergence for ``reg_covar = 1e-6`` and unit-scale data), and by more if
+    ``reg_covar`` dominates a covariance (a component on fewer than ``D + 1``
+    datapoints). scikit-learn's EM behaves the same way.
     """
     X = _check_data_matrix(X)
     n_samples, n_features = X.shape
