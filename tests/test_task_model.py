@@ -1,0 +1,281 @@
+"""Elitist regression and the task model (tpdrake.task_model) against plain computations."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.stats import multivariate_normal
+
+from tpdrake.gmm import GaussianMixture
+from tpdrake.task_model import (
+    MODEL_FORMAT_VERSION,
+    ModelFileError,
+    TaskModel,
+    elite_indices,
+    elitist_regression,
+    fit_task_model,
+)
+
+
+def linear_dataset(rng, n_points=40, n_traj=8, n_params=3):
+    """Task vectors [x_t, x_p] with x_t = A x_p + b exactly; returns (vectors, A, b)."""
+    x_p = rng.uniform(-1.0, 1.0, size=(n_points, n_params))
+    A = rng.normal(size=(n_traj, n_params))
+    b = rng.normal(size=n_traj)
+    return np.hstack([x_p @ A.T + b, x_p]), A, b
+
+
+def brute_force_elite(task_params, query, count):
+    """The ``count`` nearest points by Euclidean distance, ties by index (plain sort)."""
+    order = sorted(range(len(task_params)), key=lambda i: (math.dist(task_params[i], query), i))
+    return order[:count]
+
+
+# --- elite selection -------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("n_points", "expected_count"), [(12, 6), (13, 6), (62, 31), (3, 2)])
+def test_elite_is_the_nearest_half_by_euclidean_distance(n_points, expected_count):
+    rng = np.random.default_rng(n_points)
+    task_params = rng.normal(size=(n_points, 6))
+    query = rng.normal(size=6)
+    indices = elite_indices(task_params, query, 0.5)
+    assert len(indices) == expected_count  # N = floor(P / 2), at least 2
+    assert list(indices) == brute_force_elite(task_params, query, expected_count)
+
+
+def test_elite_ties_break_by_index():
+    task_params = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0], [3.0, 3.0]])
+    assert list(elite_indices(task_params, np.zeros(2), 0.5)) == [0, 1]
+    assert list(elite_indices(task_params, np.zeros(2), 1.0)) == [0, 1, 2, 3, 4]
+
+
+# --- elitist regression ------------------------------------------------------------------
+
+
+def test_elitist_regression_recovers_an_exact_linear_map():
+    rng = np.random.default_rng(1)
+    task_vectors, A, b = linear_dataset(rng)
+    for query in rng.uniform(-1.2, 1.2, size=(5, 3)):  # including slight extrapolation
+        x_t = elitist_regression(task_vectors, 8, query, fraction=0.5, regularization=1e-12)
+        np.testing.assert_allclose(x_t, A @ query + b, rtol=0, atol=1e-8)
+
+
+def test_elitist_regression_is_least_squares_on_the_elite_only():
+    # A non-linear map: the local (elite) fit differs from a global one.
+    rng = np.random.default_rng(2)
+    x_p = rng.uniform(-1.0, 1.0, size=(30, 2))
+    x_t = np.column_stack([np.sin(2 * x_p[:, 0]) + x_p[:, 1] ** 2, x_p[:, 0] * x_p[:, 1]])
+    task_vectors = np.hstack([x_t, x_p])
+    query = np.array([0.3, -0.4])
+
+    def least_squares_prediction(rows):
+        design = np.hstack([np.ones((len(rows), 1)), x_p[rows]])
+        coefficients, *_ = np.linalg.lstsq(design, x_t[rows], rcond=None)
+        return np.concatenate([[1.0], query]) @ coefficients
+
+    elite = brute_force_elite(x_p, query, 15)
+    predicted = elitist_regression(task_vectors, 2, query, regularization=1e-12)
+    np.testing.assert_allclose(predicted, least_squares_prediction(elite), atol=1e-8)
+    global_fit = least_squares_prediction(list(range(30)))
+    assert np.linalg.norm(predicted - global_fit) > 1e-2
+
+
+def test_elitist_regression_rejects_bad_input():
+    task_vectors, _, _ = linear_dataset(np.random.default_rng(0))
+    with pytest.raises(ValueError, match="query must be 3 finite task parameters"):
+        elitist_regression(task_vectors, 8, np.zeros(2))
+    with pytest.raises(ValueError, match="query must be 3 finite"):
+        elitist_regression(task_vectors, 8, np.array([0.0, np.nan, 0.0]))
+    with pytest.raises(ValueError, match="Sigma_0"):
+        elitist_regression(task_vectors, 8, np.zeros(3), regularization=0.0)
+    bad = task_vectors.copy()
+    bad[3, 2] = np.inf
+    with pytest.raises(ValueError, match="NaN or inf"):
+        elitist_regression(bad, 8, np.zeros(3))
+
+
+# --- TaskModel GMR (Eq. 15-17) -----------------------------------------------------------
+
+N_TRAJ = 4  # K = 1 trajectory component over D = 2 ([t, y] with one DOF): 2 K D = 4
+N_PARAMS = 2
+
+
+@pytest.fixture
+def two_component_model():
+    rng = np.random.default_rng(5)
+    dim = N_TRAJ + N_PARAMS
+    means = rng.normal(size=(2, dim))
+    means[0, N_TRAJ:] = [-0.5, 0.0]
+    means[1, N_TRAJ:] = [0.5, 0.3]
+    covariances = []
+    for _ in range(2):
+        factor = rng.normal(size=(dim, dim))
+        covariances.append(0.2 * factor @ factor.T + 0.05 * np.eye(dim))
+    mixture = GaussianMixture(np.array([0.3, 0.7]), means, np.array(covariances))
+    return TaskModel(
+        scenario="reaching",
+        mixture=mixture,
+        n_traj=N_TRAJ,
+        trajectory_priors=np.array([1.0]),
+        reconstruction_covar=1e-4,
+    )
+
+
+def closed_form_gmr(mixture, query):
+    """Eq. 16-17 with normalised h_i, written out with scipy and np.linalg.solve."""
+    t, p = slice(0, N_TRAJ), slice(N_TRAJ, None)
+    densities = np.array(
+        [
+            mixture.priors[i]
+            * multivariate_normal(mixture.means[i, p], mixture.covariances[i][p, p]).pdf(query)
+            for i in range(mixture.n_components)
+        ]
+    )
+    h = densities / densities.sum()
+    conditional_means = [
+        mixture.means[i, t]
+        + mixture.covariances[i][t, p]
+        @ np.linalg.solve(mixture.covariances[i][p, p], query - mixture.means[i, p])
+        for i in range(mixture.n_components)
+    ]
+    return h, h @ np.array(conditional_means)
+
+
+def test_task_model_gmr_matches_closed_form(two_component_model):
+    model = two_component_model
+    assert (model.n_params, model.n_dof, model.param_dims) == (2, 1, [4, 5])
+    queries = np.array([[-0.5, 0.0], [0.0, 0.15], [0.4, 0.2], [1.5, -1.0]])
+    predicted = model.predict_vectors(queries)
+    assert predicted.shape == (4, N_TRAJ)
+    weights = []
+    for query, row in zip(queries, predicted, strict=True):
+        h, expected = closed_form_gmr(model.mixture, query)
+        weights.append(h)
+        np.testing.assert_allclose(row, expected, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(model.predict(query).to_vector(), expected, atol=1e-10)
+    weights = np.array(weights)
+    assert weights[:, 0].max() > 0.2 and weights[:, 1].max() > 0.2  # both components matter
+
+
+def test_task_model_rejects_a_query_of_the_wrong_size(two_component_model):
+    with pytest.raises(ValueError, match="takes 2 task parameters, got 3"):
+        two_component_model.predict_vectors(np.zeros((1, 3)))
+
+
+# --- TaskModel.save / load -----------------------------------------------------------------
+
+
+def test_save_load_round_trip(two_component_model, tmp_path):
+    path = tmp_path / "model.npz"
+    two_component_model.save(path)
+    with np.load(path, allow_pickle=False) as data:  # arrays only, no pickled objects
+        assert all(data[name].dtype != object for name in data.files)
+    loaded = TaskModel.load(path, scenario="reaching", n_dof=1, n_params=2)
+    assert loaded.scenario == "reaching"
+    assert loaded.n_traj == N_TRAJ
+    assert loaded.reconstruction_covar == two_component_model.reconstruction_covar
+    for name in ("priors", "means", "covariances"):
+        np.testing.assert_array_equal(
+            getattr(loaded.mixture, name), getattr(two_component_model.mixture, name)
+        )
+    np.testing.assert_array_equal(loaded.trajectory_priors, [1.0])
+    query = np.array([[0.1, 0.2]])
+    np.testing.assert_array_equal(
+        loaded.predict_vectors(query), two_component_model.predict_vectors(query)
+    )
+
+
+def rewrite(path, **changes):
+    """Rewrite an .npz with some arrays replaced (value None drops the array)."""
+    with np.load(path, allow_pickle=False) as data:
+        arrays = {name: data[name] for name in data.files}
+    for name, value in changes.items():
+        if value is None:
+            arrays.pop(name)
+        else:
+            arrays[name] = value
+    np.savez(path, **arrays)
+
+
+@pytest.mark.parametrize(
+    ("load_kwargs", "changes", "match"),
+    [
+        ({"scenario": "wam"}, {}, "learnt in scenario 'reaching', not 'wam'"),
+        ({"n_dof": 3}, {}, "n_dof = 1 but the scenario needs 3"),
+        ({"n_params": 6}, {}, "n_params = 2 but the scenario needs 6"),
+        ({}, {"format_version": np.array(MODEL_FORMAT_VERSION + 1)}, "format version 2"),
+        ({}, {"covariances": None}, r"missing covariances\)"),
+        ({}, {"scenario": None, "n_dof": None}, "missing scenario, n_dof"),
+        ({}, {"n_params": np.array(5)}, "stored dimensions do not match"),
+        ({}, {"covariances": np.zeros((2, 6, 6))}, "inconsistent model arrays"),
+    ],
+    ids=[
+        "other_scenario",
+        "other_n_dof",
+        "other_n_params",
+        "format_version",
+        "missing_array",
+        "missing_arrays",
+        "wrong_stored_dims",
+        "singular_covariances",
+    ],
+)
+def test_load_refuses(two_component_model, tmp_path, load_kwargs, changes, match):
+    path = tmp_path / "model.npz"
+    two_component_model.save(path)
+    if changes:
+        rewrite(path, **changes)
+    with pytest.raises(ModelFileError, match=match) as error:
+        TaskModel.load(path, **load_kwargs)
+    assert str(path) in str(error.value)
+
+
+def test_load_refuses_files_that_are_not_model_npz(tmp_path):
+    text = tmp_path / "model.npz"
+    text.write_text("not an archive\n")
+    with pytest.raises(ModelFileError, match=r"not a readable model \.npz"):
+        TaskModel.load(text)
+    single = tmp_path / "array.npy"
+    np.save(single, np.zeros(3))
+    with pytest.raises(ModelFileError, match=r"single \.npy array, not an \.npz archive"):
+        TaskModel.load(single)
+    with pytest.raises(ModelFileError, match="no such model file"):
+        TaskModel.load(tmp_path / "missing.npz")
+    other = tmp_path / "demos.npz"
+    np.savez(other, t=np.arange(3.0))
+    with pytest.raises(ModelFileError, match="not a tpdrake model"):
+        TaskModel.load(other)
+
+
+# --- fit_task_model -------------------------------------------------------------------------
+
+
+def test_fit_task_model_with_one_component_is_global_linear_regression():
+    rng = np.random.default_rng(4)
+    task_vectors, A, b = linear_dataset(rng, n_points=30, n_traj=4, n_params=2)
+    model = fit_task_model(
+        task_vectors,
+        4,
+        np.array([1.0]),
+        scenario="test",
+        n_components=1,
+        rng=np.random.default_rng(0),
+        reg_covar=1e-12,
+    )
+    queries = rng.uniform(-1.0, 1.0, size=(4, 2))
+    np.testing.assert_allclose(model.predict_vectors(queries), queries @ A.T + b, atol=1e-7)
+    np.testing.assert_allclose(model.mixture.means[0], task_vectors.mean(axis=0), atol=1e-12)
+
+
+def test_fit_task_model_refuses_more_components_than_task_vectors():
+    task_vectors, _, _ = linear_dataset(np.random.default_rng(0), n_points=3, n_traj=4)
+    with pytest.raises(ValueError, match="4 task-model components for 3 task vectors"):
+        fit_task_model(
+            task_vectors,
+            4,
+            np.array([1.0]),
+            scenario="test",
+            n_components=4,
+            rng=np.random.default_rng(0),
+        )
