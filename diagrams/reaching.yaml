@@ -37,6 +37,7 @@ exploration:
   elite_regularization: 1.0e-6
   query_components: 1
   query_reg_covar: 1.0e-6
+  discard_contact_trials: true
 task_model:
   n_components: 1
   reg_covar: 1.0e-6

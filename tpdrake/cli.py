@@ -67,7 +67,7 @@ def cmd_demos(args) -> int:
 
 
 def cmd_learn(args) -> int:
-    from tpdrake.evaluation import make_demonstrations
+    from tpdrake.evaluation import contact_filter, make_demonstrations
     from tpdrake.learner import learn
     from tpdrake.simulation import DrakeExecutor
 
@@ -82,7 +82,8 @@ def cmd_learn(args) -> int:
     trials = scenario.exploration.n_trials if args.trials is None else args.trials
 
     def report(index, trial):
-        print(f"trial {index + 1}/{trials}: final-point error {trial.error * 1000:.1f} mm")
+        note = "" if trial.accepted else " (touched the obstacle: discarded)"
+        print(f"trial {index + 1}/{trials}: final-point error {trial.error * 1000:.1f} mm{note}")
 
     result = learn(
         demos,
@@ -91,6 +92,7 @@ def cmd_learn(args) -> int:
         np.random.default_rng(learn_seed),
         n_trials=trials,
         on_trial=report,
+        accept_trial=contact_filter(scenario, executor),
     )
     result.step3.save(args.output)
     errors = [trial.error for trial in result.trials]

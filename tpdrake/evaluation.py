@@ -84,6 +84,13 @@ def _executor_for(scenario: Scenario):
     return _EXECUTORS[key]
 
 
+def contact_filter(scenario: Scenario, executor) -> Callable | None:
+    """``accept_trial`` for :func:`learn`: reject trials whose arm touched an obstacle."""
+    if not scenario.exploration.discard_contact_trials:
+        return None
+    return lambda trial: not executor.last_result.diagnostics.obstacle_contact
+
+
 def run_seeds(seed: int, run_index: int) -> list[np.random.SeedSequence]:
     """Independent seed streams of one run: demonstrations, learning, tests, recording."""
     return np.random.SeedSequence([seed, run_index]).spawn(4)
@@ -133,6 +140,7 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
         np.random.default_rng(learn_seed),
         n_trials=spec.trials,
         on_trial=trial_done,
+        accept_trial=contact_filter(scenario, executor),
     )
     queries = result.query_mixture.sample(spec.tests, np.random.default_rng(test_seed))
     errors: dict[str, list[float]] = {}
@@ -160,6 +168,7 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
         "test_min_obstacle_distance_m": min_distance,
         "exploration_trial_errors_m": [trial.error for trial in result.trials],
         "exploration_contacts": exploration_contacts,
+        "exploration_discarded": sum(not trial.accepted for trial in result.trials),
         "queries": queries.tolist(),
         "n_demos": demos.n_demos,
         "tensor_gmm_iterations": int(result.encoded.fit.n_iter),
@@ -389,6 +398,7 @@ def summarise(
         "summary": summary,
         "test_contacts": contacts,
         "exploration_contacts": exploration_contacts,
+        "exploration_discarded": int(sum(r["exploration_discarded"] for r in records)),
         "exploration_trials": exploration_trials,
         "per_run": records,
     }

@@ -92,6 +92,7 @@ class Trial:
     query: np.ndarray
     vector: np.ndarray
     measured: np.ndarray
+    accepted: bool = True
 
     @property
     def error(self) -> float:
@@ -185,6 +186,7 @@ def learn(
     *,
     n_trials: int | None = None,
     on_trial: Callable[[int, Trial], None] | None = None,
+    accept_trial: Callable[[Trial], bool] | None = None,
 ) -> LearningResult:
     """Run the three steps of the paper.
 
@@ -202,6 +204,10 @@ def learn(
         Overrides ``scenario.exploration.n_trials``.
     on_trial : callable, optional
         Called as ``on_trial(index, trial)`` after each exploration trial.
+    accept_trial : callable, optional
+        ``accept_trial(trial) -> bool``, called right after the trial ran;
+        a rejected trial (e.g. one that hit the obstacle) is kept in
+        ``trials`` with ``accepted=False`` but not added to the dataset.
     """
     demos.check_fits(scenario.n_dof, scenario.n_task_params)
     encoded = encode(demos, scenario)
@@ -225,8 +231,11 @@ def learn(
                 f"(finite: {np.all(np.isfinite(measured))}); expected {query.shape}"
             )
         trial = Trial(query=query, vector=model.to_vector(), measured=measured)
+        if accept_trial is not None and not accept_trial(trial):
+            trial = Trial(query, trial.vector, measured, accepted=False)
         trials.append(trial)
-        rows.append(np.concatenate([trial.vector, measured]))
+        if trial.accepted:
+            rows.append(np.concatenate([trial.vector, measured]))
         if on_trial is not None:
             on_trial(index, trial)
     dataset = np.asarray(rows)

@@ -151,6 +151,9 @@ class ExplorationConfig:
     query_components: int = 1
     # Regularisation of that query GMM.
     query_reg_covar: float = 1e-6
+    # Leave out of the dataset the trials whose arm touched an obstacle (a real
+    # arm would be stopped there; its resting point teaches a colliding motion).
+    discard_contact_trials: bool = True
 
 
 @dataclass
