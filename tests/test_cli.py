@@ -146,14 +146,14 @@ def bad_demo_files(tmp_path):
         "missing array": _write(tmp_path / "a.npz", t=t, positions=good_positions),
         "wrong shape": _write(
             tmp_path / "b.npz", t=t, positions=good_positions[0], task_params=good_params
-        ),  # fmt: skip
+        ),
         "NaN": _write(tmp_path / "c.npz", t=t, positions=nan_positions, task_params=good_params),
         "one demo": _write(
             tmp_path / "d.npz", t=t, positions=good_positions[:1], task_params=good_params[:1]
-        ),  # fmt: skip
+        ),
         "other dimensions": _write(
             tmp_path / "e.npz", t=t, positions=good_positions[..., :2], task_params=good_params
-        ),  # fmt: skip
+        ),
         "not npz": not_npz,
     }
 
@@ -165,7 +165,7 @@ def bad_demo_files(tmp_path):
 def test_bad_demonstrations_exit_2_and_write_nothing(capsys, tmp_path, what, verb):
     path = bad_demo_files(tmp_path)[what]
     output = tmp_path / ("m.npz" if verb == "learn" else "outdir")
-    code, out, err = run_cli(capsys, verb, "reaching", "--demos", path, "-o", output)
+    code, _, err = run_cli(capsys, verb, "reaching", "--demos", path, "-o", output)
     assert code == 2
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"tpdrake {verb}: error:")
