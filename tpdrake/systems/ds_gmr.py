@@ -15,7 +15,8 @@ class DsGmrParameters:
 
     The attractor ``y(t_k)`` is evaluated once per model, vectorised over the
     update grid ``t_k = k * period`` up to ``horizon``; later times fall back
-    to evaluating the model's GMR (same numbers, one call per step).
+    to evaluating the model's GMR (same numbers, one call per step). With
+    ``input_gain`` the system's per-step input ``B y_k`` is tabulated too.
 
     Parameters
     ----------
@@ -31,6 +32,16 @@ class DsGmrParameters:
     hold_after : float or None
         Model time after which the attractor is held at ``y(hold_after)`` [s]
         (the end of the demonstrated motion; see :meth:`TrajectoryModel.rollout`).
+    input_gain : array, shape (2,), optional
+        ``B`` of the zero-order-hold step ``[a, a']_{k+1} = A [a, a']_k + B y_k``
+        (:meth:`SpringDamper.discretize`); given, :meth:`step_input` is tabulated.
+
+    Attributes
+    ----------
+    attractor_table : array, shape (n_steps, n_dof)
+        ``y(t_k)`` for ``k = 0 .. ceil(horizon / period)`` (empty without a model).
+    input_table : array, shape (n_steps, 2 n_dof)
+        ``[B_0 y_k; B_1 y_k]`` (empty without a model or ``input_gain``).
     """
 
     model: TrajectoryModel | None
@@ -38,7 +49,9 @@ class DsGmrParameters:
     horizon: float = 0.0
     start_time: float = 0.0
     hold_after: float | None = None
+    input_gain: np.ndarray | None = None
     attractor_table: np.ndarray = field(init=False, repr=False)
+    input_table: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.model is None:
@@ -47,8 +60,19 @@ class DsGmrParameters:
             n_steps = int(np.ceil(self.horizon / self.period)) + 1
             times = attractor_times(self.period * np.arange(n_steps), self.hold_after)
             table = self.model.attractor(times)
-            table.setflags(write=False)
+        inputs = np.empty((0, 0))
+        if self.input_gain is not None:
+            gain = np.array(self.input_gain, dtype=float)
+            if gain.shape != (2,):
+                raise ValueError(f"input_gain must have shape (2,), got {gain.shape}")
+            gain.setflags(write=False)
+            object.__setattr__(self, "input_gain", gain)
+            if self.model is not None:
+                inputs = (gain[None, :, None] * table[:, None, :]).reshape(table.shape[0], -1)
+        for array in (table, inputs):
+            array.setflags(write=False)
         object.__setattr__(self, "attractor_table", table)
+        object.__setattr__(self, "input_table", inputs)
 
     def attractor(self, step: int) -> np.ndarray:
         """``y(t_step)``, shape (n_dof,); steps before 0 hold the first value."""
@@ -58,6 +82,15 @@ class DsGmrParameters:
         assert self.model is not None
         times = attractor_times(np.array([step * self.period]), self.hold_after)
         return self.model.attractor(times)[0]
+
+    def step_input(self, step: int) -> np.ndarray:
+        """``[B_0 y(t_step); B_1 y(t_step)]``, shape (2 n_dof,); needs ``input_gain``."""
+        step = max(step, 0)
+        if step < self.input_table.shape[0]:
+            return self.input_table[step]
+        if self.input_gain is None:
+            raise ValueError("DsGmrParameters.step_input needs input_gain")
+        return np.outer(self.input_gain, self.attractor(step)).reshape(-1)
 
 
 class DsGmrSystem(LeafSystem):
@@ -80,9 +113,13 @@ class DsGmrSystem(LeafSystem):
     is ``y(t_k)`` (n_dof) of the current step.
 
     Why discrete at the plant's period: the plant is discrete anyway, the
-    exact discretisation is stable for any gains and bit-for-bit equal to
-    :meth:`SpringDamper.rollout`, and one Python call per step is cheaper
-    than an error-controlled continuous integrator driving the plant.
+    exact discretisation is stable for any gains and equal to
+    :meth:`SpringDamper.rollout` up to rounding, and one Python call per step
+    is cheaper than an error-controlled continuous integrator driving the plant.
+
+    Per step, the update is one 2n x 2n matrix-vector product plus the
+    tabulated ``B y_k`` of the current model; ``desired_state`` is Drake's
+    own (C++) state output port, so the plant reads it without calling Python.
     """
 
     def __init__(self, n_dof: int, spring_damper: SpringDamper, period: float):
@@ -93,24 +130,28 @@ class DsGmrSystem(LeafSystem):
         self._period = period
         self._spring_damper = spring_damper
         transition, gain = spring_damper.discretize(period)
-        self._transition = transition
+        identity = np.eye(n_dof)
         self._gain = gain
+        # [a; a']_{k+1} = transition [a; a']_k + [B_0 y_k; B_1 y_k], blocks per DOF.
+        self._transition = np.kron(transition, identity)
+        # Without a model the attractor is the position itself (y = a): a rest holds.
+        self._hold_transition = np.kron(transition + np.outer(gain, [1.0, 0.0]), identity)
         self._state_index = self.DeclareDiscreteState(2 * n_dof)
         self._parameter_index = self.DeclareAbstractParameter(
             AbstractValue.Make(DsGmrParameters(None, period))
         )
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-        self._desired_state_port = self.DeclareVectorOutputPort(
-            "desired_state",
-            2 * n_dof,
-            self._calc_desired_state,
-            prerequisites_of_calc={self.xd_ticket()},
-        )
+        self._desired_state_port = self.DeclareStateOutputPort("desired_state", self._state_index)
         self._attractor_port = self.DeclareVectorOutputPort(
             "attractor",
             n_dof,
             self._calc_attractor,
-            prerequisites_of_calc={self.time_ticket(), self.all_parameters_ticket()},
+            # Without a model the attractor is the state's position.
+            prerequisites_of_calc={
+                self.time_ticket(),
+                self.all_parameters_ticket(),
+                self.xd_ticket(),
+            },
         )
 
     @property
@@ -145,7 +186,7 @@ class DsGmrSystem(LeafSystem):
         if model is not None and model.n_dof != self._n_dof:
             raise ValueError(f"model has {model.n_dof} DOF, the system {self._n_dof}")
         context.get_mutable_abstract_parameter(self._parameter_index).set_value(
-            DsGmrParameters(model, self._period, horizon, start_time, hold_after)
+            DsGmrParameters(model, self._period, horizon, start_time, hold_after, self._gain)
         )
 
     def GetParameters(self, context: Context) -> DsGmrParameters:
@@ -165,20 +206,11 @@ class DsGmrSystem(LeafSystem):
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         parameters = self.GetParameters(context)
         x = context.get_discrete_state(self._state_index).get_value()
-        a = x[: self._n_dof]
-        v = x[self._n_dof :]
         if parameters.model is None:
-            y = a
+            discrete_state.set_value(self._state_index, self._hold_transition @ x)
         else:
-            y = parameters.attractor(self._step(context, parameters))
-        transition = self._transition
-        gain = self._gain
-        out = discrete_state.get_mutable_vector(self._state_index).get_mutable_value()
-        out[: self._n_dof] = transition[0, 0] * a + transition[0, 1] * v + gain[0] * y
-        out[self._n_dof :] = transition[1, 0] * a + transition[1, 1] * v + gain[1] * y
-
-    def _calc_desired_state(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(context.get_discrete_state(self._state_index).get_value())
+            step_input = parameters.step_input(self._step(context, parameters))
+            discrete_state.set_value(self._state_index, self._transition @ x + step_input)
 
     def _calc_attractor(self, context: Context, output: BasicVector) -> None:
         parameters = self.GetParameters(context)
