@@ -1,5 +1,7 @@
 """DS-GMR trajectories (tpdrake.trajectory) against closed forms, scipy and invariants."""
 
+import itertools
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -93,6 +95,24 @@ def test_attractor_of_minimum_jerk_matches_taylor_error_exactly():
     np.testing.assert_allclose(
         (y - y_exact)[interior], predicted_error[interior], rtol=0, atol=1e-10
     )
+
+
+def test_attractor_error_order_interior_and_ends():
+    # Interior: second order (central differences). The two end samples: first order
+    # (the one-sided second-order velocity is differenced again, which loses one
+    # order); with first-order one-sided velocities the acceleration there would not
+    # converge at all. A sinusoid with a'' != 0 at both ends exposes this.
+    spring_damper = SpringDamper(KP, KV)
+    errors = []
+    for h in (0.01, 0.005, 0.0025):
+        t = np.arange(0.0, 2.0 + h / 2, h)
+        a = 0.3 * np.sin(3.0 * t + 0.2)
+        y_exact = a + (KV * 0.9 * np.cos(3.0 * t + 0.2) - 2.7 * np.sin(3.0 * t + 0.2)) / KP
+        error = np.abs(spring_damper.attractor(a[:, None], h)[:, 0] - y_exact)
+        errors.append((error[2:-2].max(), max(error[0], error[-1])))
+    for coarse, fine in itertools.pairwise(errors):
+        assert coarse[0] / fine[0] == pytest.approx(4.0, rel=0.02)
+        assert coarse[1] / fine[1] == pytest.approx(2.0, rel=0.1)
 
 
 def test_attractor_broadcasts_over_leading_axes(reaching_demos):
@@ -355,8 +375,10 @@ def test_encoding_shapes_and_shared_priors(encoded, reaching_demos):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="reg_covar added in the M-step makes the EM step not a likelihood maximiser: "
-    "at the default reg_covar = 1e-4 the history drops by ~2e-4 (of ~133) during the fit",
+    reason="gmm._run_em: with reg_covar = 1e-4 added in the M-step an EM step can lower the "
+    "likelihood; the tol rule then stops on that step and returns its (worse) parameters as "
+    "converged. Measured, seeds 0-2, K = 4: the last of 13-16 steps drops by 2e-5 to 2.2e-4 "
+    "(of ~132.5)",
 )
 def test_encoding_likelihood_history_never_decreases(encoded):
     history = encoded.fit.log_likelihood
