@@ -201,7 +201,7 @@ def test_rollout_to_constant_attractor_matches_closed_form(damping, closed_form,
     ep = closed_form(t + 1e-6, start - goal, velocity0, KP, damping)
     em = closed_form(t - 1e-6, start - goal, velocity0, KP, damping)
     np.testing.assert_allclose(velocities, (ep - em) / 2e-6, rtol=0, atol=1e-6)
-    # Converged after 6 s (slowest pole e^{-t/tau}, tau <= 0.55 s here).
+    # Converged after 6 s (slowest decay e^{-t/tau} has tau <= 0.27 s for these gains).
     np.testing.assert_allclose(positions[-1], goal, atol=1e-4)
     np.testing.assert_allclose(velocities[-1], 0.0, atol=1e-3)
 
