@@ -16,7 +16,7 @@ This module implements the numerics of Bruno, Calinon & Caldwell (2014),
 Both fits run the same EM core: an ordinary GMM is the tensor GMM with
 ``P = 1``. The numerical steps are small pure functions in the style of
 ``sklearn.mixture`` (``_m_step``, ``_compute_precision_cholesky``,
-``_estimate_log_gaussian_prob``, ...). A covariance is never inverted: every
+``_estimate_weighted_log_prob``, ...). A covariance is never inverted: every
 density and regression uses its Cholesky factor ``L`` (``Sigma = L L^T``) and
 the inverse of that triangular factor, computed once per EM iteration (once per
 mixture and input dimensions for GMR). The E-step works in the log domain.
@@ -43,7 +43,6 @@ from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 import numpy as np
-from scipy.linalg import lapack
 
 __all__ = [
     "ConvergenceWarning",
@@ -58,6 +57,8 @@ _LOG_2PI = float(np.log(2.0 * np.pi))
 # Added to the responsibility sums as in sklearn.mixture, so that a component
 # that lost all its datapoints gets finite (if useless) parameters.
 _NK_FLOOR = 10.0 * np.finfo(float).eps
+# Responsibilities below this are flushed to 0 (see _e_step).
+_RESPONSIBILITY_FLOOR = 1e-200
 _PRIOR_SUM_TOL = 1e-6
 _SYMMETRY_RTOL = 1e-8
 # Lloyd iterations after the k-means++ seeding of fit_gmm (stops earlier when
@@ -178,8 +179,10 @@ def _compute_cholesky(covariances: np.ndarray) -> np.ndarray:
 def _compute_precision_cholesky(cholesky: np.ndarray) -> np.ndarray:
     """Precision Cholesky factors ``U = L^{-T}`` from covariance Cholesky factors.
 
-    Triangular inversion (LAPACK ``dtrtri``) of each factor; the covariance
-    itself is never inverted.
+    Inverts the triangular factors (one batched LAPACK call through
+    ``numpy.linalg.inv``; as accurate as a triangular solve, ``dtrtri``, to
+    round-off, and several times faster than a Python loop of those over
+    ``P * K`` small factors). The covariance itself is never inverted.
 
     Parameters
     ----------
@@ -191,14 +194,7 @@ def _compute_precision_cholesky(cholesky: np.ndarray) -> np.ndarray:
     precisions_cholesky : array, shape (..., D, D)
         Upper-triangular ``U`` with ``U U^T = Sigma^{-1}``.
     """
-    shape = cholesky.shape
-    flat = cholesky.reshape(-1, shape[-1], shape[-1])
-    inverse = np.empty_like(flat)
-    for index, factor in enumerate(flat):
-        inverse[index], info = lapack.dtrtri(factor, lower=1)
-        if info != 0:  # pragma: no cover - a successful Cholesky has a positive diagonal
-            raise np.linalg.LinAlgError("singular Cholesky factor")
-    return np.swapaxes(inverse.reshape(shape), -1, -2)
+    return np.swapaxes(np.linalg.inv(cholesky), -1, -2)
 
 
 def _log_det_cholesky(cholesky: np.ndarray) -> np.ndarray:
@@ -217,7 +213,7 @@ def _log_det_cholesky(cholesky: np.ndarray) -> np.ndarray:
     return 2.0 * np.sum(np.log(diagonal), axis=-1)
 
 
-def _residuals(data_t: np.ndarray, means: np.ndarray) -> np.ndarray:
+def _residuals(data_t: np.ndarray, means: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """Residuals of every datapoint about every component mean, per frame.
 
     Parameters
@@ -226,38 +222,15 @@ def _residuals(data_t: np.ndarray, means: np.ndarray) -> np.ndarray:
         ``data_t[j, :, n]`` is datapoint ``n`` seen in frame (demonstration) ``j``
         (features first, so that the ``M`` datapoints are contiguous).
     means : array, shape (P, K, D)
+    out : array, shape (P, K, D, M), optional
+        Buffer to write into (the EM loop reuses its buffers across iterations).
 
     Returns
     -------
     residuals : array, shape (P, K, D, M)
         ``data_t[j, :, n] - means[j, i]`` at ``[j, i, :, n]``.
     """
-    return data_t[:, None, :, :] - means[:, :, :, None]
-
-
-def _estimate_log_gaussian_prob(
-    residuals: np.ndarray, precisions_cholesky: np.ndarray, log_det: np.ndarray
-) -> np.ndarray:
-    """Log Gaussian densities of every datapoint under every component, per frame.
-
-    Parameters
-    ----------
-    residuals : array, shape (P, K, D, M)
-        ``x - mu`` (see :func:`_residuals`).
-    precisions_cholesky : array, shape (P, K, D, D)
-        ``U = L^{-T}`` per frame and component.
-    log_det : array, shape (P, K)
-        Log-determinants of the covariances.
-
-    Returns
-    -------
-    log_prob : array, shape (P, K, M)
-        ``log N(data[j, n] | means[j, i], Sigma[j, i])`` at ``[j, i, n]``.
-    """
-    n_features = residuals.shape[2]
-    whitened = np.matmul(np.swapaxes(precisions_cholesky, -1, -2), residuals)  # U^T (x - mu)
-    mahalanobis = np.einsum("pkdm,pkdm->pkm", whitened, whitened)
-    return -0.5 * (n_features * _LOG_2PI + log_det[:, :, None] + mahalanobis)
+    return np.subtract(data_t[:, None, :, :], means[:, :, :, None], out=out)
 
 
 def _estimate_weighted_log_prob(
@@ -265,22 +238,37 @@ def _estimate_weighted_log_prob(
     log_priors: np.ndarray,
     precisions_cholesky: np.ndarray,
     log_det: np.ndarray,
+    scratch: np.ndarray | None = None,
 ) -> np.ndarray:
     """``log(pi_i prod_j N(xi_n^j | mu_i^j, Sigma_i^j))`` (Eq. 6-7, log domain).
+
+    With ``y = U^T (x - mu)`` the whitened residuals, ``log N = -(D log 2 pi +
+    log det Sigma + ||y||^2) / 2``; the sum over frames ``j`` is taken inside
+    one contraction.
 
     Parameters
     ----------
     residuals : array, shape (P, K, D, M)
+        ``x - mu`` (see :func:`_residuals`).
     log_priors : array, shape (K,)
     precisions_cholesky : array, shape (P, K, D, D)
+        ``U = L^{-T}`` per frame and component.
     log_det : array, shape (P, K)
+        Log-determinants of the covariances.
+    scratch : array, shape (P, K, D, M), optional
+        Work buffer for the whitened residuals.
 
     Returns
     -------
     weighted_log_prob : array, shape (K, M)
     """
-    log_prob = _estimate_log_gaussian_prob(residuals, precisions_cholesky, log_det)
-    return log_prob.sum(axis=0) + log_priors[:, None]
+    n_frames, _, n_features, _ = residuals.shape
+    whitened = np.matmul(np.swapaxes(precisions_cholesky, -1, -2), residuals, out=scratch)
+    mahalanobis = np.einsum("pkdm,pkdm->km", whitened, whitened)  # summed over frames
+    constants = log_priors - 0.5 * (n_frames * n_features * _LOG_2PI + log_det.sum(axis=0))
+    mahalanobis *= -0.5
+    mahalanobis += constants[:, None]
+    return mahalanobis
 
 
 def _e_step(
@@ -288,6 +276,7 @@ def _e_step(
     log_priors: np.ndarray,
     precisions_cholesky: np.ndarray,
     log_det: np.ndarray,
+    scratch: np.ndarray | None = None,
 ) -> tuple[float, np.ndarray]:
     """E-step: mean log-likelihood and responsibilities.
 
@@ -298,28 +287,44 @@ def _e_step(
     log_priors : array, shape (K,)
     precisions_cholesky : array, shape (P, K, D, D)
     log_det : array, shape (P, K)
+    scratch : array, shape (P, K, D, M), optional
+        Work buffer.
 
     Returns
     -------
     mean_log_likelihood : float
         ``(1/M) sum_n log sum_i pi_i prod_j N(xi_n^j | mu_i^j, Sigma_i^j)``.
     responsibilities : array, shape (K, M)
-        ``gamma_{n,i}`` at ``[i, n]``; every column sums to 1.
+        ``gamma_{n,i}`` at ``[i, n]``; every column sums to 1. Values below
+        ``_RESPONSIBILITY_FLOOR`` are set to 0: they change no sum in double
+        precision, and their products would be subnormal numbers, which slow
+        the M-step's arithmetic several times over.
     """
-    weighted = _estimate_weighted_log_prob(residuals, log_priors, precisions_cholesky, log_det)
-    log_norm = _logsumexp(weighted, axis=0)
-    mean_log_likelihood = float(np.mean(log_norm))
+    weighted = _estimate_weighted_log_prob(
+        residuals, log_priors, precisions_cholesky, log_det, scratch
+    )
+    # log-sum-exp over the components, normalising the responsibilities in place
+    largest = weighted.max(axis=0)
+    weighted -= largest
+    responsibilities = np.exp(weighted, out=weighted)
+    total = responsibilities.sum(axis=0)  # >= 1 where `largest` is finite
+    responsibilities /= total
+    responsibilities[responsibilities < _RESPONSIBILITY_FLOOR] = 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mean_log_likelihood = float(np.mean(np.log(total) + largest))
     if not np.isfinite(mean_log_likelihood):
         raise ValueError(
             "the log-likelihood is not finite (datapoints far outside every component): "
             f"{_DEGENERATE_ADVICE}"
         )
-    weighted -= log_norm
-    return mean_log_likelihood, np.exp(weighted, out=weighted)
+    return mean_log_likelihood, responsibilities
 
 
 def _m_step(
-    data_t: np.ndarray, responsibilities: np.ndarray, reg_covar: float
+    data_t: np.ndarray,
+    responsibilities: np.ndarray,
+    reg_covar: float,
+    workspace: _Workspace | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """M-step (Eq. 8-10): priors, per-frame means and covariances from responsibilities.
 
@@ -333,26 +338,49 @@ def _m_step(
     responsibilities : array, shape (K, M)
     reg_covar : float
         Added to the diagonal of every covariance.
+    workspace : _Workspace, optional
+        Buffers to reuse; the residuals are then written into
+        ``workspace.residuals``.
 
     Returns
     -------
     priors : array, shape (K,)
     means : array, shape (P, K, D)
     covariances : array, shape (P, K, D, D)
-        Symmetric; positive-definite is checked by the caller's Cholesky.
+        Symmetric up to round-off (the Cholesky factorisation reads the lower
+        triangle; :func:`_run_em` symmetrises the covariances it returns).
+        Positive-definiteness is checked by the caller's Cholesky.
     residuals : array, shape (P, K, D, M)
         ``data - means`` (see :func:`_residuals`).
     """
     n_features = data_t.shape[1]
     nk = responsibilities.sum(axis=1) + _NK_FLOOR
     means = np.swapaxes(np.matmul(data_t, responsibilities.T), -1, -2) / nk[:, None]
-    residuals = _residuals(data_t, means)
-    weighted = residuals * responsibilities[None, :, None, :]
+    residuals_out, scratch = (None, None) if workspace is None else workspace
+    residuals = _residuals(data_t, means, out=residuals_out)
+    weighted = np.multiply(residuals, responsibilities[None, :, None, :], out=scratch)
     covariances = np.matmul(weighted, np.swapaxes(residuals, -1, -2))
     covariances /= nk[None, :, None, None]
-    covariances = 0.5 * (covariances + np.swapaxes(covariances, -1, -2))
-    covariances[..., np.arange(n_features), np.arange(n_features)] += reg_covar
+    diagonal = covariances.reshape(-1, n_features * n_features)[:, :: n_features + 1]
+    diagonal += reg_covar  # a strided view of every diagonal
     return nk / nk.sum(), means, covariances, residuals
+
+
+class _Workspace(NamedTuple):
+    """Work buffers of the EM loop, both shape (P, K, D, M), reused every iteration.
+
+    Allocating and freeing these large temporaries every iteration lets the C
+    allocator return the memory to the system and fault it back in, which
+    costs as much as the arithmetic.
+    """
+
+    residuals: np.ndarray
+    scratch: np.ndarray
+
+    @classmethod
+    def allocate(cls, n_frames: int, n_components: int, n_features: int, n_samples: int):
+        shape = (n_frames, n_components, n_features, n_samples)
+        return cls(np.empty(shape), np.empty(shape))
 
 
 class _Factors(NamedTuple):
@@ -429,26 +457,36 @@ def _run_em(
         returned parameters are those of ``log_likelihood[-1]``.
     """
     data_t = np.ascontiguousarray(np.swapaxes(data, -1, -2))
+    n_frames, n_features, n_samples = data_t.shape
+    workspace = _Workspace.allocate(n_frames, priors.size, n_features, n_samples)
     factors = _factorise_for_fit(covariances, "at the initial parameters")
     log_likelihood, responsibilities = _e_step(
-        _residuals(data_t, means),
+        _residuals(data_t, means, out=workspace.residuals),
         _log_priors(priors),
         factors.precisions_cholesky,
         factors.log_det,
+        workspace.scratch,
     )
     history = [log_likelihood]
     converged = False
     n_iter = 0
     for n_iter in range(1, max_iter + 1):
-        priors, means, covariances, residuals = _m_step(data_t, responsibilities, reg_covar)
+        priors, means, covariances, residuals = _m_step(
+            data_t, responsibilities, reg_covar, workspace
+        )
         factors = _factorise_for_fit(covariances, f"at EM iteration {n_iter}")
         log_likelihood, responsibilities = _e_step(
-            residuals, _log_priors(priors), factors.precisions_cholesky, factors.log_det
+            residuals,
+            np.log(priors),  # > 0: the M-step floors the responsibility sums
+            factors.precisions_cholesky,
+            factors.log_det,
+            workspace.scratch,
         )
         history.append(log_likelihood)
         if tol > 0 and history[-1] - history[-2] < tol:
             converged = True
             break
+    covariances = 0.5 * (covariances + np.swapaxes(covariances, -1, -2))
     return _EMResult(priors, means, covariances, np.array(history), n_iter, converged)
 
 
