@@ -419,6 +419,53 @@ def test_tol_zero_runs_all_iterations_and_tol_stops_early():
     assert np.all(np.diff(early.log_likelihood)[:-1] >= 1e-4)
 
 
+def reg_dominated_trajectories(seed):
+    """Demonstrations with one dimension whose variance (~1e-6) is below reg_covar = 1e-4."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.0, 2.0, 100)
+    return np.stack(
+        [
+            np.stack(
+                [
+                    t,
+                    np.sin(t + rng.uniform()),
+                    1e-3 * np.cos(3 * t) + 1e-4 * rng.normal(size=t.size),
+                ],
+                axis=-1,
+            )
+            for _ in range(3)
+        ]
+    )
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_iteration_lowering_the_likelihood_is_discarded_when_tol_positive(seed):
+    data = reg_dominated_trajectories(seed)
+    fit = fit_tensor_gmm(data, 4, max_iter=200, tol=1e-10, reg_covar=1e-4)
+    assert fit.converged and fit.n_iter < 200
+    assert np.all(np.diff(fit.log_likelihood) >= 0)
+    # Plain EM (tol = 0) follows the same path and then loses likelihood.
+    plain = fit_tensor_gmm(data, 4, max_iter=fit.n_iter + 1, tol=0, reg_covar=1e-4)
+    assert plain.n_iter == fit.n_iter + 1 and not plain.converged
+    np.testing.assert_array_equal(plain.log_likelihood[:-1], fit.log_likelihood)
+    assert plain.log_likelihood[-1] < fit.log_likelihood[-1] - 1e-8
+    # The result holds the parameters of the best (last kept) iteration.
+    kept = fit_tensor_gmm(data, 4, max_iter=fit.n_iter, tol=0, reg_covar=1e-4)
+    np.testing.assert_array_equal(kept.means, fit.means)
+    np.testing.assert_array_equal(kept.covariances, fit.covariances)
+
+
+def test_first_iteration_lowering_the_likelihood_returns_init():
+    # An init regularised with 1e-6 fitted with reg_covar = 1e-4: the first
+    # M-step inflates the covariances more than it improves the fit.
+    X = clustered_data(np.random.default_rng(0))
+    init = fit_gmm(X, 3, rng=1, max_iter=0, tol=0, reg_covar=1e-6).mixture
+    fit = fit_gmm(X, 3, init=init, reg_covar=1e-4)
+    assert fit.converged and fit.n_iter == 0 and fit.log_likelihood.shape == (1,)
+    np.testing.assert_array_equal(fit.mixture.means, init.means)
+    np.testing.assert_allclose(fit.log_likelihood[0], init.log_pdf(X).mean(), rtol=1e-13)
+
+
 def test_non_convergence_warns():
     X = clustered_data(np.random.default_rng(13))
     with pytest.warns(ConvergenceWarning, match="max_iter"):

@@ -57,6 +57,9 @@ _LOG_2PI = float(np.log(2.0 * np.pi))
 # Added to the responsibility sums as in sklearn.mixture, so that a component
 # that lost all its datapoints gets finite (if useless) parameters.
 _NK_FLOOR = 10.0 * np.finfo(float).eps
+# An EM iteration that lowers the mean log-likelihood by more than this times
+# max(1, |log-likelihood|) is discarded and ends the fit (see _run_em).
+_DECREASE_RTOL = 1e-12
 # Responsibilities below this are flushed to 0 (see _e_step).
 _RESPONSIBILITY_FLOOR = 1e-200
 _PRIOR_SUM_TOL = 1e-6
@@ -453,8 +456,20 @@ def _run_em(
     -------
     result : _EMResult
         ``log_likelihood[0]`` is the mean log-likelihood of the initial
-        parameters, ``log_likelihood[k]`` the one after ``k`` M-steps; the
+        parameters, ``log_likelihood[k]`` the one after ``k`` kept M-steps; the
         returned parameters are those of ``log_likelihood[-1]``.
+
+    Notes
+    -----
+    With ``reg_covar > 0`` the M-step is not the exact maximiser of the EM
+    bound, so an iteration can lower the likelihood (noticeably when
+    ``reg_covar`` dominates a covariance, or exceeds the regularisation of
+    the initial parameters). With ``tol > 0`` such an iteration (a loss of
+    more than ``_DECREASE_RTOL * max(1, |log-likelihood|)``, i.e. beyond
+    round-off) is discarded and ends the fit with ``converged = True``: the
+    history never decreases and the returned parameters are the best ones
+    reached. ``tol = 0`` runs exactly ``max_iter`` plain EM iterations (as
+    scikit-learn does), whatever the likelihood does.
     """
     data_t = np.ascontiguousarray(np.swapaxes(data, -1, -2))
     n_frames, n_features, n_samples = data_t.shape
@@ -469,25 +484,30 @@ def _run_em(
     )
     history = [log_likelihood]
     converged = False
-    n_iter = 0
-    for n_iter in range(1, max_iter + 1):
-        priors, means, covariances, residuals = _m_step(
+    for iteration in range(1, max_iter + 1):
+        new_priors, new_means, new_covariances, residuals = _m_step(
             data_t, responsibilities, reg_covar, workspace
         )
-        factors = _factorise_for_fit(covariances, f"at EM iteration {n_iter}")
-        log_likelihood, responsibilities = _e_step(
+        factors = _factorise_for_fit(new_covariances, f"at EM iteration {iteration}")
+        log_likelihood, new_responsibilities = _e_step(
             residuals,
-            np.log(priors),  # > 0: the M-step floors the responsibility sums
+            np.log(new_priors),  # > 0: the M-step floors the responsibility sums
             factors.precisions_cholesky,
             factors.log_det,
             workspace.scratch,
         )
+        gain = log_likelihood - history[-1]
+        if tol > 0 and gain < -_DECREASE_RTOL * max(1.0, abs(history[-1])):
+            converged = True  # the regularised M-step no longer raises the likelihood
+            break
+        priors, means, covariances = new_priors, new_means, new_covariances
+        responsibilities = new_responsibilities
         history.append(log_likelihood)
-        if tol > 0 and history[-1] - history[-2] < tol:
+        if tol > 0 and gain < tol:
             converged = True
             break
     covariances = 0.5 * (covariances + np.swapaxes(covariances, -1, -2))
-    return _EMResult(priors, means, covariances, np.array(history), n_iter, converged)
+    return _EMResult(priors, means, covariances, np.array(history), len(history) - 1, converged)
 
 
 def _warn_if_not_converged(result: _EMResult, max_iter: int, tol: float, name: str) -> None:
@@ -968,13 +988,15 @@ class GMMFitResult:
         The fitted mixture (the parameters of ``log_likelihood[-1]``).
     log_likelihood : array, shape (n_iter + 1,)
         Mean log-likelihood per datapoint: entry 0 at the initial parameters,
-        entry ``k`` after ``k`` M-steps. Never decreases beyond round-off
-        while ``reg_covar`` is negligible next to the covariances (see the
-        notes of :func:`fit_gmm`).
+        entry ``k`` after ``k`` M-steps. With ``tol > 0`` it never decreases
+        beyond round-off; with ``tol = 0`` only while ``reg_covar`` is
+        negligible (see the notes of :func:`fit_gmm`).
     n_iter : int
-        Number of M-steps run.
+        Number of M-steps kept (``len(log_likelihood) - 1``).
     converged : bool
-        Whether the last gain was below ``tol`` (always False for ``tol = 0``).
+        Whether the fit stopped before ``max_iter``: the last gain was below
+        ``tol``, or the next iteration would have lowered the likelihood and
+        was discarded. Always False for ``tol = 0``.
     """
 
     mixture: GaussianMixture
@@ -998,13 +1020,15 @@ class TensorGMMFitResult:
     log_likelihood : array, shape (n_iter + 1,)
         ``(1/M) sum_n log sum_i pi_i prod_j N(xi_n^j | mu_i^j, Sigma_i^j)``: per
         time step, summed over demonstrations. Entry 0 at the initial
-        parameters, entry ``k`` after ``k`` M-steps. Never decreases beyond
-        round-off while ``reg_covar`` is negligible next to the covariances
-        (see the notes of :func:`fit_gmm`).
+        parameters, entry ``k`` after ``k`` M-steps. With ``tol > 0`` it never
+        decreases beyond round-off; with ``tol = 0`` only while ``reg_covar``
+        is negligible (see the notes of :func:`fit_gmm`).
     n_iter : int
-        Number of M-steps run.
+        Number of M-steps kept (``len(log_likelihood) - 1``).
     converged : bool
-        Whether the last gain was below ``tol`` (always False for ``tol = 0``).
+        Whether the fit stopped before ``max_iter``: the last gain was below
+        ``tol``, or the next iteration would have lowered the likelihood and
+        was discarded. Always False for ``tol = 0``.
     """
 
     priors: np.ndarray
@@ -1062,7 +1086,8 @@ def fit_gmm(
         Maximum number of EM iterations (M-steps), >= 0.
     tol : float
         Stop when the gain of the mean (per-datapoint) log-likelihood of one
-        iteration is below ``tol``; ``tol = 0`` runs all ``max_iter`` iterations.
+        iteration is below ``tol``, or before an iteration that would lower it
+        (see the notes); ``tol = 0`` runs all ``max_iter`` iterations.
     reg_covar : float
         Added to the diagonal of every covariance in the M-step.
     init : GaussianMixture, optional
@@ -1088,11 +1113,16 @@ def fit_gmm(
     Notes
     -----
     EM never lowers the likelihood when ``reg_covar = 0``. Adding ``reg_covar``
-    makes the M-step an approximate maximiser: the history can then dip by
-    amounts of the order of the regularisation's effect (about 1e-13 near
-    convergence for ``reg_covar = 1e-6`` and unit-scale data), and by more if
-    ``reg_covar`` dominates a covariance (a component on fewer than ``D + 1``
-    datapoints). scikit-learn's EM behaves the same way.
+    makes the M-step an approximate maximiser, and an iteration can then lower
+    the likelihood: by about 1e-13 near convergence for ``reg_covar = 1e-6``
+    and unit-scale data, by much more when ``reg_covar`` dominates a
+    covariance (variances below ``reg_covar``, or a component on fewer than
+    ``D + 1`` datapoints) or exceeds the regularisation of ``init``. With
+    ``tol > 0`` an iteration that would lower the likelihood beyond round-off
+    (``1e-12 * max(1, |log-likelihood|)``) is discarded and ends the fit
+    (``converged = True``), so the history never decreases and the result is
+    the best parameters reached. ``tol = 0`` runs exactly ``max_iter`` plain
+    EM iterations, like scikit-learn, whatever the likelihood does.
     """
     X = _check_data_matrix(X)
     n_samples, n_features = X.shape
@@ -1237,7 +1267,8 @@ def fit_tensor_gmm(
         Maximum number of EM iterations (M-steps), >= 0.
     tol : float
         Stop when the gain of the mean log-likelihood of one iteration is below
-        ``tol``; ``tol = 0`` runs all ``max_iter`` iterations.
+        ``tol``, or before an iteration that would lower it (see the notes of
+        :func:`fit_gmm`); ``tol = 0`` runs all ``max_iter`` iterations.
     reg_covar : float
         Added to the diagonal of every covariance (initial and M-step).
     init : tuple or object, optional
