@@ -355,3 +355,6 @@ def test_bench_drake_script_runs():
     gap = re.search(r"final joint gap (\S+) rad", rows[0]["note"])
     assert gap is not None and float(gap.group(1)) < 1e-9
     assert "benchmark" in module.format_table(rows)
+    with pytest.raises(SystemExit) as exit_info:
+        module.main(["--repeats", "0"])
+    assert exit_info.value.code == 2
