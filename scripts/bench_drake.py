@@ -30,6 +30,7 @@ from collections.abc import Callable
 import numpy as np
 
 ROW_KEYS = ("name", "ours_s", "baseline_s", "ratio", "note")
+"""Keys of every row :func:`bench_drake` returns (times in seconds, ratio = ours / baseline)."""
 
 
 def wam_model(scenario):

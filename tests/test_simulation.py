@@ -348,7 +348,7 @@ def test_bench_drake_script_runs():
     rows = module.bench_drake(quick=True, repeats=1)
     assert len(rows) == 3
     for row in rows:
-        assert set(row) == {"name", "ours_s", "baseline_s", "ratio", "note"}
+        assert tuple(row) == module.ROW_KEYS == ("name", "ours_s", "baseline_s", "ratio", "note")
         assert row["ours_s"] > 0 and row["baseline_s"] > 0
         assert row["ratio"] == pytest.approx(row["ours_s"] / row["baseline_s"])
     # The C++ replay drives the plant along the same trial (0.0 measured).
