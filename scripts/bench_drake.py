@@ -257,7 +257,7 @@ def format_table(rows: list[dict]) -> str:
     for row in rows:
         lines.append(
             f"{row['name']:<66} {_seconds(row['ours_s']):>11} "
-            f"{_seconds(row['baseline_s']):>11} {row['ratio']:>7.2f}  {row['note']}"
+            f"{_seconds(row['baseline_s']):>11} {row['ratio']:>7.3g}  {row['note']}"
         )
     return "\n".join(lines)
 
