@@ -75,13 +75,34 @@ class Row:
 
 def best_time(function: Callable[[], object], repeat: int) -> float:
     """Best wall-clock time of ``repeat`` calls of ``function`` [s], after one warm-up call."""
-    function()
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
+    return compare(function, repeat=repeat)[0]
+
+
+def compare(*functions: Callable[[], object], repeat: int) -> list[float]:
+    """Best wall-clock times [s] of ``functions``, timed interleaved.
+
+    After one warm-up call each, every round times each function once, so that
+    a burst of load on a shared machine hits ours and the baseline alike.
+
+    Parameters
+    ----------
+    *functions : callables without arguments
+    repeat : int
+        Rounds; the best time of each function is kept.
+
+    Returns
+    -------
+    best : list of float, one per function
+    """
+    for function in functions:
         function()
-        times.append(time.perf_counter() - start)
-    return min(times)
+    best = [float("inf")] * len(functions)
+    for _ in range(repeat):
+        for index, function in enumerate(functions):
+            start = time.perf_counter()
+            function()
+            best[index] = min(best[index], time.perf_counter() - start)
+    return best
 
 
 # ---------------------------------------------------------------------------
@@ -147,15 +168,18 @@ def bench_numerics(config: BenchConfig) -> list[Row]:
     n_iter = 5 if config.quick else 100
     X = _clustered(rng, n_samples, n_features, n_components)
     init = fit_gmm(X, n_components, rng=0, max_iter=0, tol=0).mixture
+    ours_s, baseline_s = compare(
+        lambda: fit_gmm(X, n_components, init=init, max_iter=n_iter, tol=0),
+        lambda: _fit_quietly(_sklearn_em(init, n_iter), X),
+        repeat=repeat,
+    )
     rows.append(
         Row(
             name="fit_gmm (EM)",
             size=f"N={n_samples}, D={n_features}, K={n_components}, {n_iter} iterations",
-            ours_s=best_time(
-                lambda: fit_gmm(X, n_components, init=init, max_iter=n_iter, tol=0), repeat
-            ),
+            ours_s=ours_s,
             baseline="sklearn GaussianMixture.fit",
-            baseline_s=best_time(lambda: _fit_quietly(_sklearn_em(init, n_iter), X), repeat),
+            baseline_s=baseline_s,
             note="same initial parameters, tol=0",
         )
     )
@@ -171,15 +195,20 @@ def bench_numerics(config: BenchConfig) -> list[Row]:
     baseline_gmm = GMM(n_components, priors=priors, means=means, covariances=covariances)
     queries = rng.normal(size=(n_queries, len(input_dims)))
     indices = np.array(input_dims)
-    gmr_seconds = best_time(lambda: baseline_gmm.predict(indices, queries), repeat)
+    warm_s, cold_s, gmr_s = compare(
+        lambda: mixture.predict(input_dims, queries),
+        lambda: GaussianMixture(priors, means, covariances).predict(input_dims, queries),
+        lambda: baseline_gmm.predict(indices, queries),
+        repeat=repeat,
+    )
     size = f"{n_queries} queries, D={n_features}, K={n_components}, 3 inputs"
     rows.append(
         Row(
             name="GaussianMixture.predict (GMR)",
             size=size,
-            ours_s=best_time(lambda: mixture.predict(input_dims, queries), repeat),
+            ours_s=warm_s,
             baseline="gmr GMM.predict",
-            baseline_s=gmr_seconds,
+            baseline_s=gmr_s,
             note="regression matrices cached on the mixture",
         )
     )
@@ -187,28 +216,26 @@ def bench_numerics(config: BenchConfig) -> list[Row]:
         Row(
             name="GaussianMixture(...).predict, cold",
             size=size,
-            ours_s=best_time(
-                lambda: GaussianMixture(priors, means, covariances).predict(input_dims, queries),
-                repeat,
-            ),
+            ours_s=cold_s,
             baseline="gmr GMM.predict",
-            baseline_s=gmr_seconds,
+            baseline_s=gmr_s,
             note="includes validation, Cholesky factors and the regression cache",
         )
     )
     one_query = queries[:1]
     calls = 20 if config.quick else 1000
+    ours_s, baseline_s = compare(
+        lambda: [mixture.predict(input_dims, one_query) for _ in range(calls)],
+        lambda: [baseline_gmm.predict(indices, one_query) for _ in range(calls)],
+        repeat=repeat,
+    )
     rows.append(
         Row(
             name="GaussianMixture.predict, 1 query",
             size=f"{calls} calls, D={n_features}, K={n_components}",
-            ours_s=best_time(
-                lambda: [mixture.predict(input_dims, one_query) for _ in range(calls)], repeat
-            ),
+            ours_s=ours_s,
             baseline="gmr GMM.predict",
-            baseline_s=best_time(
-                lambda: [baseline_gmm.predict(indices, one_query) for _ in range(calls)], repeat
-            ),
+            baseline_s=baseline_s,
             note="per-call overhead",
         )
     )
@@ -217,21 +244,21 @@ def bench_numerics(config: BenchConfig) -> list[Row]:
     n_demos, n_steps, n_features, n_components = (3, 40, 3, 3) if config.quick else (10, 200, 5, 3)
     n_iter = 5 if config.quick else 100
     data = _trajectories(rng, n_demos, n_steps, n_features)
-    tensor_seconds = best_time(
-        lambda: fit_tensor_gmm(data, n_components, max_iter=n_iter, tol=0), repeat
-    )
-    size = f"P={n_demos}, M={n_steps}, D={n_features}, K={n_components}, {n_iter} iterations"
     pooled = data.reshape(-1, n_features)
     pooled_init = fit_gmm(pooled, n_components, rng=0, max_iter=0, tol=0).mixture
+    tensor_s, baseline_s = compare(
+        lambda: fit_tensor_gmm(data, n_components, max_iter=n_iter, tol=0),
+        lambda: _fit_quietly(_sklearn_em(pooled_init, n_iter), pooled),
+        repeat=repeat,
+    )
+    size = f"P={n_demos}, M={n_steps}, D={n_features}, K={n_components}, {n_iter} iterations"
     rows.append(
         Row(
             name="fit_tensor_gmm (EM, Eq. 5-10)",
             size=size,
-            ours_s=tensor_seconds,
+            ours_s=tensor_s,
             baseline=f"sklearn GaussianMixture.fit on the {n_demos * n_steps} pooled points",
-            baseline_s=best_time(
-                lambda: _fit_quietly(_sklearn_em(pooled_init, n_iter), pooled), repeat
-            ),
+            baseline_s=baseline_s,
             note="baseline fits a plain GMM of the same data volume, not the tensor model",
         )
     )
@@ -239,12 +266,12 @@ def bench_numerics(config: BenchConfig) -> list[Row]:
         Row(
             name="fit_tensor_gmm (EM, Eq. 5-10)",
             size=size,
-            ours_s=tensor_seconds,
+            ours_s=tensor_s,
             baseline="PbDlib Octave, 13 ms/iteration (quoted, not measured)",
             baseline_s=PBDLIB_OCTAVE_SECONDS_PER_ITERATION * n_iter,
             quoted=True,
             note=f"target: < 25 ms per 100 iterations; ours "
-            f"{1e3 * tensor_seconds * 100 / n_iter:.1f} ms per 100",
+            f"{1e3 * tensor_s * 100 / n_iter:.1f} ms per 100",
         )
     )
     return rows
