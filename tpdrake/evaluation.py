@@ -455,31 +455,39 @@ def record_reproductions(
     )
     from tpdrake.simulation import DrakeExecutor
 
-    results = []
-    with local_meshcat() as meshcat:
-        executor = DrakeExecutor(scenario, meshcat=meshcat if html_path else None)
-        demo_tips = [
-            demos.positions[j] if scenario.n_dof == 3 and scenario.start_in_task_params
-            else executor.tip_path(demos.positions[j])
-            for j in range(demos.n_demos)
-        ]  # fmt: skip
-        visualizer = executor.trial_diagram.visualizer
-        if html_path:
+    if html_path is None:
+        executor = DrakeExecutor(scenario)
+        demo_tips = _demo_tip_paths(scenario, demos, executor)
+        results = [executor.run(model.predict(query), query) for query in queries]
+    else:
+        results = []
+        with local_meshcat() as meshcat:
+            executor = DrakeExecutor(scenario, meshcat=meshcat)
+            demo_tips = _demo_tip_paths(scenario, demos, executor)
+            visualizer = executor.trial_diagram.visualizer
             draw_paths(meshcat, demo_tips)
             draw_targets(meshcat, np.asarray(queries)[:, -3:])
             visualizer.StartRecording()
-        gap = math.ceil(executor.duration + 0.5)
-        for i, query in enumerate(queries):
-            trial = executor.run(model.predict(query), query, start_time=float(i * gap))
-            results.append(trial)
-            if html_path:
+            # Trials follow each other in the recording, each from rest.
+            gap = math.ceil(executor.duration + 0.5)
+            for i, query in enumerate(queries):
+                trial = executor.run(model.predict(query), query, start_time=float(i * gap))
+                results.append(trial)
                 draw_growing_trace(meshcat, f"reproduction_{i}", trial.times, trial.tip_positions)
-        if html_path:
             finish_recording(visualizer, meshcat, html_path)
-        del visualizer, executor
+            # Drop every reference to the Meshcat so its server stops with the block.
+            del visualizer, executor
     if plot_path is not None:
         plot_paths(demo_tips, [r.tip_positions for r in results], queries, plot_path)
     return results
+
+
+def _demo_tip_paths(scenario: Scenario, demos: Demonstrations, executor) -> list[np.ndarray]:
+    """Tip paths of the demonstrations: the positions themselves for the Cartesian
+    point robot, forward kinematics of the joint paths otherwise."""
+    if scenario.start_in_task_params:
+        return [demos.positions[j] for j in range(demos.n_demos)]
+    return [executor.tip_path(demos.positions[j]) for j in range(demos.n_demos)]
 
 
 def plot_paths(demo_tips, reproduced, queries, path: Path) -> None:

@@ -19,7 +19,6 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
-from scipy.special import logsumexp
 
 from tpdrake.demonstrations import Demonstrations
 from tpdrake.gmm import GaussianMixture, TensorGMMFitResult, fit_tensor_gmm
@@ -165,8 +164,12 @@ class TimeGMR:
             self._log_weight_offsets[None, :]
             - self._half_inverse_variances[None, :] * (times[:, None] - self._time_means) ** 2
         )
-        log_weights -= logsumexp(log_weights, axis=1, keepdims=True)
-        return np.exp(log_weights)
+        # Normalise in log space (max-shift; cheaper than scipy's logsumexp on
+        # the few components of one query).
+        log_weights -= log_weights.max(axis=1, keepdims=True)
+        weights = np.exp(log_weights)
+        weights /= weights.sum(axis=1, keepdims=True)
+        return weights
 
     def __call__(self, times: np.ndarray) -> np.ndarray:
         """Attractor ``y(t)`` at each time, shape (T, n_dof)."""
