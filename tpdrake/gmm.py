@@ -563,9 +563,9 @@ def _kmeans_labels(X: np.ndarray, n_components: int, rng: np.random.Generator) -
     for index in range(1, n_components):
         total = closest.sum()
         if total > 0:
-            chosen = rng.choice(n_samples, p=closest / total)
+            chosen = int(rng.choice(n_samples, p=closest / total))
         else:
-            chosen = rng.integers(n_samples)
+            chosen = int(rng.integers(n_samples))
         centres[index] = X[chosen]
         closest = np.minimum(closest, _squared_distances(X, centres[index : index + 1])[:, 0])
     labels = np.argmin(_squared_distances(X, centres), axis=1)
