@@ -45,6 +45,19 @@ demonstrations:
     target_z: [0.3, 0.5]
     clearance: 0.03
     target_tolerance: 1.0e-3
+    # Planner settings (see tpdrake/scenario.py, WamPlannerConfig).
+    planner:
+      elbow_side_margin: 0.05
+      planning_margin: 0.005
+      posture_margin: 0.015
+      influence_distance: 0.05
+      ik_initial_guesses: 6
+      control_points: 10
+      collision_samples: 24
+      arc_length_samples: 20001
+      max_attempts: 5
+      major_iterations: 300
+      optimality_tolerance: 0.001
 trajectory:
   n_components: 3
   stiffness: 100.0

@@ -57,47 +57,14 @@ from pydrake.trajectories import BsplineTrajectory
 
 from tpdrake import robots
 from tpdrake.demonstrations import Demonstrations, minimum_jerk
-from tpdrake.scenario import PlantConfig, Scenario, WamDemoConfig
+from tpdrake.scenario import PlantConfig, Scenario, WamDemoConfig, WamPlannerConfig
 
 ELBOW_JOINT = 3
 """Zero-based index, among the robot's one-DOF joints, of the elbow (WAM joint 4)."""
 
 
-@dataclass(frozen=True)
-class PlannerOptions:
-    """Settings of the WAM demonstration planner (defaults tuned for ``wam.yaml``)."""
-
-    # Smallest |y| of the elbow (joint-4 origin) on the target's side at the
-    # final posture [m].
-    elbow_side_margin: float = 0.05
-    # Extra distance added to the scenario's clearance while planning the path,
-    # so that the samples between the constrained path parameters keep the
-    # clearance [m].
-    planning_margin: float = 0.005
-    # Extra distance added to the clearance for the final posture [m]: the goal
-    # lies strictly inside the path's distance constraint, and the arm rests
-    # further from the obstacle than it passes it.
-    posture_margin: float = 0.015
-    # Influence distance offset of the minimum-distance constraints [m].
-    influence_distance: float = 0.05
-    # Number of initial guesses of the final-posture IK (the aimed start
-    # posture, the start posture, then uniform within the joint limits).
-    ik_initial_guesses: int = 6
-    # Control points of the cubic B-spline path.
-    control_points: int = 10
-    # Path parameters s in (0, 1) where the minimum distance is constrained.
-    collision_samples: int = 24
-    # Fine samples used to re-parameterise the path by arc length (20001 keeps
-    # the finite-difference accelerations within 1e-4 rad/s^2 of their
-    # converged values; 2001 gives 1.5e-2).
-    arc_length_samples: int = 20001
-    # Targets tried per demonstration before giving up.
-    max_attempts: int = 5
-    # SNOPT major iteration limit of each solve.
-    major_iterations: int = 300
-    # SNOPT major optimality tolerance: a feasible, nearly optimal path is
-    # enough (the default 1e-6 costs about 10x the time).
-    optimality_tolerance: float = 1e-3
+PlannerOptions = WamPlannerConfig
+"""Settings of the planner: ``scenario.demonstrations.wam.planner`` (see scenario.py)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -253,7 +220,7 @@ def solve_final_posture(
     q_start: np.ndarray,
     config: WamDemoConfig,
     rng: np.random.Generator,
-    options: PlannerOptions = PlannerOptions(),
+    options: PlannerOptions | None = None,
 ) -> np.ndarray | None:
     """IK posture (n_dof,) with the tip at ``target`` (3,) and the elbow on its side.
 
@@ -267,6 +234,7 @@ def solve_final_posture(
     joint limits (``options.ik_initial_guesses`` in all). Returns the feasible
     solution of least cost, or None.
     """
+    options = PlannerOptions() if options is None else options
     plant = scene.plant
     target = np.asarray(target, dtype=float)
     side = target_side(target)
@@ -358,7 +326,7 @@ def plan_path(
     duration: float,
     waypoints: np.ndarray,
     config: WamDemoConfig,
-    options: PlannerOptions = PlannerOptions(),
+    options: PlannerOptions | None = None,
 ) -> PathSolution:
     """Optimise a cubic B-spline q(t), t in [0, duration], from rest to rest.
 
@@ -372,6 +340,7 @@ def plan_path(
     piecewise smooth), so the solution is returned whatever the exit code:
     accept it by checking it (:func:`demonstration_problems`).
     """
+    options = PlannerOptions() if options is None else options
     plant = scene.plant
     n = len(q_start)
     zeros = np.zeros(n)
@@ -432,7 +401,7 @@ def demonstration_problems(
     target: np.ndarray,
     dt: float,
     config: WamDemoConfig,
-    options: PlannerOptions = PlannerOptions(),
+    options: PlannerOptions | None = None,
 ) -> list[str]:
     """What is wrong with one planned demonstration (M, n_dof); empty if nothing.
 
@@ -441,6 +410,7 @@ def demonstration_problems(
     speeds within the velocity limits, the final tip error (<=
     target_tolerance) and the final elbow side.
     """
+    options = PlannerOptions() if options is None else options
     plant = scene.plant
     problems = []
     if np.abs(positions[0] - q_start).max() > 1e-6:
@@ -467,9 +437,11 @@ def generate_wam_demonstrations(
     scenario: Scenario,
     count: int,
     rng: np.random.Generator,
-    options: PlannerOptions = PlannerOptions(),
+    options: PlannerOptions | None = None,
 ) -> Demonstrations:
     """Plan ``count`` collision-free WAM reaches (paper III-B).
+
+    ``options`` defaults to ``scenario.demonstrations.wam.planner``.
 
     Targets alternate left (y > 0, even indices) and right, uniform in
     ``scenario.demonstrations.wam``'s ranges; each is reached from
@@ -491,6 +463,7 @@ def generate_wam_demonstrations(
     """
     demos = scenario.demonstrations
     config = demos.wam
+    options = config.planner if options is None else options
     if len(scenario.plant.start_posture) == 0:
         raise ValueError("the WAM generator needs plant.start_posture")
     scene = build_planning_scene(scenario.plant)

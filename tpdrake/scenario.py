@@ -78,6 +78,43 @@ class ReachingDemoConfig:
 
 
 @dataclass
+class WamPlannerConfig:
+    """Settings of the WAM demonstration planner (defaults tuned for ``wam.yaml``)."""
+
+    # Smallest |y| of the elbow (joint-4 origin) on the target's side at the
+    # final posture [m].
+    elbow_side_margin: float = 0.05
+    # Extra distance added to the scenario's clearance while planning the path,
+    # so that the samples between the constrained path parameters keep the
+    # clearance [m].
+    planning_margin: float = 0.005
+    # Extra distance added to the clearance for the final posture [m]: the goal
+    # lies strictly inside the path's distance constraint, and the arm rests
+    # further from the obstacle than it passes it.
+    posture_margin: float = 0.015
+    # Influence distance offset of the minimum-distance constraints [m].
+    influence_distance: float = 0.05
+    # Number of initial guesses of the final-posture IK (the aimed start
+    # posture, the start posture, then uniform within the joint limits).
+    ik_initial_guesses: int = 6
+    # Control points of the cubic B-spline path.
+    control_points: int = 10
+    # Path parameters s in (0, 1) where the minimum distance is constrained.
+    collision_samples: int = 24
+    # Fine samples used to re-parameterise the path by arc length (20001 keeps
+    # the finite-difference accelerations within 1e-4 rad/s^2 of their
+    # converged values; 2001 gives 1.5e-2).
+    arc_length_samples: int = 20001
+    # Targets tried per demonstration before giving up.
+    max_attempts: int = 5
+    # SNOPT major iteration limit of each solve.
+    major_iterations: int = 300
+    # SNOPT major optimality tolerance: a feasible, nearly optimal path is
+    # enough (the default 1e-6 costs about 10x the time).
+    optimality_tolerance: float = 1e-3
+
+
+@dataclass
 class WamDemoConfig:
     """Collision-free WAM reaches to targets left and right of the obstacle."""
 
@@ -91,6 +128,8 @@ class WamDemoConfig:
     clearance: float = 0.03
     # Maximum distance of the planned final tip from its target [m].
     target_tolerance: float = 1e-3
+    # Settings of the IK + trajectory-optimisation planner.
+    planner: WamPlannerConfig = field(default_factory=WamPlannerConfig)
 
 
 @dataclass
