@@ -373,14 +373,9 @@ def test_encoding_shapes_and_shared_priors(encoded, reaching_demos):
         assert np.all(model.directions[:, 0] >= 0)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="gmm._run_em: with reg_covar = 1e-4 added in the M-step an EM step can lower the "
-    "likelihood; the tol rule then stops on that step and returns its (worse) parameters as "
-    "converged. Measured, seeds 0-2, K = 4: the last of 13-16 steps drops by 2e-5 to 2.2e-4 "
-    "(of ~132.5)",
-)
 def test_encoding_likelihood_history_never_decreases(encoded):
+    # With reg_covar > 0 a plain EM step may lower the likelihood; with tol > 0
+    # (the scenario's setting) the EM discards such a step and stops.
     history = encoded.fit.log_likelihood
     assert history.size > 2
     assert np.all(np.diff(history) >= -1e-9 * np.abs(history[-1]))
