@@ -169,7 +169,7 @@ class Demonstrations:
 def save_npz_atomic(path: str | os.PathLike, **arrays: np.ndarray) -> None:
     """Write arrays to an .npz atomically (temporary file beside it, then a rename)."""
     with atomic_path(path) as temporary, open(temporary, "wb") as stream:
-        np.savez(stream, **arrays)
+        np.savez(stream, **arrays)  # type: ignore[arg-type]  # numpy's stub: allow_pickle
 
 
 def minimum_jerk(s: np.ndarray) -> np.ndarray:

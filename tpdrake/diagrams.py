@@ -11,7 +11,7 @@ import re
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.geometry import Meshcat, SceneGraph
+from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, SceneGraph
 from pydrake.multibody.plant import (
     AddMultibodyPlantSceneGraph,
     DiscreteContactApproximation,
@@ -37,7 +37,7 @@ class TrialDiagram:
     scene_graph: SceneGraph
     robot: ModelInstanceIndex
     ds_gmr: DsGmrSystem
-    visualizer: object | None
+    visualizer: MeshcatVisualizer | None
 
 
 def add_plant(builder: DiagramBuilder, scenario: Scenario):
@@ -84,7 +84,8 @@ def build_trial_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> T
     # The DS-GMR attractor and spring-damper, feeding the desired joint state.
     period = scenario.simulation.ds_period or scenario.plant.time_step
     spring_damper = SpringDamper(scenario.trajectory.stiffness, scenario.trajectory.damping_gain)
-    ds_gmr = builder.AddNamedSystem("ds_gmr", DsGmrSystem(n_dof, spring_damper, period))
+    ds_gmr = DsGmrSystem(n_dof, spring_damper, period)
+    builder.AddNamedSystem("ds_gmr", ds_gmr)
     builder.Connect(
         ds_gmr.get_desired_state_output_port(), plant.get_desired_state_input_port(robot)
     )
@@ -93,16 +94,15 @@ def build_trial_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> T
     # mapped from generalized forces to actuator inputs (u = B^T tau for the
     # permutation-like actuation matrix B of a fully actuated arm).
     if scenario.plant.gravity_compensation:
-        compensation = builder.AddNamedSystem(
-            "gravity_compensation",
-            InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation),
+        compensation = InverseDynamics(
+            plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation
         )
+        builder.AddNamedSystem("gravity_compensation", compensation)
         builder.Connect(
             plant.get_state_output_port(robot), compensation.get_input_port_estimated_state()
         )
-        actuation_map = builder.AddNamedSystem(
-            "actuation_map", MatrixGain(plant.MakeActuationMatrix().T)
-        )
+        actuation_map = MatrixGain(plant.MakeActuationMatrix().T)
+        builder.AddNamedSystem("actuation_map", actuation_map)
         builder.Connect(
             compensation.get_output_port_generalized_force(), actuation_map.get_input_port()
         )
@@ -111,8 +111,6 @@ def build_trial_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> T
     # Visualisation, only when asked for.
     visualizer = None
     if meshcat is not None:
-        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
-
         visualizer = MeshcatVisualizer.AddToBuilder(
             builder, scene_graph, meshcat, MeshcatVisualizerParams(publish_period=1 / 32)
         )

@@ -465,6 +465,7 @@ def record_reproductions(
             executor = DrakeExecutor(scenario, meshcat=meshcat)
             demo_tips = _demo_tip_paths(scenario, demos, executor)
             visualizer = executor.trial_diagram.visualizer
+            assert visualizer is not None  # a Meshcat was given
             draw_paths(meshcat, demo_tips)
             draw_targets(meshcat, np.asarray(queries)[:, -3:])
             visualizer.StartRecording()

@@ -128,7 +128,8 @@ class LearningResult:
 
     def predictor(self, step: int) -> Predictor:
         """The predictor of step 1, 2 or 3."""
-        return {1: self.step1, 2: self.step2, 3: self.step3}[step]
+        predictors: dict[int, Predictor] = {1: self.step1, 2: self.step2, 3: self.step3}
+        return predictors[step]
 
 
 def fit_query_mixture(

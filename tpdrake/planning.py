@@ -42,7 +42,7 @@ from dataclasses import dataclass
 from typing import cast
 
 import numpy as np
-from pydrake.geometry import QueryObject
+from pydrake.geometry import QueryObject, Role
 from pydrake.math import BsplineBasis, KnotVectorType
 from pydrake.multibody.inverse_kinematics import (
     InverseKinematics,
@@ -157,19 +157,19 @@ def min_obstacle_distance(
     query object is read from the plant's geometry input port), discrete or
     continuous. Set the positions in ``plant_context`` first.
     """
-    query_object = cast(QueryObject, plant.get_geometry_query_input_port().Eval(plant_context))
-    inspector = query_object.inspector()
+    port = plant.get_geometry_query_input_port()
+    inspector = cast(QueryObject, port.Eval(plant_context)).inspector()
+    return robots.obstacle_distance(plant, plant_context, _anchored_ids(plant, inspector, robot))
+
+
+def _anchored_ids(plant: MultibodyPlant, inspector, robot: ModelInstanceIndex) -> frozenset:
+    """Proximity geometries not on the robot's bodies (the obstacles)."""
     robot_bodies = set(plant.GetBodyIndices(robot))
-
-    def on_robot(geometry_id) -> bool:
-        body = plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id))
-        return body is not None and body.index() in robot_bodies
-
-    distance = np.inf
-    for pair in query_object.ComputeSignedDistancePairwiseClosestPoints():
-        if on_robot(pair.id_A) != on_robot(pair.id_B):
-            distance = min(distance, pair.distance)
-    return float(distance)
+    return frozenset(
+        geometry_id
+        for geometry_id in inspector.GetAllGeometryIds(Role.kProximity)
+        if plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id)).index() not in robot_bodies
+    )
 
 
 def path_obstacle_distances(scene: PlanningScene, positions: np.ndarray) -> np.ndarray:

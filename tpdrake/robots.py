@@ -15,9 +15,10 @@ plant alike; PD-controlled actuators, however, need a discrete one.
 """
 
 from pathlib import Path
+from typing import cast
 
 import numpy as np
-from pydrake.geometry import Box
+from pydrake.geometry import Box, GeometryId, QueryObject, Role, SceneGraphInspector
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import PackageMap, Parser
 from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
@@ -104,7 +105,7 @@ def add_obstacles(plant: MultibodyPlant, plant_config: PlantConfig) -> list[str]
     names = []
     for i, box in enumerate(plant_config.obstacles):
         name = f"obstacle_{i}"
-        X_WB = RigidTransform(list(map(float, box.center)))
+        X_WB = RigidTransform(np.array(box.center, dtype=float))
         shape = Box(*map(float, box.size))
         world = plant.world_body()
         plant.RegisterCollisionGeometry(world, X_WB, shape, name, OBSTACLE_FRICTION)
@@ -126,3 +127,37 @@ def tip_frame(
     if robot is None:
         return plant.GetFrameByName(plant_config.tip_frame)
     return plant.GetFrameByName(plant_config.tip_frame, robot)
+
+
+def obstacle_geometry_ids(
+    plant: MultibodyPlant, inspector: SceneGraphInspector
+) -> frozenset[GeometryId]:
+    """Proximity geometries of the obstacle boxes (welded to the world by :func:`add_obstacles`)."""
+    world_frame = plant.GetBodyFrameIdOrThrow(plant.world_body().index())
+    return frozenset(
+        geometry_id
+        for geometry_id in inspector.GetGeometries(world_frame, Role.kProximity)
+        if "obstacle_" in inspector.GetName(geometry_id)
+    )
+
+
+def obstacle_distance(
+    plant: MultibodyPlant,
+    plant_context,
+    obstacle_ids: frozenset[GeometryId],
+    max_distance: float = float("inf"),
+) -> float:
+    """Smallest signed distance between an obstacle and any other geometry [m].
+
+    Negative means penetration; ``inf`` when no pair is closer than
+    ``max_distance`` (a bound makes the query cheaper). The query object is
+    read from the plant's geometry input port, so the plant must be in a
+    diagram with its SceneGraph; set the positions in ``plant_context`` first.
+    """
+    port = plant.get_geometry_query_input_port()
+    query_object = cast(QueryObject, port.Eval(plant_context))
+    distance = float("inf")
+    for pair in query_object.ComputeSignedDistancePairwiseClosestPoints(max_distance):
+        if (pair.id_A in obstacle_ids) != (pair.id_B in obstacle_ids):
+            distance = min(distance, pair.distance)
+    return distance

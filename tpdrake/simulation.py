@@ -16,9 +16,13 @@ from pydrake.systems.analysis import Simulator
 
 from tpdrake.diagrams import TrialDiagram, build_trial_diagram
 from tpdrake.learner import start_position
-from tpdrake.robots import tip_frame
+from tpdrake.robots import obstacle_distance, obstacle_geometry_ids, tip_frame
 from tpdrake.scenario import Scenario
 from tpdrake.trajectory import TrajectoryModel
+
+OBSTACLE_QUERY_DISTANCE = 0.2
+"""Pairs farther apart than this are not measured [m]: a trial whose arm never
+comes this close reports an obstacle distance of inf."""
 
 JOINT_LIMIT_MARGIN = 1e-3
 """A joint counts as at its limit within this distance of it [rad or m]."""
@@ -32,7 +36,8 @@ class TrialDiagnostics:
     ----------
     min_obstacle_distance : float
         Smallest signed distance between a robot geometry and an obstacle over
-        the trial's samples [m] (negative: penetration; inf without obstacles).
+        the trial's samples [m] (negative: penetration; inf without obstacles
+        or when the arm never came within 0.2 m of one).
     obstacle_contact : bool
         True when that distance went to zero or below.
     joint_limit_hits : int
@@ -112,7 +117,8 @@ class DrakeExecutor:
         plant = trial.plant
         self._lower = plant.GetPositionLowerLimits()
         self._upper = plant.GetPositionUpperLimits()
-        self._obstacle_ids = _obstacle_geometry_ids(trial)
+        inspector = trial.scene_graph.model_inspector()
+        self._obstacle_ids = obstacle_geometry_ids(trial.plant, inspector)
         self.last_result: TrialResult | None = None
         """The result of the latest trial (diagnostics of exploration trials)."""
 
@@ -177,7 +183,10 @@ class DrakeExecutor:
             )
             limit_hits += int(near_limit)
             if self._obstacle_ids:
-                min_distance = min(min_distance, self._min_obstacle_distance())
+                distance = obstacle_distance(
+                    plant, self._plant_context, self._obstacle_ids, OBSTACLE_QUERY_DISTANCE
+                )
+                min_distance = min(min_distance, distance)
         if self.scenario.start_in_task_params:
             measured = np.concatenate([tips[0], tips[-1]])
         else:
@@ -201,31 +210,3 @@ class DrakeExecutor:
             plant.SetPositions(context, self.trial_diagram.robot, q)
             tips[k] = self._tip.CalcPoseInWorld(context).translation()
         return tips
-
-    def _min_obstacle_distance(self) -> float:
-        trial = self.trial_diagram
-        query_object = trial.plant.get_geometry_query_input_port().Eval(self._plant_context)
-        pairs = query_object.ComputeSignedDistancePairwiseClosestPoints(max_distance=0.2)
-        distance = math.inf
-        for pair in pairs:
-            if (pair.id_A in self._obstacle_ids) != (pair.id_B in self._obstacle_ids):
-                distance = min(distance, pair.distance)
-        return distance
-
-
-def _proximity_role():
-    from pydrake.geometry import Role
-
-    return Role.kProximity
-
-
-def _obstacle_geometry_ids(trial: TrialDiagram) -> set:
-    """Proximity geometry ids of the world's obstacle boxes."""
-    plant = trial.plant
-    inspector = trial.scene_graph.model_inspector()
-    world_frame = plant.GetBodyFrameIdOrThrow(plant.world_body().index())
-    ids = set()
-    for geometry_id in inspector.GetGeometries(world_frame, _proximity_role()):
-        if "obstacle_" in inspector.GetName(geometry_id):
-            ids.add(geometry_id)
-    return ids

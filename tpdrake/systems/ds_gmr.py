@@ -1,6 +1,7 @@
 """The DS-GMR LeafSystem: a GMM-encoded attractor pulling a spring-damper (Eq. 1)."""
 
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -191,31 +192,34 @@ class DsGmrSystem(LeafSystem):
 
     def GetParameters(self, context: Context) -> DsGmrParameters:
         """The current :class:`DsGmrParameters`."""
-        return context.get_abstract_parameter(self._parameter_index).get_value()
+        parameter = context.get_abstract_parameter(self._parameter_index)
+        value = parameter.get_value()  # type: ignore[func-returns-value]  # stub says None
+        return cast(DsGmrParameters, value)
 
     def SetSpringDamperState(
         self, context: Context, position: np.ndarray, velocity: np.ndarray | None = None
     ) -> None:
         """Set ``[a; a']`` (velocity defaults to zero)."""
         velocity = np.zeros(self._n_dof) if velocity is None else velocity
-        context.SetDiscreteState(self._state_index, np.concatenate([position, velocity]))
+        context.SetDiscreteState(int(self._state_index), np.concatenate([position, velocity]))
 
     def _step(self, context: Context, parameters: DsGmrParameters) -> int:
         return round((context.get_time() - parameters.start_time) / self._period)
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         parameters = self.GetParameters(context)
-        x = context.get_discrete_state(self._state_index).get_value()
+        index = int(self._state_index)
+        x = context.get_discrete_state(index).get_value()
         if parameters.model is None:
-            discrete_state.set_value(self._state_index, self._hold_transition @ x)
+            discrete_state.set_value(index, self._hold_transition @ x)
         else:
             step_input = parameters.step_input(self._step(context, parameters))
-            discrete_state.set_value(self._state_index, self._transition @ x + step_input)
+            discrete_state.set_value(index, self._transition @ x + step_input)
 
     def _calc_attractor(self, context: Context, output: BasicVector) -> None:
         parameters = self.GetParameters(context)
         if parameters.model is None:
-            x = context.get_discrete_state(self._state_index).get_value()
+            x = context.get_discrete_state(int(self._state_index)).get_value()
             output.SetFromVector(x[: self._n_dof])
         else:
             output.SetFromVector(parameters.attractor(self._step(context, parameters)))
