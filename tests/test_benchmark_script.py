@@ -1,7 +1,8 @@
-"""Smoke test of scripts/benchmark.py at its tiny (--quick) size."""
+"""Smoke test of scripts/benchmark.py: every section at its tiny (--quick) size."""
 
 import importlib.util
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -29,22 +30,101 @@ NUMERICS_ROWS = {
 }
 
 
-def test_quick_numerics_writes_rows_with_positive_ratios(benchmark_module, tmp_path):
-    out = tmp_path / "results" / "benchmarks.json"
-    out.parent.mkdir()
+@pytest.fixture(scope="module")
+def quick_results(benchmark_module, tmp_path_factory):
+    """Every section at quick size, merged into a JSON file that holds another section."""
+    out = tmp_path_factory.mktemp("results") / "benchmarks.json"
     out.write_text(json.dumps({"other": {"rows": [{"name": "kept"}]}}))
-    benchmark_module.run(sections=["numerics"], quick=True, repeat=1, out=out)
+    rows = benchmark_module.run(quick=True, repeat=1, out=out)
+    return rows, out
+
+
+def test_quick_run_writes_every_section_with_positive_finite_ratios(
+    benchmark_module, quick_results
+):
+    rows, out = quick_results
     results = json.loads(out.read_text())
     assert results["other"] == {"rows": [{"name": "kept"}]}  # other sections survive
-    section = results["numerics"]
-    assert section["quick"] is True and section["repeat"] == 1
-    rows = section["rows"]
+    assert not list(out.parent.glob("*.tmp"))  # the atomic write left no temporary
+    assert (
+        set(rows) == set(benchmark_module.SECTIONS) == {"numerics", "drake", "campaign", "memory"}
+    )
+    for name in benchmark_module.SECTIONS:
+        section = results[name]
+        assert section["quick"] is True and section["repeat"] == 1
+        assert section["rows"], name
+        assert len(section["rows"]) == len(rows[name])
+        for row in section["rows"]:
+            assert row["ours_s"] > 0 and row["baseline_s"] > 0, row
+            assert math.isfinite(row["ratio"]) and row["ratio"] > 0, row
+            assert row["ratio"] == pytest.approx(row["baseline_s"] / row["ours_s"])
+            assert row["unit"] in ("s", "MiB")
+
+
+def test_quick_numerics_rows(quick_results):
+    _, out = quick_results
+    rows = json.loads(out.read_text())["numerics"]["rows"]
     assert {row["name"] for row in rows} == NUMERICS_ROWS
-    for row in rows:
-        assert row["ours_s"] > 0 and row["baseline_s"] > 0 and row["ratio"] > 0
+    assert all(row["unit"] == "s" for row in rows)
     quoted = [row for row in rows if row["quoted"]]
     assert len(quoted) == 1 and "PbDlib" in quoted[0]["baseline"]
-    assert not list(out.parent.glob("*.tmp"))  # the atomic write left no temporary
+
+
+def test_quick_drake_rows_come_from_bench_drake_with_the_aim(quick_results):
+    rows, _ = quick_results
+    drake = rows["drake"]
+    assert len(drake) == 3
+    first = drake[0]
+    assert "DS-GMR LeafSystem" in first.name and "TrajectorySource" in first.baseline
+    assert "aim <= 1.3" in first.note and "slowdown x" in first.note
+    assert "final joint gap" in first.note  # bench_drake's own note is kept
+    # Our convention: baseline / ours (bench_drake reports ours / baseline).
+    slowdown = float(first.note.split("slowdown x")[1].split()[0])
+    assert slowdown == pytest.approx(1.0 / first.ratio, rel=1e-2)
+
+
+def test_quick_campaign_checks_jobs_give_the_same_errors(quick_results):
+    rows, _ = quick_results
+    (row,) = rows["campaign"]  # quick: reaching only
+    assert row.name.startswith("reaching campaign")
+    assert row.size == "2 runs x 1 trials x 1 tests"
+    assert "errors_m identical" in row.note and "aim >= 1.8" in row.note
+
+
+def test_campaign_refuses_different_errors(benchmark_module, monkeypatch):
+    def fake_campaign(scenario, *, runs, trials, tests, jobs):
+        errors = {"demonstrations": [0.1 * jobs]}
+        return {"errors_m": errors, "per_run": [{"errors_m": errors}], "wall_time_s": 1.0}
+
+    monkeypatch.setattr(benchmark_module, "_campaign", fake_campaign)
+    config = benchmark_module.BenchConfig(repeat=1, quick=True)
+    with pytest.raises(RuntimeError, match="errors_m differ"):
+        benchmark_module.bench_campaign(config)
+
+
+def test_quick_memory_rows_are_in_mebibytes(benchmark_module, quick_results):
+    rows, _ = quick_results
+    memory = rows["memory"]
+    assert memory[0].name == "wam campaign, largest process"
+    for row in memory:
+        assert row.unit == "MiB" and "idle pydrake process" in row.baseline
+        assert "the size of an idle pydrake process" in row.note
+    # An idle pydrake process is tens of MiB at least; a campaign worker is larger.
+    assert memory[0].baseline_s > 20 and memory[0].ours_s > memory[0].baseline_s
+    assert "MiB" in benchmark_module.format_table("memory", memory)
+
+
+def test_peak_memory_does_not_inherit_the_benchmarks_own_peak(benchmark_module):
+    # Linux carries the forking process's high-water mark into the child's
+    # ru_maxrss; the measurement must not report this process's size.
+    ballast = b"\x01" * (256 * 1024**2)
+    small = benchmark_module.peak_memory([sys.executable, "-c", "pass"], cwd=Path.cwd())
+    assert small.largest_process < 100 * 1024**2 < len(ballast)
+    del ballast
+    with pytest.raises(RuntimeError, match="exited with 3"):
+        benchmark_module.peak_memory(
+            [sys.executable, "-c", "import sys; sys.exit(3)"], cwd=Path.cwd()
+        )
 
 
 def test_main_runs_quick_and_rejects_unknown_section(benchmark_module, tmp_path, capsys):
@@ -53,7 +133,7 @@ def test_main_runs_quick_and_rejects_unknown_section(benchmark_module, tmp_path,
         benchmark_module.main(["--quick", "--repeat", "1", "--only", "numerics", "-o", str(out)])
         == 0
     )
-    assert "numerics" in json.loads(out.read_text())
+    assert set(json.loads(out.read_text())) == {"numerics"}
     assert "fit_gmm (EM)" in capsys.readouterr().out
     with pytest.raises(SystemExit) as error:
         benchmark_module.main(["--only", "no-such-section"])
