@@ -5,7 +5,9 @@ seed: 0
 plant:
   model: package://tpdrake/point3.urdf
   tip_frame: point_tool
-  time_step: 0.001
+  # 2 ms: the period of the WAM's own joint controller (libbarrett runs at 500 Hz);
+  # 1 ms gives the same errors to 0.01 mm (measured) at twice the cost.
+  time_step: 0.002
   kp: [2500.0, 2500.0, 2500.0]
   kd: [100.0, 100.0, 100.0]
   gravity: true

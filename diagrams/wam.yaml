@@ -6,7 +6,9 @@ seed: 0
 plant:
   model: package://tpdrake/wam4.urdf
   tip_frame: wam_tool
-  time_step: 0.001
+  # 2 ms: the period of the WAM's own joint controller (libbarrett runs at 500 Hz);
+  # 1 ms gives the same errors to 0.01 mm (measured) at twice the cost.
+  time_step: 0.002
   # About 4x libbarrett's joint PID gains.
   kp: [3600.0, 10000.0, 2400.0, 2000.0]
   kd: [40.0, 80.0, 40.0, 10.0]

@@ -93,7 +93,7 @@ def test_wrong_type_is_an_error_naming_the_file(tmp_path, old, new):
         ("kd: [100.0, 100.0, 100.0]", "kd: [100.0, 100.0]", "plant.kd has 2 entries but plant.kp"),
         ("elite_fraction: 0.5", "elite_fraction: 0.0", r"exploration\.elite_fraction must be"),
         ("generator: reaching", "generator: spline", "use 'reaching' or 'wam'"),
-        ("time_step: 0.001", "time_step: 0.0", r"plant\.time_step must be > 0"),
+        ("time_step: 0.002", "time_step: 0.0", r"plant\.time_step must be > 0"),
         ("count: 12", "count: 1", r"demonstrations\.count must be at least 2"),
     ],
     ids=["kd_length", "elite_fraction", "generator", "time_step", "count"],
