@@ -15,8 +15,8 @@ import platform
 import time
 from pathlib import Path
 
-from tpdrake.atomic import write_text_atomic
 from tpdrake.evaluation import STEPS, run_campaign
+from tpdrake.files import write_text_atomic
 from tpdrake.scenario import load_scenario
 
 STEP_LABELS = {

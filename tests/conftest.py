@@ -17,16 +17,4 @@ def reaching_scenario() -> Scenario:
 def reaching_demos() -> Demonstrations:
     """The reaching scenario's 12 demonstrations for seed 0 (immutable, shared)."""
     scenario = load_scenario("reaching")
-    config = scenario.demonstrations
-    ranges = config.reaching
-    return generate_reaching(
-        config.count,
-        config.n_samples,
-        config.dt,
-        ranges.start_low,
-        ranges.start_high,
-        ranges.end_low,
-        ranges.end_high,
-        ranges.lift_gain,
-        np.random.default_rng(0),
-    )
+    return generate_reaching(scenario.demonstrations, np.random.default_rng(0))

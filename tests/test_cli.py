@@ -23,11 +23,7 @@ def run_cli(capsys, *argv):
 def reaching_demos_file(tmp_path_factory):
     """A demonstrations file written by hand in the documented format (plain np.savez)."""
     scenario = load_scenario("reaching")
-    config = scenario.demonstrations.reaching
-    demos = generate_reaching(
-        12, 200, 0.01, config.start_low, config.start_high, config.end_low,
-        config.end_high, config.lift_gain, np.random.default_rng(7),
-    )  # fmt: skip
+    demos = generate_reaching(scenario.demonstrations, np.random.default_rng(7))
     path = tmp_path_factory.mktemp("demos") / "mine.npz"
     np.savez(path, t=demos.t, positions=demos.positions, task_params=demos.task_params)
     return path

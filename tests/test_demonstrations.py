@@ -10,6 +10,7 @@ from tpdrake.demonstrations import (
     minimum_jerk,
     reaching_paths,
 )
+from tpdrake.scenario import DemonstrationConfig, ReachingDemoConfig
 
 
 def valid_arrays(n_demos=3, n_samples=6, n_dof=2, n_params=4):
@@ -169,9 +170,13 @@ RANGES = {
 
 
 def generate(seed, count=12, n_samples=200, dt=0.01, lift_gain=1.0):
-    return generate_reaching(
-        count, n_samples, dt, **RANGES, lift_gain=lift_gain, rng=np.random.default_rng(seed)
+    config = DemonstrationConfig(
+        count=count,
+        n_samples=n_samples,
+        dt=dt,
+        reaching=ReachingDemoConfig(**RANGES, lift_gain=lift_gain),
     )
+    return generate_reaching(config, np.random.default_rng(seed))
 
 
 def test_reaching_paths_start_and_end_at_the_task_parameters():

@@ -12,19 +12,7 @@ N_TRAJ = 32  # K = 4 components over [t, x, y, z]: 2 K D = 32
 
 
 def reaching_demos_for(scenario, seed):
-    config = scenario.demonstrations
-    ranges = config.reaching
-    return generate_reaching(
-        config.count,
-        config.n_samples,
-        config.dt,
-        ranges.start_low,
-        ranges.start_high,
-        ranges.end_low,
-        ranges.end_high,
-        ranges.lift_gain,
-        np.random.default_rng(seed),
-    )
+    return generate_reaching(scenario.demonstrations, np.random.default_rng(seed))
 
 
 class OffsetExecutor:

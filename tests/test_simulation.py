@@ -48,19 +48,7 @@ def shortened(scenario: Scenario, n_samples: int) -> Scenario:
 
 
 def reaching_demos(scenario: Scenario, seed: int = 7) -> Demonstrations:
-    config = scenario.demonstrations
-    ranges = config.reaching
-    return generate_reaching(
-        config.count,
-        config.n_samples,
-        config.dt,
-        ranges.start_low,
-        ranges.start_high,
-        ranges.end_low,
-        ranges.end_high,
-        ranges.lift_gain,
-        np.random.default_rng(seed),
-    )
+    return generate_reaching(scenario.demonstrations, np.random.default_rng(seed))
 
 
 @pytest.fixture(scope="module")

@@ -35,18 +35,7 @@ def scenario() -> Scenario:
 def models(scenario) -> list[TrajectoryModel]:
     """Trajectory models of the first demonstrations (K = 4, 3 DOF)."""
     config = scenario.demonstrations
-    ranges = config.reaching
-    demos = generate_reaching(
-        config.count,
-        config.n_samples,
-        config.dt,
-        ranges.start_low,
-        ranges.start_high,
-        ranges.end_low,
-        ranges.end_high,
-        ranges.lift_gain,
-        np.random.default_rng(7),
-    )
+    demos = generate_reaching(config, np.random.default_rng(7))
     encoded = encode(demos, scenario)
     return [encoded.model(i) for i in range(3)]
 

@@ -125,7 +125,7 @@ def cmd_reproduce(args) -> int:
         raise UsageError("--params must be finite numbers")
     trajectory = model.predict(params)
     if args.save_trajectory:
-        from tpdrake.demonstrations import save_npz_atomic
+        from tpdrake.files import save_npz_atomic
 
         dt = scenario.plant.time_step
         times, q_d, v_d = trajectory.rollout(
@@ -203,8 +203,8 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_diagram(args) -> int:
-    from tpdrake.atomic import write_text_atomic
     from tpdrake.diagrams import diagram_dot, render_svg
+    from tpdrake.files import write_text_atomic
 
     scenario = _load(args)
     write_text_atomic(args.output, render_svg(diagram_dot(scenario)))

@@ -11,10 +11,14 @@ The WAM generator needs Drake's planners and lives in :mod:`tpdrake.planning`.
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tpdrake.atomic import atomic_path
+from tpdrake.files import read_npz, save_npz_atomic
+
+if TYPE_CHECKING:
+    from tpdrake.scenario import DemonstrationConfig
 
 REQUIRED_ARRAYS = ("t", "positions", "task_params")
 
@@ -132,21 +136,16 @@ class Demonstrations:
         if not path.is_file():
             raise DemonstrationError(f"{path}: no such demonstrations file")
         try:
-            loaded = np.load(path, allow_pickle=False)
-            if not isinstance(loaded, np.lib.npyio.NpzFile):  # a .npy: one bare array
-                raise ValueError("it holds a single .npy array, not an .npz archive")
-            with loaded as data:
-                missing = [name for name in REQUIRED_ARRAYS if name not in data.files]
-                if missing:
-                    raise DemonstrationError(
-                        f"{path}: missing array(s) {', '.join(missing)}; a demonstrations "
-                        "file needs t (M,), positions (P, M, n_dof), task_params (P, Np)"
-                    )
-                arrays = {name: data[name] for name in REQUIRED_ARRAYS}
-        except DemonstrationError:
-            raise
-        except (OSError, ValueError) as error:
-            raise DemonstrationError(f"{path}: not a readable .npz file ({error})") from None
+            arrays = read_npz(path)
+        except ValueError as error:
+            raise DemonstrationError(f"{path}: {error}") from None
+        missing = [name for name in REQUIRED_ARRAYS if name not in arrays]
+        if missing:
+            raise DemonstrationError(
+                f"{path}: missing array(s) {', '.join(missing)}; a demonstrations "
+                "file needs t (M,), positions (P, M, n_dof), task_params (P, Np)"
+            )
+        arrays = {name: arrays[name] for name in REQUIRED_ARRAYS}
         try:
             return cls(**arrays)
         except DemonstrationError as error:
@@ -164,12 +163,6 @@ class Demonstrations:
                 f"{source}: task_params have {self.n_task_params} columns but the scenario "
                 f"expects {n_task_params}"
             )
-
-
-def save_npz_atomic(path: str | os.PathLike, **arrays: np.ndarray) -> None:
-    """Write arrays to an .npz atomically (temporary file beside it, then a rename)."""
-    with atomic_path(path) as temporary, open(temporary, "wb") as stream:
-        np.savez(stream, **arrays)  # type: ignore[arg-type]  # numpy's stub: allow_pickle
 
 
 def minimum_jerk(s: np.ndarray) -> np.ndarray:
@@ -206,22 +199,26 @@ def reaching_paths(
 
 
 def generate_reaching(
-    count: int,
-    n_samples: int,
-    dt: float,
-    start_low,
-    start_high,
-    end_low,
-    end_high,
-    lift_gain: float,
-    rng: np.random.Generator,
+    config: "DemonstrationConfig", rng: np.random.Generator, count: int | None = None
 ) -> Demonstrations:
     """Random minimum-jerk 3D reaching demonstrations (paper III-A).
 
-    Task parameters are ``[start (3), end (3)]`` (Np = 6).
+    Start and end points are uniform in ``config.reaching``'s boxes; the
+    paths follow :func:`reaching_paths`. Task parameters are
+    ``[start (3), end (3)]`` (Np = 6).
+
+    Parameters
+    ----------
+    config : DemonstrationConfig
+        Count, samples M, period dt and the reaching ranges.
+    rng : numpy.random.Generator
+    count : int, optional
+        Overrides ``config.count``.
     """
-    t = dt * np.arange(n_samples)
-    starts = rng.uniform(start_low, start_high, size=(count, 3))
-    ends = rng.uniform(end_low, end_high, size=(count, 3))
-    positions = reaching_paths(t, starts, ends, lift_gain)
+    count = config.count if count is None else count
+    ranges = config.reaching
+    t = config.dt * np.arange(config.n_samples)
+    starts = rng.uniform(ranges.start_low, ranges.start_high, size=(count, 3))
+    ends = rng.uniform(ranges.end_low, ranges.end_high, size=(count, 3))
+    positions = reaching_paths(t, starts, ends, ranges.lift_gain)
     return Demonstrations(t=t, positions=positions, task_params=np.hstack([starts, ends]))

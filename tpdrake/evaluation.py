@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tpdrake.atomic import atomic_path, write_text_atomic
-from tpdrake.demonstrations import Demonstrations, generate_reaching, save_npz_atomic
+from tpdrake.demonstrations import Demonstrations, generate_reaching
+from tpdrake.files import atomic_path, save_npz_atomic, write_text_atomic
 from tpdrake.learner import learn
 from tpdrake.scenario import Scenario
 from tpdrake.task_model import TaskModel
@@ -52,18 +52,7 @@ def make_demonstrations(
     if count < 2:
         raise CampaignError(f"need at least 2 demonstrations, asked for {count}")
     if config.generator == "reaching":
-        reaching = config.reaching
-        return generate_reaching(
-            count,
-            config.n_samples,
-            config.dt,
-            reaching.start_low,
-            reaching.start_high,
-            reaching.end_low,
-            reaching.end_high,
-            reaching.lift_gain,
-            rng,
-        )
+        return generate_reaching(config, rng, count)
     from tpdrake.planning import generate_wam_demonstrations
 
     return generate_wam_demonstrations(scenario, count, rng)

@@ -36,7 +36,6 @@ import gc
 import itertools
 import os
 import socket
-import tempfile
 import weakref
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
@@ -45,6 +44,8 @@ from pathlib import Path
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams, MeshcatVisualizer, Rgba, Sphere
 from pydrake.math import RigidTransform
+
+from tpdrake.files import write_text_atomic
 
 TARGET_RGBA = Rgba(0.1, 0.65, 0.2, 1.0)
 """Targets: green spheres."""
@@ -225,12 +226,6 @@ def draw_growing_trace(
         recording.SetProperty(recording.frame(times[last]), piece, "visible", True)
 
 
-def _current_umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
 def save_recording_html(meshcat: Meshcat, path: str | os.PathLike) -> Path:
     """Write ``meshcat.StaticHtml()`` to ``path`` atomically and return the path.
 
@@ -240,23 +235,7 @@ def save_recording_html(meshcat: Meshcat, path: str | os.PathLike) -> Path:
     ``path``, so readers never see a partial file. Missing parent folders
     are created.
     """
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    html = meshcat.StaticHtml()
-    handle, temporary = tempfile.mkstemp(
-        dir=target.parent, prefix=f".{target.name}.", suffix=".tmp"
-    )
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(html)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.chmod(temporary, 0o666 & ~_current_umask())
-        os.replace(temporary, target)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return target
+    return write_text_atomic(path, meshcat.StaticHtml())
 
 
 def finish_recording(

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
-from tpdrake.demonstrations import save_npz_atomic
+from tpdrake.files import read_npz, save_npz_atomic
 from tpdrake.gmm import GaussianMixture, fit_gmm
 from tpdrake.trajectory import TrajectoryModel
 
@@ -213,13 +213,9 @@ class TaskModel:
         if not path.is_file():
             raise ModelFileError(f"{path}: no such model file")
         try:
-            loaded = np.load(path, allow_pickle=False)
-            if not isinstance(loaded, np.lib.npyio.NpzFile):  # a .npy: one bare array
-                raise ValueError("it holds a single .npy array, not an .npz archive")
-            with loaded as data:
-                arrays = {name: data[name] for name in data.files}
-        except (OSError, ValueError) as error:
-            raise ModelFileError(f"{path}: not a readable model .npz ({error})") from None
+            arrays = read_npz(path)
+        except ValueError as error:
+            raise ModelFileError(f"{path}: {error}") from None
         required = (
             "format_version", "scenario", "n_traj", "n_params", "n_dof", "priors", "means",
             "covariances", "trajectory_priors", "reconstruction_covar",
