@@ -234,7 +234,7 @@ def test_load_refuses(two_component_model, tmp_path, load_kwargs, changes, match
 def test_load_refuses_files_that_are_not_model_npz(tmp_path):
     text = tmp_path / "model.npz"
     text.write_text("not an archive\n")
-    with pytest.raises(ModelFileError, match=r"not a readable model \.npz"):
+    with pytest.raises(ModelFileError, match=r"not a readable \.npz"):
         TaskModel.load(text)
     single = tmp_path / "array.npy"
     np.save(single, np.zeros(3))
