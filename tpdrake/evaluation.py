@@ -254,7 +254,7 @@ def _iter_dask(specs: list[RunSpec], scheduler: str) -> Iterable[dict]:
             "--scheduler needs the Dask `distributed` package: pip install 'tpdrake[dask]'"
         ) from None
     try:
-        client = Client(scheduler, timeout="10s")
+        client = Client(scheduler, timeout="5s")
     except (OSError, TimeoutError) as error:
         raise CampaignError(f"cannot reach the Dask scheduler at {scheduler}: {error}") from None
     with client:
