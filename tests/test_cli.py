@@ -199,3 +199,18 @@ def test_console_script_reports_without_traceback(tmp_path):
     assert result.returncode == 2
     assert "Traceback" not in result.stderr
     assert "no such demonstrations file" in result.stderr
+
+
+def test_unplannable_scenario_is_a_one_line_error(capsys, tmp_path):
+    from tpdrake.scenario import DIAGRAMS_DIR
+
+    text = (DIAGRAMS_DIR / "wam.yaml").read_text()
+    assert "target_abs_y: [0.2, 0.4]" in text
+    scenario = tmp_path / "inside.yaml"
+    # Targets inside the pillar (|y| <= 0.05 m): no collision-free reach exists.
+    scenario.write_text(text.replace("target_abs_y: [0.2, 0.4]", "target_abs_y: [0.0, 0.02]"))
+    output = tmp_path / "d.npz"
+    code, _, err = run_cli(capsys, "demos", scenario, "--count", 2, "-o", output)
+    assert code == 2
+    assert "could not plan WAM demonstration" in err and len(err.strip().splitlines()) == 1
+    assert not output.exists()

@@ -133,10 +133,11 @@ def test_unreachable_scheduler_is_a_clear_error(reaching, tmp_path):
     with pytest.raises(CampaignError, match="cannot reach the Dask scheduler"):
         run_campaign(
             reaching,
-            tmp_path,
+            tmp_path / "never",
             jobs=1,
             scheduler="tcp://127.0.0.1:9",
             progress=False,
             record=False,
             **TINY,
         )
+    assert not (tmp_path / "never").exists()

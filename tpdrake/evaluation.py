@@ -245,18 +245,23 @@ def _iter_local(specs: list[RunSpec], jobs: int, progress: Progress) -> Iterable
             yield future.result()
 
 
-def _iter_dask(specs: list[RunSpec], scheduler: str) -> Iterable[dict]:
+def _connect_dask(scheduler: str):
+    """A Dask client of the scheduler at ``scheduler``, or a clear CampaignError."""
     try:
         from distributed import Client
-        from distributed import as_completed as dask_completed
     except ImportError:
         raise CampaignError(
             "--scheduler needs the Dask `distributed` package: pip install 'tpdrake[dask]'"
         ) from None
     try:
-        client = Client(scheduler, timeout="5s")
+        return Client(scheduler, timeout="5s")
     except (OSError, TimeoutError) as error:
         raise CampaignError(f"cannot reach the Dask scheduler at {scheduler}: {error}") from None
+
+
+def _iter_dask(specs: list[RunSpec], client) -> Iterable[dict]:
+    from distributed import as_completed as dask_completed
+
     with client:
         futures = client.map(execute_run, specs, pure=False)
         for future in dask_completed(futures):
@@ -296,6 +301,8 @@ def run_campaign(
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise CampaignError(f"{out_dir} exists and is not a folder; give another -o DIR")
+    # Connect first: an unreachable scheduler must leave no folder behind.
+    client = _connect_dask(scheduler) if scheduler else None
     fingerprint = _fingerprint(scenario, runs, trials, tests, seed, demos)
     manifest = out_dir / "campaign.json"
     if manifest.exists():
@@ -320,7 +327,7 @@ def run_campaign(
     bar.done_runs = runs - len(pending)
     bar.show()
     first_run: dict | None = None
-    outputs = _iter_dask(specs, scheduler) if scheduler else _iter_local(specs, jobs, bar)
+    outputs = _iter_dask(specs, client) if client else _iter_local(specs, jobs, bar)
     for output in outputs:
         index = output["record"]["run"]
         output["model"].save(_model_path(out_dir, index))

@@ -56,11 +56,15 @@ from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.trajectories import BsplineTrajectory
 
 from tpdrake import robots
-from tpdrake.demonstrations import Demonstrations, minimum_jerk
+from tpdrake.demonstrations import DemonstrationError, Demonstrations, minimum_jerk
 from tpdrake.scenario import PlantConfig, Scenario, WamDemoConfig, WamPlannerConfig
 
 ELBOW_JOINT = 3
 """Zero-based index, among the robot's one-DOF joints, of the elbow (WAM joint 4)."""
+
+
+class PlanningError(DemonstrationError, RuntimeError):
+    """No acceptable demonstration could be planned (the message says what to change)."""
 
 
 PlannerOptions = WamPlannerConfig
@@ -457,7 +461,7 @@ def generate_wam_demonstrations(
 
     Raises
     ------
-    RuntimeError
+    PlanningError
         No acceptable demonstration after ``options.max_attempts`` targets
         for one side (the message says why and what to change).
     """
@@ -470,7 +474,7 @@ def generate_wam_demonstrations(
     q_start = np.asarray(scenario.plant.start_posture, dtype=float)
     start_distance = path_obstacle_distances(scene, q_start[None, :])[0]
     if start_distance < config.clearance:
-        raise RuntimeError(
+        raise PlanningError(
             f"plant.start_posture is {start_distance:.3f} m from the obstacles, less than "
             f"the clearance {config.clearance} m: move the start posture or the obstacle"
         )
@@ -491,7 +495,7 @@ def generate_wam_demonstrations(
                 positions[i], targets[i] = samples, target
                 break
         else:
-            raise RuntimeError(
+            raise PlanningError(
                 f"could not plan WAM demonstration {i} ({'left' if side > 0 else 'right'}) "
                 f"in {options.max_attempts} attempts ({' | '.join(reasons)}); move the "
                 "target ranges away from the obstacle, lower the clearance, or change "
