@@ -198,7 +198,8 @@ def cmd_evaluate(args) -> int:
             f"[{stats['q1_m'] * 1000:.1f}, {stats['q3_m'] * 1000:.1f}], "
             f"{results['test_contacts'][name]} obstacle contacts"
         )
-    print(f"results in {args.output}/results.json, errors.png, recording.html")
+    files = "results.json, errors.png" + ("" if args.no_record else ", paths.png, recording.html")
+    print(f"results in {args.output}: {files}")
     return 0
 
 
