@@ -214,3 +214,34 @@ def test_unplannable_scenario_is_a_one_line_error(capsys, tmp_path):
     assert code == 2
     assert "could not plan WAM demonstration" in err and len(err.strip().splitlines()) == 1
     assert not output.exists()
+
+
+def test_demonstrations_of_another_length_and_clock_set_the_trial_timing(capsys, tmp_path):
+    """A recording at 50 Hz for 3 s, stamped with wall-clock times, works end to end."""
+    scenario = load_scenario("reaching")
+    config = scenario.demonstrations
+    from dataclasses import replace
+
+    slow = replace(config, n_samples=151, dt=0.02)  # 3 s instead of 1.99 s
+    demos = generate_reaching(slow, np.random.default_rng(3))
+    path = tmp_path / "recorded.npz"
+    np.savez(path, t=demos.t + 1.7e9, positions=demos.positions, task_params=demos.task_params)
+    model_path = tmp_path / "m.npz"
+    code, _, err = run_cli(
+        capsys, "learn", "reaching", "--demos", path, "--trials", 4, "-o", model_path
+    )
+    assert code == 0, err
+    model = TaskModel.load(model_path)
+    assert model.motion_samples == 151 and model.motion_dt == pytest.approx(0.02, rel=1e-9)
+    trajectory = tmp_path / "traj.npz"
+    query = demos.task_params[0]
+    code, out, err = run_cli(
+        capsys, "reproduce", "reaching", "--model", model_path, "--params", *query,
+        "--save-trajectory", trajectory,
+    )  # fmt: skip
+    assert code == 0, err
+    with np.load(trajectory) as data:
+        # The reference covers the demonstrated 3 s at the plant's period.
+        assert data["t"][-1] == pytest.approx(3.0)
+    # A demonstrated query is reproduced to within a few centimetres.
+    assert json.loads(out)["final_point_error_m"] < 0.05

@@ -164,3 +164,21 @@ def test_ideal_executor_measures_start_and_end(reaching_scenario, reaching_demos
 def test_ideal_executor_refuses_a_joint_space_task():
     with pytest.raises(ValueError, match="3-DOF Cartesian"):
         IdealExecutor(load_scenario("wam"))
+
+
+def test_demonstrations_timed_unlike_the_scenario_are_refused_with_the_remedy(
+    reaching_scenario, reaching_demos
+):
+    from dataclasses import replace
+
+    from tpdrake.learner import timed_like
+
+    other = reaching_scenario.replace(
+        demonstrations=replace(reaching_scenario.demonstrations, n_samples=150)
+    )
+    with pytest.raises(ValueError, match=r"timed_like\(scenario, demos\)"):
+        learn(reaching_demos, other, IdealExecutor(other, dt=0.01), np.random.default_rng(0))
+    fitted = timed_like(other, reaching_demos)
+    assert fitted.demonstrations.n_samples == reaching_demos.n_samples
+    assert fitted.duration == pytest.approx(reaching_demos.t[-1] - reaching_demos.t[0])
+    assert timed_like(reaching_scenario, reaching_demos) is reaching_scenario

@@ -46,6 +46,15 @@ def _load_demos(args, scenario: Scenario) -> Demonstrations | None:
     return demos
 
 
+def _scenario_and_demos(args) -> tuple[Scenario, Demonstrations | None]:
+    """The scenario, timed like the user's demonstrations when ``--demos`` is given."""
+    from tpdrake.learner import timed_like
+
+    scenario = _load(args)
+    demos = _load_demos(args, scenario)
+    return (scenario if demos is None else timed_like(scenario, demos)), demos
+
+
 def _positive(name: str, value: int | None, minimum: int = 1) -> None:
     if value is not None and value < minimum:
         raise UsageError(f"{name} must be >= {minimum}, got {value}")
@@ -71,9 +80,8 @@ def cmd_learn(args) -> int:
     from tpdrake.learner import learn
     from tpdrake.simulation import DrakeExecutor
 
-    scenario = _load(args)
     _positive("--trials", args.trials, 0)
-    demos = _load_demos(args, scenario)
+    scenario, demos = _scenario_and_demos(args)
     seed = scenario.seed if args.seed is None else args.seed
     demo_seed, learn_seed = np.random.SeedSequence(seed).spawn(2)
     if demos is None:
@@ -105,7 +113,7 @@ def cmd_learn(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    from tpdrake.learner import spring_damper_of, start_position
+    from tpdrake.learner import spring_damper_of, start_position, timed
     from tpdrake.task_model import TaskModel
 
     scenario = _load(args)
@@ -115,6 +123,8 @@ def cmd_reproduce(args) -> int:
         n_dof=scenario.n_dof,
         n_params=scenario.n_task_params,
     )
+    # The motion lasts as long as the demonstrations the model was learnt from.
+    scenario = timed(scenario, model.motion_samples, model.motion_dt)
     params = np.asarray(args.params, dtype=float)
     if params.size != scenario.n_task_params:
         raise UsageError(
@@ -172,11 +182,10 @@ def _demos_for_recording(scenario: Scenario) -> Demonstrations:
 def cmd_evaluate(args) -> int:
     from tpdrake.evaluation import STEPS, run_campaign
 
-    scenario = _load(args)
     for name in ("runs", "tests", "jobs"):
         _positive(f"--{name}", getattr(args, name))
     _positive("--trials", args.trials, 0)
-    demos = _load_demos(args, scenario)
+    scenario, demos = _scenario_and_demos(args)
     runs = scenario.evaluation.runs if args.runs is None else args.runs
     results = run_campaign(
         scenario,

@@ -78,7 +78,13 @@ class Demonstrations:
             if not np.all(np.isfinite(array)):
                 raise DemonstrationError(f"{name} contains NaN or inf values; clean the recording")
         steps = np.diff(t)
-        if np.any(steps <= 0) or not np.allclose(steps, steps[0], rtol=1e-6, atol=1e-12):
+        # Uniform to 1e-6 of a step, or to the rounding of the time stamps
+        # themselves (a recording stamped with clock times near 1.7e9 s).
+        rounding = 16 * np.finfo(float).eps * float(np.abs(t).max())
+        mean_step = (t[-1] - t[0]) / (t.size - 1)
+        if np.any(steps <= 0) or not np.allclose(
+            steps, mean_step, rtol=1e-6, atol=max(rounding, 1e-12)
+        ):
             raise DemonstrationError(
                 "t must be uniformly spaced and increasing; resample the recording"
             )
@@ -115,8 +121,8 @@ class Demonstrations:
 
     @property
     def dt(self) -> float:
-        """Sampling period [s]."""
-        return float(self.t[1] - self.t[0])
+        """Sampling period [s] (the mean step, robust to rounded time stamps)."""
+        return float((self.t[-1] - self.t[0]) / (self.n_samples - 1))
 
     def save(self, path: str | os.PathLike) -> None:
         """Write the three arrays to ``path`` (.npz), atomically."""

@@ -29,7 +29,7 @@ import numpy as np
 
 from tpdrake.demonstrations import Demonstrations, generate_reaching
 from tpdrake.files import atomic_path, save_npz_atomic, write_text_atomic
-from tpdrake.learner import learn
+from tpdrake.learner import learn, timed_like
 from tpdrake.scenario import Scenario
 from tpdrake.task_model import TaskModel
 
@@ -298,6 +298,7 @@ def run_campaign(
         raise CampaignError("need runs >= 1, tests >= 1, trials >= 0 and jobs >= 1")
     if demos is not None:
         demos.check_fits(scenario.n_dof, scenario.n_task_params, source="--demos")
+        scenario = timed_like(scenario, demos)
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise CampaignError(f"{out_dir} exists and is not a folder; give another -o DIR")

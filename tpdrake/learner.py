@@ -12,6 +12,7 @@ protocol. :class:`IdealExecutor` runs the spring-damper exactly in numpy for
 tasks whose positions are the measured tip (the reaching task).
 """
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -47,6 +48,24 @@ class Predictor(Protocol):
 def spring_damper_of(scenario: Scenario) -> SpringDamper:
     """The scenario's spring-damper (Kp, Kv)."""
     return SpringDamper(scenario.trajectory.stiffness, scenario.trajectory.damping_gain)
+
+
+def timed(scenario: Scenario, n_samples: int, dt: float) -> Scenario:
+    """The scenario with the motion sampled as M = ``n_samples`` at ``dt`` [s].
+
+    A trial lasts as long as the demonstrated motion, (M - 1) dt, plus the
+    settle time; the scenario itself is returned when nothing changes.
+    """
+    config = scenario.demonstrations
+    if config.n_samples == n_samples and abs(config.dt - dt) <= 1e-9 * config.dt:
+        return scenario
+    timing = dataclasses.replace(config, n_samples=n_samples, dt=dt)
+    return scenario.replace(demonstrations=timing)
+
+
+def timed_like(scenario: Scenario, demos: Demonstrations) -> Scenario:
+    """The scenario with the demonstrations' sampling (user recordings may differ)."""
+    return timed(scenario, demos.n_samples, demos.dt)
 
 
 def start_position(scenario: Scenario, task_params: np.ndarray) -> np.ndarray:
@@ -211,6 +230,12 @@ def learn(
         ``trials`` with ``accepted=False`` but not added to the dataset.
     """
     demos.check_fits(scenario.n_dof, scenario.n_task_params)
+    if timed_like(scenario, demos) is not scenario:
+        raise ValueError(
+            f"demonstrations last {demos.n_samples} samples of {demos.dt} s but the scenario "
+            f"expects {scenario.demonstrations.n_samples} of {scenario.demonstrations.dt} s; "
+            "pass timed_like(scenario, demos) (the executor must use the same timing)"
+        )
     encoded = encode(demos, scenario)
     n_traj = encoded.vectors.shape[1]
     query_mixture = fit_query_mixture(encoded.task_params, scenario, rng)
@@ -256,6 +281,8 @@ def learn(
         n_init=config.n_init,
         max_iter=config.max_iter,
         tol=config.tol,
+        motion_samples=demos.n_samples,
+        motion_dt=demos.dt,
     )
     return LearningResult(
         encoded=encoded,

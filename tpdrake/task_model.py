@@ -128,6 +128,9 @@ class TaskModel:
         Shared priors of the trajectory GMMs.
     reconstruction_covar : float
         ``sigma_rec`` for rebuilding trajectory covariances.
+    motion_samples, motion_dt : int, float
+        Sampling (M, dt [s]) of the demonstrations it was learnt from; a
+        reproduction's motion lasts ``(M - 1) dt``.
     """
 
     scenario: str
@@ -135,6 +138,8 @@ class TaskModel:
     n_traj: int
     trajectory_priors: np.ndarray
     reconstruction_covar: float
+    motion_samples: int = 200
+    motion_dt: float = 0.01
 
     def __post_init__(self) -> None:
         if not 0 < self.n_traj < self.mixture.n_features:
@@ -190,6 +195,8 @@ class TaskModel:
             covariances=self.mixture.covariances,
             trajectory_priors=np.asarray(self.trajectory_priors, dtype=float),
             reconstruction_covar=np.array(self.reconstruction_covar),
+            motion_samples=np.array(self.motion_samples),
+            motion_dt=np.array(self.motion_dt),
         )
 
     @classmethod
@@ -218,7 +225,8 @@ class TaskModel:
             raise ModelFileError(f"{path}: {error}") from None
         required = (
             "format_version", "scenario", "n_traj", "n_params", "n_dof", "priors", "means",
-            "covariances", "trajectory_priors", "reconstruction_covar",
+            "covariances", "trajectory_priors", "reconstruction_covar", "motion_samples",
+            "motion_dt",
         )  # fmt: skip
         missing = [name for name in required if name not in arrays]
         if missing:
@@ -251,6 +259,8 @@ class TaskModel:
                 n_traj=int(arrays["n_traj"]),
                 trajectory_priors=arrays["trajectory_priors"],
                 reconstruction_covar=float(arrays["reconstruction_covar"]),
+                motion_samples=int(arrays["motion_samples"]),
+                motion_dt=float(arrays["motion_dt"]),
             )
         except ValueError as error:
             raise ModelFileError(f"{path}: inconsistent model arrays ({error})") from None
@@ -272,8 +282,13 @@ def fit_task_model(
     n_init: int = 5,
     max_iter: int = 200,
     tol: float = 1e-8,
+    motion_samples: int = 200,
+    motion_dt: float = 0.01,
 ) -> TaskModel:
-    """Fit the GMM of Eq. 14 over all task vectors (P, N_t + Np) by EM."""
+    """Fit the GMM of Eq. 14 over all task vectors (P, N_t + Np) by EM.
+
+    ``motion_samples`` and ``motion_dt`` record the demonstrations' sampling.
+    """
     task_vectors = _check_task_vectors(task_vectors, n_traj)
     if n_components > task_vectors.shape[0]:
         raise ValueError(
@@ -295,4 +310,6 @@ def fit_task_model(
         n_traj=n_traj,
         trajectory_priors=np.asarray(trajectory_priors, dtype=float),
         reconstruction_covar=reconstruction_covar,
+        motion_samples=motion_samples,
+        motion_dt=motion_dt,
     )

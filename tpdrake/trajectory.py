@@ -365,9 +365,14 @@ class EncodedDemonstrations:
 
 
 def attractor_datapoints(demos: Demonstrations, spring_damper: SpringDamper) -> np.ndarray:
-    """The tensor of datapoints ``xi = [t, y]``, shape (P, M, 1 + n_dof)."""
+    """The tensor of datapoints ``xi = [t, y]``, shape (P, M, 1 + n_dof).
+
+    Time is counted from the first sample (a recording may start at any
+    clock time; a reproduction starts at 0).
+    """
     attractor = spring_damper.attractor(demos.positions, demos.dt)
-    times = np.broadcast_to(demos.t[None, :, None], (demos.n_demos, demos.n_samples, 1))
+    elapsed = demos.t - demos.t[0]
+    times = np.broadcast_to(elapsed[None, :, None], (demos.n_demos, demos.n_samples, 1))
     return np.concatenate([times, attractor], axis=2)
 
 
