@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from tpdrake.evaluation import STEPS, CampaignError, run_campaign, summarise
+from tpdrake.files import read_npz
 from tpdrake.scenario import load_scenario
 
 TINY = dict(runs=2, trials=2, tests=2, seed=5)
@@ -95,10 +96,14 @@ def test_killed_campaign_resumes_to_the_same_results(one_process, tmp_path):
     process.wait(timeout=30)
     assert not (tmp_path / "results.json").exists()
     assert not (tmp_path / "runs" / "run_001.json").exists()
-    # No temporary file survives under a final name.
-    for path in (tmp_path / "runs").iterdir():
-        if path.name.startswith("run_"):
-            assert path.suffix in (".json", ".npz")
+    # Whatever stands under a final name is complete: the JSON parses, the npz loads.
+    finished = sorted((tmp_path / "runs").glob("run_*"))
+    assert finished, "nothing was written before the kill"
+    for path in finished:
+        if path.suffix == ".json":
+            assert json.loads(path.read_text())["run"] == 0
+        else:
+            assert read_npz(path)
     resumed = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert resumed.returncode == 0, resumed.stderr
     results = json.loads((tmp_path / "results.json").read_text())
