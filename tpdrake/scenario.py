@@ -176,6 +176,17 @@ class TrajectoryConfig:
 
 
 @dataclass
+class StrategyConfig:
+    """Settings of the active-exploration strategies (tpdrake/exploration.py)."""
+
+    # Candidates drawn from the demonstrated distribution per proposal
+    # (least_explored, max_error, uncertainty).
+    candidates: int = 200
+    # Nearest past trials whose errors predict a candidate's error (max_error).
+    neighbours: int = 3
+
+
+@dataclass
 class ExplorationConfig:
     """Step 2: elitist regression and self-guided exploration (paper II-D)."""
 
@@ -193,14 +204,24 @@ class ExplorationConfig:
     # Leave out of the dataset the trials whose arm touched an obstacle (a real
     # arm would be stopped there; its resting point teaches a colliding motion).
     discard_contact_trials: bool = True
+    # How queries are chosen (tpdrake/exploration.py): "demonstrated" (the
+    # paper's: sampled from the GMM over the demonstrated task parameters),
+    # "least_explored", "max_error", "uncertainty", "learning_progress",
+    # "frontier".
+    strategy: str = "demonstrated"
+    # Settings of the strategies (each used only by the strategies that say so).
+    strategies: StrategyConfig = field(default_factory=StrategyConfig)
 
 
 @dataclass
 class TaskModelConfig:
     """Step 3: GMM over task vectors and GMR x[p] -> x[t] (paper II-E)."""
 
-    # Number of components K* of the task-space GMM.
-    n_components: int = 1
+    # Number of components K* of the task-space GMM, or "auto": chosen per
+    # run between 1 and max_components (tpdrake/task_model.py).
+    n_components: int | str = 1
+    # Largest K* tried by n_components: auto.
+    max_components: int = 4
     # Regularisation added to every covariance in the M-step.
     reg_covar: float = 1e-6
     # Number of EM restarts (k-means++ initialisations); the best is kept.
@@ -231,6 +252,16 @@ class EvaluationConfig:
     tests: int = 10
     # Number of step-3 reproductions drawn in the recording.
     recorded_reproductions: int = 3
+    # Trial counts at which the learning curve is measured (steps 2 and 3 on
+    # the run's test queries); the final trial count is always added.
+    checkpoints: list[int] = field(default_factory=list)
+    # Where test queries come from: "demonstrated" (the demonstrated
+    # distribution) or "extended" (the demonstrated region grown by
+    # `extension` on every side, reachable targets only).
+    test_region: str = "demonstrated"
+    # Growth of the demonstrated region on every side, as a fraction of its
+    # width per task dimension (0.5: half its width).
+    extension: float = 0.5
 
 
 @dataclass
@@ -349,8 +380,16 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
         fail("exploration.elite_fraction", "must be in (0, 1]")
     if explo.query_components < 1:
         fail("exploration.query_components", "must be >= 1")
-    if scenario.task_model.n_components < 1 or scenario.task_model.n_init < 1:
-        fail("task_model", "needs n_components >= 1 and n_init >= 1")
+    task = scenario.task_model
+    if isinstance(task.n_components, str):
+        if task.n_components != "auto":
+            fail(
+                "task_model.n_components", f"is {task.n_components!r}; use an integer >= 1 or auto"
+            )
+    elif task.n_components < 1:
+        fail("task_model.n_components", f"is {task.n_components}; use an integer >= 1 or auto")
+    if task.max_components < 1 or task.n_init < 1:
+        fail("task_model", "needs max_components >= 1 and n_init >= 1")
     if scenario.simulation.settle < 0 or scenario.simulation.ds_period < 0:
         fail("simulation", "needs settle >= 0 and ds_period >= 0")
     if scenario.evaluation.runs < 1 or scenario.evaluation.tests < 1:
