@@ -4,16 +4,20 @@ import math
 
 import numpy as np
 import pytest
+from gmr import GMM
 from scipy.stats import multivariate_normal
 
 from tpdrake.gmm import GaussianMixture
 from tpdrake.task_model import (
     MODEL_FORMAT_VERSION,
+    OUT_OF_DISTRIBUTION_PROBABILITY,
     ModelFileError,
     TaskModel,
     elite_indices,
     elitist_regression,
     fit_task_model,
+    n_gmm_parameters,
+    select_n_components,
 )
 
 
@@ -279,3 +283,216 @@ def test_fit_task_model_refuses_more_components_than_task_vectors():
             n_components=4,
             rng=np.random.default_rng(0),
         )
+
+
+# --- K* sized by the data (select_n_components, n_components="auto") ----------------------
+
+
+def separated_mixture(rng, n_components, n_per_component=40, n_features=4, separation=8.0):
+    """Full-rank isotropic clusters, unit spread, centres ``separation`` apart."""
+    centres = separation * np.eye(n_features)[:n_components]
+    return np.vstack([rng.normal(c, 1.0, size=(n_per_component, n_features)) for c in centres])
+
+
+def local_linear_mixture(rng, n_components, n_points=60, n_traj=32, n_params=6, noise=1e-3):
+    """Task-like data, few points in many dimensions: per cluster x_t = A x_p + b + noise,
+    x_p uniform in a 0.2-wide box, the boxes 0.6 apart (reaching: 62 points of 38-D)."""
+    counts = np.diff(np.linspace(0, n_points, n_components + 1).astype(int))
+    rows = []
+    for i, count in enumerate(counts):
+        x_p = rng.uniform(-0.1, 0.1, size=(count, n_params))
+        x_p[:, 0] += 0.6 * i
+        A, b = rng.normal(size=(n_traj, n_params)), rng.normal(size=n_traj)
+        x_t = x_p @ A.T + b + noise * rng.normal(size=(count, n_traj))
+        rows.append(np.hstack([x_t, x_p]))
+    return np.vstack(rows)
+
+
+@pytest.mark.parametrize("true_k", [1, 2, 3])
+@pytest.mark.parametrize(
+    "make", [separated_mixture, local_linear_mixture], ids=["full_rank_4d", "local_linear_38d"]
+)
+def test_auto_finds_the_number_of_components_of_a_known_mixture(make, true_k):
+    for seed in range(3):
+        data = make(np.random.default_rng(seed), true_k)
+        selection = select_n_components(data, 4, rng=np.random.default_rng(seed))
+        assert selection.criterion == "cv" and selection.n_folds == 5
+        assert list(selection.candidates) == [1, 2, 3, 4]
+        assert selection.n_components == true_k, selection.scores
+        assert np.argmax(selection.scores) == true_k - 1
+
+
+def test_bic_misses_two_clusters_in_few_points_of_high_dimension_and_cv_does_not():
+    # The WAM's regime: about 40 task vectors of 33-D in two clusters (left and right).
+    data = local_linear_mixture(np.random.default_rng(0), 2, n_points=40, n_traj=30, n_params=3)
+    bic = select_n_components(data, 4, rng=np.random.default_rng(0), criterion="bic")
+    cv = select_n_components(data, 4, rng=np.random.default_rng(0), criterion="cv")
+    assert (bic.n_components, cv.n_components) == (1, 2)
+    # The penalty per added component, m_1 log P, exceeds its likelihood gain.
+    assert n_gmm_parameters(1, 33) * np.log(40) > np.diff(bic.scores).max() > 0
+
+
+def test_bic_scores_are_the_closed_form_for_one_gaussian():
+    data = separated_mixture(np.random.default_rng(3), 1, n_per_component=50)
+    selection = select_n_components(data, 1, rng=np.random.default_rng(0), criterion="bic")
+    mean, covariance = data.mean(axis=0), np.cov(data.T, bias=True) + 1e-6 * np.eye(4)
+    log_likelihood = multivariate_normal(mean, covariance).logpdf(data).sum()
+    assert n_gmm_parameters(1, 4) == 4 + 10
+    np.testing.assert_allclose(
+        selection.scores, [-2 * log_likelihood + 14 * np.log(50)], rtol=1e-10
+    )
+    assert selection.n_folds == 0
+
+
+def test_cv_scores_are_held_out_log_likelihoods_for_one_gaussian():
+    data = separated_mixture(np.random.default_rng(4), 1, n_per_component=23)
+    selection = select_n_components(data, 1, rng=np.random.default_rng(7), n_folds=4)
+    # The documented folds: np.array_split of rng.permutation(P), rng drawn first.
+    folds = np.array_split(np.random.default_rng(7).permutation(23), 4)
+    total = 0.0
+    for fold in folds:
+        training = np.delete(data, fold, axis=0)
+        covariance = np.cov(training.T, bias=True) + 1e-6 * np.eye(4)
+        total += multivariate_normal(training.mean(axis=0), covariance).logpdf(data[fold]).sum()
+    np.testing.assert_allclose(selection.scores, [total / 23], rtol=1e-10)
+
+
+def test_candidates_are_capped_by_the_training_folds():
+    data = separated_mixture(np.random.default_rng(0), 1, n_per_component=6)
+    selection = select_n_components(data, 10, rng=np.random.default_rng(0), n_folds=3)
+    assert list(selection.candidates) == [1, 2, 3, 4]  # 4 points per training set
+
+
+def test_fit_task_model_auto_records_k_and_the_scores_deterministically():
+    data = local_linear_mixture(np.random.default_rng(1), 2, n_points=40, n_traj=8, n_params=3)
+
+    def fit(seed):
+        return fit_task_model(
+            data,
+            8,
+            np.array([0.5, 0.5]),
+            scenario="test",
+            n_components="auto",
+            max_components=3,
+            rng=np.random.default_rng(seed),
+        )
+
+    model = fit(11)
+    assert model.selection is not None
+    assert model.mixture.n_components == model.selection.n_components == 2
+    assert list(model.selection.candidates) == [1, 2, 3]
+    again = fit(11)
+    np.testing.assert_array_equal(again.selection.scores, model.selection.scores)
+    np.testing.assert_array_equal(again.mixture.means, model.mixture.means)
+    fixed = fit_task_model(
+        data, 8, np.array([0.5, 0.5]), scenario="test", n_components=2, rng=np.random.default_rng(0)
+    )
+    assert fixed.selection is None
+
+
+def test_selection_rejects_bad_settings():
+    data = separated_mixture(np.random.default_rng(0), 1)
+    with pytest.raises(ValueError, match="n_components is 'five'; use an integer >= 1 or auto"):
+        fit_task_model(data, 2, np.array([1.0]), scenario="t", n_components="five", rng=None)
+    with pytest.raises(ValueError, match="criterion is 'aic'; use one of cv, bic"):
+        select_n_components(data, 2, rng=np.random.default_rng(0), criterion="aic")
+    with pytest.raises(ValueError, match="max_components is 0"):
+        select_n_components(data, 0, rng=np.random.default_rng(0))
+    with pytest.raises(ValueError, match="1 cross-validation folds for 40 task vectors"):
+        select_n_components(data, 2, rng=np.random.default_rng(0), n_folds=1)
+
+
+# --- how sure the model is: predict_with_covariance, out_of_distribution ------------------
+
+
+def test_predict_with_covariance_matches_the_gmr_library(two_component_model):
+    model = two_component_model
+    reference = GMM(
+        n_components=2,
+        priors=model.mixture.priors,
+        means=model.mixture.means,
+        covariances=model.mixture.covariances,
+    )
+    for query in ([-0.5, 0.0], [0.0, 0.15], [1.5, -1.0]):
+        mean, covariance = model.predict_with_covariance(np.array(query))
+        expected = reference.condition(model.param_dims, np.array(query)).to_mvn()
+        np.testing.assert_allclose(mean, expected.mean, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(covariance, expected.covariance, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(mean, model.predict_vectors(np.array([query]))[0], atol=1e-12)
+        assert covariance.shape == (N_TRAJ, N_TRAJ)
+        np.testing.assert_array_equal(covariance, covariance.T)
+        assert np.linalg.eigvalsh(covariance).min() > 0
+
+
+def test_predict_with_covariance_of_one_gaussian_is_the_schur_complement():
+    rng = np.random.default_rng(8)
+    factor = rng.normal(size=(6, 6))
+    covariance = factor @ factor.T + 0.1 * np.eye(6)
+    means = rng.normal(size=(1, 6))
+    model = TaskModel(
+        scenario="t",
+        mixture=GaussianMixture(np.array([1.0]), means, covariance[None]),
+        n_traj=N_TRAJ,
+        trajectory_priors=np.array([1.0]),
+        reconstruction_covar=1e-4,
+    )
+    t, p = slice(0, N_TRAJ), slice(N_TRAJ, None)
+    query = np.array([0.3, -0.2])
+    mean, conditional = model.predict_with_covariance(query)
+    gain = covariance[t, p] @ np.linalg.inv(covariance[p, p])
+    np.testing.assert_allclose(mean, means[0, t] + gain @ (query - means[0, p]), atol=1e-12)
+    np.testing.assert_allclose(conditional, covariance[t, t] - gain @ covariance[p, t], atol=1e-12)
+    with pytest.raises(ValueError, match="takes 2 task parameters, got shape"):
+        model.predict_with_covariance(np.zeros(3))
+
+
+def test_mahalanobis_distances_match_a_plain_solve(two_component_model):
+    model = two_component_model
+    query = np.array([0.7, -0.4])
+    expected = []
+    for mean, covariance in zip(model.mixture.means, model.mixture.covariances, strict=True):
+        residual = query - mean[N_TRAJ:]
+        expected.append(np.sqrt(residual @ np.linalg.solve(covariance[N_TRAJ:, N_TRAJ:], residual)))
+    np.testing.assert_allclose(model.task_mahalanobis_distances(query), expected, rtol=1e-12)
+    assert model.out_of_distribution(query)[1] == pytest.approx(min(expected), rel=1e-12)
+
+
+def test_out_of_distribution_threshold_is_the_chi_square_quantile(two_component_model):
+    assert OUT_OF_DISTRIBUTION_PROBABILITY == 0.999
+    threshold = two_component_model.out_of_distribution_threshold()
+    assert threshold == pytest.approx(np.sqrt(13.815510557964274))  # chi2(0.999, 2 dof)
+    assert two_component_model.out_of_distribution_threshold(0.5) == pytest.approx(
+        np.sqrt(2 * np.log(2))  # chi2 with 2 dof is exponential with mean 2
+    )
+
+
+def box_model(rng, n_params, n_points=400):
+    """A K* = 1 task model fitted on task parameters uniform in the unit box [0, 1]^Np."""
+    x_p = rng.uniform(0.0, 1.0, size=(n_points, n_params))
+    x_t = np.column_stack([x_p.sum(axis=1), x_p[:, 0] - x_p[:, -1], x_p[:, 0] ** 2, x_p[:, 1]])
+    return fit_task_model(
+        np.hstack([x_t, x_p]), 4, np.array([1.0]), scenario="t", n_components=1, rng=rng
+    )
+
+
+@pytest.mark.parametrize("n_params", [3, 6])
+def test_out_of_distribution_fires_far_away_and_not_on_demonstrated_queries(n_params):
+    rng = np.random.default_rng(n_params)
+    model = box_model(rng, n_params)
+    # Demonstrated: the centre, random points and every corner of the box stay inside.
+    corners = np.array(np.meshgrid(*[[0.0, 1.0]] * n_params)).reshape(n_params, -1).T
+    for query in np.vstack(
+        [np.full((1, n_params), 0.5), rng.uniform(size=(50, n_params)), corners]
+    ):
+        outside, distance = model.out_of_distribution(query)
+        assert not outside and distance <= model.out_of_distribution_threshold()
+    # Half the box's width beyond it in one dimension: inside; in two at once: outside.
+    one_out = np.full(n_params, 0.5)
+    one_out[0] = 1.5
+    assert not model.out_of_distribution(one_out)[0]
+    two_out = one_out.copy()
+    two_out[1] = 1.5
+    assert model.out_of_distribution(two_out)[0]
+    # Far away (2 m): outside.
+    outside, distance = model.out_of_distribution(np.full(n_params, 2.5))
+    assert outside and distance > 3 * model.out_of_distribution_threshold()

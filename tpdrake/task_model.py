@@ -8,22 +8,48 @@ followed by its task parameters. Two predictors map a query ``x[p]`` to
   dataset points nearest to the query in task space, conditioned on ``x[p]``;
 - :class:`TaskModel` (Eq. 14-17): a GMM over all task vectors and GMR.
 
+The number of components K* of the task model can be chosen from the data
+(:func:`select_n_components`, ``fit_task_model(..., n_components="auto")``)
+by cross-validated held-out likelihood or by BIC. A :class:`TaskModel` also
+says how sure it is: :meth:`TaskModel.predict_with_covariance` returns the GMR
+conditional covariance with the mean, and :meth:`TaskModel.out_of_distribution`
+tells whether a query lies outside what the model was trained on.
+
 No Drake imports here.
 """
 
 import os
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg import cho_factor, cho_solve, solve_triangular
+from scipy.stats import chi2
 
 from tpdrake.files import read_npz, save_npz_atomic
-from tpdrake.gmm import GaussianMixture, fit_gmm
+from tpdrake.gmm import ConvergenceWarning, GaussianMixture, fit_gmm
 from tpdrake.trajectory import TrajectoryModel
 
 MODEL_FORMAT_VERSION = 1
 """Version of the MODEL.npz layout written by :meth:`TaskModel.save`."""
+
+
+OUT_OF_DISTRIBUTION_PROBABILITY = 0.999
+"""Chi-square quantile of :meth:`TaskModel.out_of_distribution`'s threshold.
+
+A query is outside the training data when its Mahalanobis distance to every
+component's task-parameter marginal exceeds ``sqrt(chi2.ppf(0.999, Np))``
+(4.03 for Np = 3, 4.74 for Np = 6). Why 0.999: for task parameters drawn
+from the model only one query in a thousand is flagged, so the warning is not
+noise on demonstrated queries, and every corner of a uniformly demonstrated
+box stays inside (a corner lies at ``sqrt(3 Np)`` from the mean of the
+uniform distribution over the box: 3.0 for Np = 3, 4.24 for Np = 6; the
+0.99 quantile, 4.10 for Np = 6, would flag them). A query half the box's
+width beyond it lies at ``2 sqrt(3) = 3.46`` along that dimension: flagged
+when it is that far out in two dimensions at once (4.90), not in one.
+"""
 
 
 class ModelFileError(ValueError):
@@ -112,6 +138,167 @@ def elitist_regression(
     return mean[:n_traj] + sigma_tp @ cho_solve(factor, query - mean[n_traj:])
 
 
+SELECTION_CRITERIA = ("cv", "bic")
+"""Criteria of :func:`select_n_components`: cross-validated likelihood, or BIC."""
+
+
+@dataclass(frozen=True, eq=False)
+class ComponentSelection:
+    """How the number of task-model components K* was chosen from the data.
+
+    Attributes
+    ----------
+    criterion : str
+        ``"cv"``: mean held-out log-likelihood per task vector over
+        ``n_folds`` folds (higher is better); ``"bic"``: the Bayesian
+        information criterion of a fit on all task vectors (lower is better).
+    candidates : array of int, shape (C,)
+        The K tried, ``1, ..., C``.
+    scores : array, shape (C,)
+        The criterion for each candidate (``-inf`` for ``cv``, ``+inf`` for
+        ``bic`` where a fit with that K degenerated).
+    n_components : int
+        The chosen K*: the best score, the smallest K on a tie.
+    n_folds : int
+        Folds of the cross-validation (0 for ``bic``).
+    """
+
+    criterion: str
+    candidates: np.ndarray
+    scores: np.ndarray
+    n_components: int
+    n_folds: int = 0
+
+
+def n_gmm_parameters(n_components: int, n_features: int) -> int:
+    """Free parameters of a full-covariance GMM: ``K (D + D (D + 1) / 2) + K - 1``."""
+    per_component = n_features + n_features * (n_features + 1) // 2
+    return n_components * per_component + n_components - 1
+
+
+def _fit_or_none(
+    data: np.ndarray, n_components: int, rng: np.random.Generator, fit_options: dict[str, Any]
+) -> GaussianMixture | None:
+    """``fit_gmm(...).mixture``, or None when a K > 1 fit degenerates (ValueError)."""
+    try:
+        with warnings.catch_warnings():
+            # A fold fit that stops at max_iter still scores its held-out points.
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            return fit_gmm(data, n_components, rng=rng, **fit_options).mixture
+    except ValueError:
+        if n_components == 1:
+            raise
+        return None
+
+
+def select_n_components(
+    task_vectors: np.ndarray,
+    max_components: int,
+    *,
+    rng: np.random.Generator,
+    criterion: str = "cv",
+    n_folds: int = 5,
+    reg_covar: float = 1e-6,
+    n_init: int = 5,
+    max_iter: int = 200,
+    tol: float = 1e-8,
+) -> ComponentSelection:
+    r"""Choose the number of GMM components K* in ``1..max_components`` for task vectors.
+
+    ``"cv"`` (the default, see the notes): the task vectors are split into
+    ``n_folds`` folds by a random permutation from ``rng``; for every K a GMM
+    is fitted on all folds but one and scored by the log-likelihood of the
+    held-out fold,
+
+    .. math::
+        \mathrm{CV}(K) = \frac{1}{P} \sum_{f} \sum_{n \in f}
+            \log p_{K, -f}(x_n),
+
+    and the K of the largest CV(K) is chosen. ``"bic"``: a GMM fitted on all
+    task vectors, :math:`\mathrm{BIC}(K) = -2 \sum_n \log p_K(x_n) + m_K \log P`
+    with :math:`m_K` from :func:`n_gmm_parameters`, the smallest BIC wins.
+    Ties go to the smaller K. Candidates are capped by the data: at most as
+    many components as task vectors (per training fold for ``"cv"``).
+
+    Parameters
+    ----------
+    task_vectors : array, shape (P, D)
+        The dataset (any columns; the task model passes ``[x[t], x[p]]``).
+    max_components : int
+        Largest K tried, >= 1.
+    rng : numpy.random.Generator
+        Folds and EM initialisations; the same generator state gives the same
+        choice.
+    criterion : {"cv", "bic"}
+    n_folds : int
+        Folds of ``"cv"`` (>= 2, at most P).
+    reg_covar, n_init, max_iter, tol
+        EM settings of every fit (see :func:`tpdrake.gmm.fit_gmm`).
+
+    Returns
+    -------
+    ComponentSelection
+
+    Notes
+    -----
+    Task datasets hold few points in many dimensions (reaching: 62 task
+    vectors of 38-D; WAM: about 40 of 33-D), so one full-covariance
+    component has more free parameters (779 at D = 38, 594 at D = 33) than
+    there are points. BIC's penalty, ``m_1 log P`` = 3215 at D = 38, P = 62
+    per added component, then swamps any likelihood gain: on the WAM's
+    datasets (two clusters of motions, left and right of the obstacle) it
+    chooses K* = 1, whose step-3 error is three times that of K* = 2. Where
+    the penalty is small instead (low dimension), a component collapsed on a
+    few points buys an unbounded likelihood and BIC over-fits. Held-out
+    likelihood pays for either mistake on the points a fit has not seen;
+    it is the default (measurements in the report of issue 9: on 4 WAM runs
+    it chose K* = 2 every time, the best fixed K* by median step-3 error).
+    """
+    task_vectors = np.asarray(task_vectors, dtype=float)
+    if task_vectors.ndim != 2 or not np.all(np.isfinite(task_vectors)):
+        raise ValueError("task vectors must be a finite array of shape (P, D)")
+    if criterion not in SELECTION_CRITERIA:
+        raise ValueError(f"criterion is {criterion!r}; use one of {', '.join(SELECTION_CRITERIA)}")
+    if int(max_components) != max_components or max_components < 1:
+        raise ValueError(f"task_model.max_components is {max_components!r}; use an integer >= 1")
+    n_points, n_features = task_vectors.shape
+    fit_options = {"n_init": n_init, "max_iter": max_iter, "tol": tol, "reg_covar": reg_covar}
+    if criterion == "bic":
+        candidates = np.arange(1, min(int(max_components), n_points) + 1)
+        scores = np.empty(candidates.size)
+        for index, k in enumerate(candidates):
+            mixture = _fit_or_none(task_vectors, int(k), rng, fit_options)
+            if mixture is None:
+                scores[index] = np.inf
+                continue
+            log_likelihood = float(mixture.log_pdf(task_vectors).sum())
+            scores[index] = -2.0 * log_likelihood + n_gmm_parameters(int(k), n_features) * np.log(
+                n_points
+            )
+        return ComponentSelection("bic", candidates, scores, int(candidates[np.argmin(scores)]))
+
+    if int(n_folds) != n_folds or not 2 <= n_folds <= n_points:
+        raise ValueError(
+            f"{n_folds} cross-validation folds for {n_points} task vectors: use 2 to {n_points}"
+        )
+    folds = np.array_split(rng.permutation(n_points), int(n_folds))
+    smallest_training = n_points - max(len(fold) for fold in folds)
+    candidates = np.arange(1, min(int(max_components), smallest_training) + 1)
+    scores = np.zeros(candidates.size)
+    for index, k in enumerate(candidates):
+        for fold in folds:
+            training = np.setdiff1d(np.arange(n_points), fold)
+            mixture = _fit_or_none(task_vectors[training], int(k), rng, fit_options)
+            if mixture is None:
+                scores[index] = -np.inf
+                break
+            scores[index] += float(mixture.log_pdf(task_vectors[fold]).sum())
+    scores /= n_points
+    return ComponentSelection(
+        "cv", candidates, scores, int(candidates[np.argmax(scores)]), n_folds=int(n_folds)
+    )
+
+
 @dataclass(frozen=True, eq=False)
 class TaskModel:
     """The task-parameterised model: a GMM over task vectors and GMR (Eq. 14-17).
@@ -131,6 +318,10 @@ class TaskModel:
     motion_samples, motion_dt : int, float
         Sampling (M, dt [s]) of the demonstrations it was learnt from; a
         reproduction's motion lasts ``(M - 1) dt``.
+    selection : ComponentSelection or None
+        How K* was chosen (``n_components: auto``); None for a fixed K* and
+        for a model read from a file (the file keeps the mixture, not the
+        scores).
     """
 
     scenario: str
@@ -140,6 +331,7 @@ class TaskModel:
     reconstruction_covar: float
     motion_samples: int = 200
     motion_dt: float = 0.01
+    selection: ComponentSelection | None = None
 
     def __post_init__(self) -> None:
         if not 0 < self.n_traj < self.mixture.n_features:
@@ -180,6 +372,120 @@ class TaskModel:
         return TrajectoryModel.from_vector(
             vector, self.trajectory_priors, self.reconstruction_covar
         )
+
+    def predict_with_covariance(self, task_params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r"""GMR mean and covariance of the trajectory vector ``x[t]`` for one query ``x[p]``.
+
+        The conditional :math:`p(x^{[t]} \mid x^{[p]})` is a mixture with
+        weights :math:`h_i` (Eq. 17, normalised), means
+        :math:`\hat\mu_i = \mu_i^{[t]} + \Sigma_i^{[tp]} (\Sigma_i^{[p]})^{-1}
+        (x^{[p]} - \mu_i^{[p]})` and covariances (Schur complements)
+        :math:`\hat\Sigma_i = \Sigma_i^{[t]} - \Sigma_i^{[tp]} (\Sigma_i^{[p]})^{-1}
+        \Sigma_i^{[pt]}`; its moment-matched mean and covariance are
+
+        .. math::
+            \hat\mu = \sum_i h_i \hat\mu_i, \qquad
+            \hat\Sigma = \sum_i h_i \left(\hat\Sigma_i
+                + (\hat\mu_i - \hat\mu)(\hat\mu_i - \hat\mu)^T\right)
+
+        (the same as :math:`\sum_i h_i (\hat\Sigma_i + \hat\mu_i \hat\mu_i^T) -
+        \hat\mu \hat\mu^T`, without its cancellation).
+
+        Parameters
+        ----------
+        task_params : array, shape (Np,)
+
+        Returns
+        -------
+        mean : array, shape (N_t,)
+            Equals ``predict_vectors(task_params[None])[0]``.
+        covariance : array, shape (N_t, N_t)
+            Symmetric positive semi-definite. Its floor is the task model's
+            ``reg_covar``; the spread of the training data about the
+            regression, not only the model's ignorance, sets the rest.
+        """
+        task_params = np.asarray(task_params, dtype=float)
+        if task_params.shape != (self.n_params,):
+            raise ValueError(
+                f"the model takes {self.n_params} task parameters, got shape {task_params.shape}"
+            )
+        conditional = self.mixture.condition(self.param_dims, task_params)
+        weights, means = conditional.priors, conditional.means
+        mean = weights @ means
+        deviations = means - mean
+        covariance = np.einsum("k,kij->ij", weights, conditional.covariances) + np.einsum(
+            "k,ki,kj->ij", weights, deviations, deviations
+        )
+        return mean, 0.5 * (covariance + covariance.T)
+
+    def task_mahalanobis_distances(self, task_params: np.ndarray) -> np.ndarray:
+        """Mahalanobis distance of a query to every component's task-parameter marginal.
+
+        ``d_i = sqrt((x[p] - mu_i[p])^T (Sigma_i[p])^{-1} (x[p] - mu_i[p]))``,
+        from the Cholesky factor of ``Sigma_i[p]`` (no inverse).
+
+        Parameters
+        ----------
+        task_params : array, shape (Np,)
+
+        Returns
+        -------
+        distances : array, shape (K*,)
+        """
+        task_params = np.asarray(task_params, dtype=float)
+        if task_params.shape != (self.n_params,) or not np.all(np.isfinite(task_params)):
+            raise ValueError(
+                f"the model takes {self.n_params} finite task parameters, "
+                f"got shape {task_params.shape}"
+            )
+        marginal = self.mixture.marginal(self.param_dims)
+        distances = np.empty(marginal.n_components)
+        for i in range(marginal.n_components):
+            whitened = solve_triangular(
+                marginal.cholesky[i], task_params - marginal.means[i], lower=True
+            )
+            distances[i] = float(np.linalg.norm(whitened))
+        return distances
+
+    def out_of_distribution_threshold(self, probability: float | None = None) -> float:
+        """Mahalanobis distance beyond which a query is outside the training data.
+
+        ``sqrt(chi2.ppf(probability, Np))``: a task-parameter vector drawn from
+        one Gaussian of ``Np`` dimensions has a squared Mahalanobis distance
+        that is chi-square with ``Np`` degrees of freedom, so it is beyond
+        this distance with probability ``1 - probability``. ``probability``
+        defaults to :data:`OUT_OF_DISTRIBUTION_PROBABILITY`.
+        """
+        probability = OUT_OF_DISTRIBUTION_PROBABILITY if probability is None else probability
+        if not 0.0 < probability < 1.0:
+            raise ValueError(f"probability must be in (0, 1), got {probability}")
+        return float(np.sqrt(chi2.ppf(probability, self.n_params)))
+
+    def out_of_distribution(
+        self, task_params: np.ndarray, probability: float | None = None
+    ) -> tuple[bool, float]:
+        """Whether a query lies outside what the model was trained on.
+
+        Outside means: beyond :meth:`out_of_distribution_threshold` (Mahalanobis)
+        from *every* component's task-parameter marginal. There GMR is a
+        linear extrapolation of the nearest components (paper II-E), and
+        :meth:`predict_with_covariance` understates the uncertainty.
+
+        Parameters
+        ----------
+        task_params : array, shape (Np,)
+        probability : float, optional
+            Quantile of the threshold (default :data:`OUT_OF_DISTRIBUTION_PROBABILITY`).
+
+        Returns
+        -------
+        is_outside : bool
+        distance : float
+            The smallest Mahalanobis distance over the components
+            (dimensionless; compare it with the threshold).
+        """
+        distance = float(self.task_mahalanobis_distances(task_params).min())
+        return distance > self.out_of_distribution_threshold(probability), distance
 
     def save(self, path: str | os.PathLike) -> None:
         """Write the model as arrays only (atomically); load with :meth:`load`."""
@@ -275,8 +581,11 @@ def fit_task_model(
     trajectory_priors: np.ndarray,
     *,
     scenario: str,
-    n_components: int,
+    n_components: int | str,
     rng: np.random.Generator,
+    max_components: int = 4,
+    selection: str = "cv",
+    selection_folds: int = 5,
     reconstruction_covar: float = 1e-4,
     reg_covar: float = 1e-6,
     n_init: int = 5,
@@ -287,23 +596,47 @@ def fit_task_model(
 ) -> TaskModel:
     """Fit the GMM of Eq. 14 over all task vectors (P, N_t + Np) by EM.
 
+    Parameters
+    ----------
+    n_components : int or "auto"
+        K*; ``"auto"`` chooses it between 1 and ``max_components`` with
+        :func:`select_n_components` (``criterion=selection``, ``n_folds =
+        selection_folds``), then fits the chosen K* on all task vectors. The
+        model's ``selection`` keeps the scores; K* is
+        ``model.mixture.n_components``.
+    rng : numpy.random.Generator
+        Folds and EM initialisations (selection first, then the final fit).
+
     ``motion_samples`` and ``motion_dt`` record the demonstrations' sampling.
     """
     task_vectors = _check_task_vectors(task_vectors, n_traj)
+    fit_options: dict[str, Any] = {
+        "n_init": n_init,
+        "max_iter": max_iter,
+        "tol": tol,
+        "reg_covar": reg_covar,
+    }
+    chosen: ComponentSelection | None = None
+    if isinstance(n_components, str):
+        if n_components != "auto":
+            raise ValueError(
+                f"task_model.n_components is {n_components!r}; use an integer >= 1 or auto"
+            )
+        chosen = select_n_components(
+            task_vectors,
+            max_components,
+            rng=rng,
+            criterion=selection,
+            n_folds=min(selection_folds, task_vectors.shape[0]),
+            **fit_options,
+        )
+        n_components = chosen.n_components
     if n_components > task_vectors.shape[0]:
         raise ValueError(
             f"{n_components} task-model components for {task_vectors.shape[0]} task vectors: "
             "decrease task_model.n_components or run more exploration trials"
         )
-    fit = fit_gmm(
-        task_vectors,
-        n_components,
-        rng=rng,
-        n_init=n_init,
-        max_iter=max_iter,
-        tol=tol,
-        reg_covar=reg_covar,
-    )
+    fit = fit_gmm(task_vectors, n_components, rng=rng, **fit_options)
     return TaskModel(
         scenario=scenario,
         mixture=fit.mixture,
@@ -312,4 +645,5 @@ def fit_task_model(
         reconstruction_covar=reconstruction_covar,
         motion_samples=motion_samples,
         motion_dt=motion_dt,
+        selection=chosen,
     )
