@@ -225,6 +225,7 @@ def solve_final_posture(
     config: WamDemoConfig,
     rng: np.random.Generator,
     options: PlannerOptions | None = None,
+    first_feasible: bool = False,
 ) -> np.ndarray | None:
     """IK posture (n_dof,) with the tip at ``target`` (3,) and the elbow on its side.
 
@@ -236,7 +237,8 @@ def solve_final_posture(
     the target; the plain start posture makes the arm hug the obstacle).
     Initial guesses: the aimed posture, ``q_start``, then uniform within the
     joint limits (``options.ik_initial_guesses`` in all). Returns the feasible
-    solution of least cost, or None.
+    solution of least cost, or None; with ``first_feasible``, the first
+    feasible one (a reachability check needs no more, tpdrake/reachability.py).
     """
     options = PlannerOptions() if options is None else options
     plant = scene.plant
@@ -273,6 +275,8 @@ def solve_final_posture(
         cost = float(np.sum((q - q_aimed) ** 2))
         if cost < best_cost:
             best, best_cost = q, cost
+        if first_feasible:
+            break
     return best
 
 

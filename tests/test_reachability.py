@@ -1,0 +1,129 @@
+"""Reachability of task parameters (tpdrake.reachability): the WAM by IK, the point by limits."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from tpdrake import planning
+from tpdrake.reachability import ArmReachability, CartesianReachability, make_reachable
+from tpdrake.scenario import BoxObstacle, load_scenario
+
+
+@pytest.fixture(scope="module")
+def wam():
+    return load_scenario("wam")
+
+
+@pytest.fixture(scope="module")
+def wam_reachable(wam):
+    return make_reachable(wam)
+
+
+# --- the WAM: Drake's IK with the planner's constraints -------------------------------------
+
+PILLAR_INSIDE = [0.5, 0.0, 0.45]  # the pillar's centre
+TWO_METRES_AWAY = [2.0, 0.0, 0.4]  # the arm reaches about 0.9 m
+DEMONSTRATED = [[0.6, 0.3, 0.4], [0.6, -0.3, 0.4], [0.5, 0.2, 0.3], [0.7, -0.4, 0.5]]
+
+
+def test_wam_demonstrated_targets_are_reachable_and_far_or_colliding_ones_are_not(
+    wam, wam_reachable
+):
+    assert isinstance(wam_reachable, ArmReachability)
+    rng = np.random.default_rng(0)
+    sampled = [planning.sample_target(wam.demonstrations.wam, side, rng) for side in (1, -1) * 3]
+    targets = np.array(DEMONSTRATED + sampled + [PILLAR_INSIDE, TWO_METRES_AWAY])
+    reachable = wam_reachable(targets)
+    assert reachable.dtype == bool and reachable.shape == (len(targets),)
+    assert reachable.tolist() == [True] * (len(DEMONSTRATED) + len(sampled)) + [False, False]
+
+
+def test_wam_posture_puts_the_tip_on_the_target_clear_of_the_pillar(wam, wam_reachable):
+    scene = wam_reachable.scene
+    config = wam.demonstrations.wam
+    for target in np.array(DEMONSTRATED):
+        q = wam_reachable.posture(target)
+        assert q is not None
+        assert np.linalg.norm(planning.tip_position(scene, q) - target) <= config.target_tolerance
+        assert planning.path_obstacle_distances(scene, q[None])[0] >= config.clearance - 1e-6
+        lower, upper = scene.plant.GetPositionLowerLimits(), scene.plant.GetPositionUpperLimits()
+        assert np.all(q >= lower) and np.all(q <= upper)
+        # The elbow on the target's side, as in every demonstration.
+        assert np.sign(planning.elbow_position(scene, q)[1]) == np.sign(target[1])
+
+
+def test_wam_reachability_is_deterministic_and_independent_of_the_batch(wam, wam_reachable):
+    targets = np.array([DEMONSTRATED[0], PILLAR_INSIDE, DEMONSTRATED[1], [0.75, 0.02, 0.35]])
+    first = wam_reachable(targets)
+    np.testing.assert_array_equal(wam_reachable(targets[::-1]), first[::-1])
+    other = make_reachable(wam)
+    np.testing.assert_array_equal(other(targets), first)
+    np.testing.assert_array_equal(
+        other.posture(np.array(DEMONSTRATED[2])), wam_reachable.posture(np.array(DEMONSTRATED[2]))
+    )
+
+
+def test_wam_reachability_keeps_the_scenarios_clearance(wam, wam_reachable):
+    beside_pillar = np.array([[0.5, 0.15, 0.4]])  # the tip 0.10 m from the pillar's side
+    assert wam_reachable(beside_pillar).tolist() == [True]
+    wide = dataclasses.replace(wam.demonstrations.wam, clearance=0.12)
+    strict = make_reachable(
+        wam.replace(demonstrations=dataclasses.replace(wam.demonstrations, wam=wide))
+    )
+    assert strict(beside_pillar).tolist() == [False]
+    assert strict(np.array([[0.6, 0.4, 0.4]])).tolist() == [True]  # 0.35 m from the side
+
+
+def test_reachability_rejects_bad_queries(wam, wam_reachable):
+    with pytest.raises(ValueError, match=r"shape \(N, 3\), got \(2, 6\)"):
+        wam_reachable(np.zeros((2, 6)))
+    with pytest.raises(ValueError, match="NaN or inf"):
+        wam_reachable(np.array([[0.6, np.nan, 0.4]]))
+    assert wam_reachable(np.array(DEMONSTRATED[0])).tolist() == [True]  # one query (Np,)
+    assert wam_reachable(np.empty((0, 3))).shape == (0,)
+    not_wam = wam.replace(
+        demonstrations=dataclasses.replace(wam.demonstrations, generator="reaching")
+    )
+    with pytest.raises(ValueError, match=r"needs demonstrations\.generator: wam"):
+        make_reachable(not_wam)
+
+
+# --- the point robot: joint limits and obstacles ------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def reaching():
+    return load_scenario("reaching")
+
+
+def test_point_robot_reaches_inside_its_joint_limits_only(reaching):
+    reachable = make_reachable(reaching)
+    assert isinstance(reachable, CartesianReachability)
+    np.testing.assert_array_equal(reachable.lower, [-2.0, -2.0, -2.0])  # point3.urdf
+    np.testing.assert_array_equal(reachable.upper, [2.0, 2.0, 2.0])
+    queries = np.array(
+        [
+            [0.0, 0.0, 0.05, 0.4, 0.0, 0.1],  # demonstrated start and end
+            [0.0, 0.0, 0.05, 2.0, -2.0, 2.0],  # end on the limits
+            [0.0, 0.0, 0.05, 2.01, 0.0, 0.1],  # end beyond x's upper limit
+            [0.0, -2.5, 0.05, 0.4, 0.0, 0.1],  # start beyond y's lower limit
+        ]
+    )
+    assert reachable(queries).tolist() == [True, True, False, False]
+
+
+def test_point_robot_does_not_reach_into_an_obstacle(reaching):
+    box = BoxObstacle(center=[0.4, 0.0, 0.1], size=[0.1, 0.1, 0.1])  # x in [0.35, 0.45]
+    plant = dataclasses.replace(reaching.plant, obstacles=[box])
+    reachable = make_reachable(reaching.replace(plant=plant))
+    start = [0.0, 0.0, 0.05]
+    queries = np.array(
+        [
+            [*start, 0.4, 0.0, 0.1],  # end inside the box
+            [*start, 0.46, 0.0, 0.1],  # 1 cm from its face: the 2 cm sphere penetrates
+            [*start, 0.48, 0.0, 0.1],  # 3 cm from its face
+            [0.4, 0.0, 0.1, 0.0, 0.0, 0.05],  # start inside the box
+        ]
+    )
+    assert reachable(queries).tolist() == [False, False, True, False]

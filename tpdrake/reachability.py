@@ -1,0 +1,226 @@
+"""Which task parameters the robot can reach without touching an obstacle (Drake side).
+
+The extended test region and the ``frontier`` exploration strategy draw task
+parameters beyond the demonstrated ones; they keep only those this module
+calls reachable. :func:`make_reachable` returns a predicate over a batch of
+task parameters ``(N, Np) -> bool (N,)`` for a scenario:
+
+- **A fixed-start arm** (``demonstrations.generator: wam``, Np = 3, the
+  target): reachable when Drake's
+  :class:`~pydrake.multibody.inverse_kinematics.InverseKinematics` finds a
+  posture with the tip within ``demonstrations.wam.target_tolerance`` of the
+  target, inside the joint limits, every arm link at least
+  ``demonstrations.wam.clearance`` from the obstacles, and the elbow on the
+  target's side, as in every demonstration. The IK is the demonstration
+  planner's own final-posture solve
+  (:func:`tpdrake.planning.solve_final_posture`) with the posture margin set to
+  0 (the clearance itself), its ``ik_initial_guesses`` initial guesses and the
+  same random guesses for every target (a generator seeded with
+  ``scenario.seed`` per target), stopping at the first feasible posture, so
+  the answer for a target depends on nothing else. A found posture is
+  checked again (tip error, obstacle distance from SceneGraph, joint limits)
+  before the target counts.
+- **The Cartesian point robot** (the start is in the task parameters,
+  Np = 6): both points, the start and the end, must lie within the prismatic
+  joints' position limits (read from the plant) and the robot's collision
+  geometry placed there (the 2 cm sphere of ``point3.urdf``) must not
+  penetrate an obstacle (signed distance >= 0 from SceneGraph).
+
+Cost (measured on 300 targets uniform in the WAM's demonstrated box grown by
+half its width, 222 reachable, on a shared 2-core machine): 5.6 ms per target
+on average, 1.9 ms for a reachable one (the first initial guess usually
+succeeds and ends the search), 16 ms for an unreachable one (every guess is
+tried); about 12 microseconds per point-robot query.
+
+The predicates hold a Drake diagram and its context: build one per process,
+do not share it between threads.
+"""
+
+import dataclasses
+from collections.abc import Callable
+
+import numpy as np
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.multibody.tree import Frame
+from pydrake.systems.framework import DiagramBuilder
+
+from tpdrake import planning, robots
+from tpdrake.scenario import Scenario
+
+CHECK_TOLERANCE = 1e-6
+"""Slack of the re-check of an IK posture [m or rad]: SNOPT meets its constraints
+to its feasibility tolerance (1e-6 scaled), not exactly."""
+
+TIP_AT_JOINTS_TOLERANCE = 1e-9
+"""How far the point robot's tip may be from its joint positions [m]
+(``point3.urdf`` stacks its joints with identity origins: tip = q)."""
+
+
+def _check_batch(task_params: np.ndarray, n_params: int) -> np.ndarray:
+    """Validated task parameters, shape (N, Np)."""
+    task_params = np.asarray(task_params, dtype=float)
+    if task_params.ndim == 1 and task_params.size == n_params:
+        task_params = task_params[None, :]
+    if task_params.ndim != 2 or task_params.shape[1] != n_params:
+        raise ValueError(
+            f"reachability takes task parameters of shape (N, {n_params}), got {task_params.shape}"
+        )
+    if not np.all(np.isfinite(task_params)):
+        raise ValueError("reachability: task parameters contain NaN or inf")
+    return task_params
+
+
+class CartesianReachability:
+    """Reachability of start and end points for the Cartesian point robot.
+
+    Call with task parameters (N, 6) ``[start (3), end (3)]`` [m]; returns
+    a bool array (N,): both points within the joint limits and collision-free.
+
+    Raises
+    ------
+    ValueError
+        At construction, if the robot's tip is not at its joint positions
+        (the check needs a point on three prismatic joints along x, y, z).
+    """
+
+    def __init__(self, scenario: Scenario) -> None:
+        builder = DiagramBuilder()
+        plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+        self._robot = robots.add_robot(plant, scenario.plant)
+        robots.add_obstacles(plant, scenario.plant)
+        plant.Finalize()
+        self._diagram = builder.Build()
+        self._context = self._diagram.CreateDefaultContext()
+        self._plant = plant
+        self._plant_context = plant.GetMyMutableContextFromRoot(self._context)
+        self._n_params = scenario.n_task_params
+        self.lower = np.asarray(plant.GetPositionLowerLimits(), dtype=float)
+        self.upper = np.asarray(plant.GetPositionUpperLimits(), dtype=float)
+        self._has_obstacles = len(scenario.plant.obstacles) > 0
+        self._check_tip_is_at_joints(robots.tip_frame(plant, scenario.plant, self._robot))
+
+    def _check_tip_is_at_joints(self, tip: Frame) -> None:
+        finite_lower = np.where(np.isfinite(self.lower), self.lower, -1.0)
+        finite_upper = np.where(np.isfinite(self.upper), self.upper, 1.0)
+        for q in (np.zeros(self.lower.size), 0.3 * finite_lower + 0.7 * finite_upper):
+            self._plant.SetPositions(self._plant_context, self._robot, q)
+            p_WT = tip.CalcPoseInWorld(self._plant_context).translation()
+            if q.size != 3 or np.abs(p_WT - q).max() > TIP_AT_JOINTS_TOLERANCE:
+                raise ValueError(
+                    "reachability for a scenario with the start in the task parameters needs "
+                    "a Cartesian point robot whose tip is at its joint positions (x, y, z), "
+                    "like models/point3.urdf"
+                )
+
+    def point_reachable(self, point: np.ndarray) -> bool:
+        """One point (3,) [m]: within the joint limits, and collision-free there."""
+        if np.any(point < self.lower) or np.any(point > self.upper):
+            return False
+        if not self._has_obstacles:
+            return True
+        self._plant.SetPositions(self._plant_context, self._robot, point)
+        distance = planning.min_obstacle_distance(self._plant, self._plant_context, self._robot)
+        return distance >= 0.0
+
+    def __call__(self, task_params: np.ndarray) -> np.ndarray:
+        task_params = _check_batch(task_params, self._n_params)
+        return np.array(
+            [
+                all(self.point_reachable(point) for point in row.reshape(-1, 3))
+                for row in task_params
+            ],
+            dtype=bool,
+        )
+
+
+class ArmReachability:
+    """Reachability of targets for a fixed-start arm (the WAM), by the planner's IK.
+
+    Call with targets (N, 3) [m]; returns a bool array (N,). See the module
+    docstring for the conditions.
+    """
+
+    def __init__(self, scenario: Scenario) -> None:
+        if scenario.start_in_task_params:
+            raise ValueError("ArmReachability needs a fixed plant.start_posture (Np = 3)")
+        self._scene = planning.build_planning_scene(scenario.plant)
+        self._config = scenario.demonstrations.wam
+        # The final posture keeps the clearance itself (no planner margin).
+        self._options = dataclasses.replace(self._config.planner, posture_margin=0.0)
+        self._q_start = np.asarray(scenario.plant.start_posture, dtype=float)
+        self._seed = scenario.seed
+        self._n_params = scenario.n_task_params
+        plant = self._scene.plant
+        self._lower = np.asarray(plant.GetPositionLowerLimits(), dtype=float)
+        self._upper = np.asarray(plant.GetPositionUpperLimits(), dtype=float)
+
+    @property
+    def scene(self) -> planning.PlanningScene:
+        """The continuous planning plant the IK runs on."""
+        return self._scene
+
+    def posture(self, target: np.ndarray) -> np.ndarray | None:
+        """A checked IK posture (n_dof,) reaching ``target`` (3,), or None.
+
+        The same target always gives the same answer (fixed initial guesses).
+        """
+        target = np.asarray(target, dtype=float)
+        q = planning.solve_final_posture(
+            self._scene,
+            target,
+            self._q_start,
+            self._config,
+            np.random.default_rng(self._seed),
+            self._options,
+            first_feasible=True,
+        )
+        if q is None or not self.posture_is_valid(q, target):
+            return None
+        return q
+
+    def posture_is_valid(self, q: np.ndarray, target: np.ndarray) -> bool:
+        """Tip within tolerance of ``target``, joint limits, clearance (SceneGraph).
+
+        Each within :data:`CHECK_TOLERANCE`.
+        """
+        if np.any(q < self._lower - CHECK_TOLERANCE) or np.any(q > self._upper + CHECK_TOLERANCE):
+            return False
+        tip_error = float(np.linalg.norm(planning.tip_position(self._scene, q) - target))
+        if tip_error > self._config.target_tolerance + CHECK_TOLERANCE:
+            return False
+        distance = planning.path_obstacle_distances(self._scene, q[None, :])[0]
+        return bool(distance >= self._config.clearance - CHECK_TOLERANCE)
+
+    def __call__(self, task_params: np.ndarray) -> np.ndarray:
+        task_params = _check_batch(task_params, self._n_params)
+        return np.array([self.posture(target) is not None for target in task_params], dtype=bool)
+
+
+def make_reachable(scenario: Scenario) -> Callable[[np.ndarray], np.ndarray]:
+    """The reachability predicate of a scenario: task parameters (N, Np) -> bool (N,).
+
+    ``CartesianReachability`` when the start is in the task parameters (the
+    reaching task), ``ArmReachability`` for ``demonstrations.generator: wam``.
+    A single query (Np,) is taken as a batch of one.
+
+    Raises
+    ------
+    ValueError
+        A fixed-start scenario whose demonstrations are not the WAM's (no
+        clearance and target tolerance to check against).
+    """
+    if scenario.start_in_task_params:
+        return CartesianReachability(scenario)
+    if scenario.demonstrations.generator == "wam":
+        return ArmReachability(scenario)
+    raise ValueError(
+        f"no reachability check for scenario {scenario.name!r}: a fixed plant.start_posture "
+        "needs demonstrations.generator: wam (its clearance and target_tolerance)"
+    )
+
+
+__all__ = [
+    "ArmReachability",
+    "CartesianReachability",
+    "make_reachable",
+]
