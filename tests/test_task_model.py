@@ -496,3 +496,14 @@ def test_out_of_distribution_fires_far_away_and_not_on_demonstrated_queries(n_pa
     # Far away (2 m): outside.
     outside, distance = model.out_of_distribution(np.full(n_params, 2.5))
     assert outside and distance > 3 * model.out_of_distribution_threshold()
+
+
+def test_out_of_distribution_warning_names_the_distance_and_the_threshold():
+    model = box_model(np.random.default_rng(0), 3)
+    assert model.out_of_distribution_warning(np.full(3, 0.5)) is None
+    message = model.out_of_distribution_warning(np.array([2.5, 2.5, 2.5]))
+    distance = model.out_of_distribution(np.array([2.5, 2.5, 2.5]))[1]
+    assert message is not None and "\n" not in message
+    assert f"Mahalanobis distance {distance:.2f}" in message
+    assert "beyond 4.03, the chi-square 0.999 quantile for 3 parameters" in message
+    assert "linear extrapolation" in message

@@ -43,12 +43,17 @@ A query is outside the training data when its Mahalanobis distance to every
 component's task-parameter marginal exceeds ``sqrt(chi2.ppf(0.999, Np))``
 (4.03 for Np = 3, 4.74 for Np = 6). Why 0.999: for task parameters drawn
 from the model only one query in a thousand is flagged, so the warning is not
-noise on demonstrated queries, and every corner of a uniformly demonstrated
-box stays inside (a corner lies at ``sqrt(3 Np)`` from the mean of the
-uniform distribution over the box: 3.0 for Np = 3, 4.24 for Np = 6; the
-0.99 quantile, 4.10 for Np = 6, would flag them). A query half the box's
-width beyond it lies at ``2 sqrt(3) = 3.46`` along that dimension: flagged
-when it is that far out in two dimensions at once (4.90), not in one.
+noise on demonstrated queries, and when the training data fill a box
+uniformly every corner of it stays inside (a corner lies at ``sqrt(3 Np)``
+from the mean of the uniform distribution over the box: 3.0 for Np = 3,
+4.24 for Np = 6; the 0.99 quantile, 4.10 for Np = 6, would flag them). A
+query half the box's width beyond it lies at ``2 sqrt(3) = 3.46`` along that
+dimension: flagged when it is that far out in two dimensions at once (4.90),
+not in one. Measured on learnt models (report of issue 9): no demonstration
+and no training point is flagged; 0.4-0.9 % of queries drawn from the
+demonstrated distribution are. Few demonstrations do not fill their box,
+though: 12 reaching demonstrations in 6-D leave a third of it beyond the
+threshold, and the warning there is true (no training data lie there).
 """
 
 
@@ -486,6 +491,24 @@ class TaskModel:
         """
         distance = float(self.task_mahalanobis_distances(task_params).min())
         return distance > self.out_of_distribution_threshold(probability), distance
+
+    def out_of_distribution_warning(self, task_params: np.ndarray) -> str | None:
+        """A one-line warning when :meth:`out_of_distribution` fires, else None.
+
+        For ``tpdrake reproduce``: print it (to stderr) before reproducing.
+        """
+        outside, distance = self.out_of_distribution(task_params)
+        if not outside:
+            return None
+        query = np.round(np.asarray(task_params, dtype=float), 4).tolist()
+        return (
+            f"warning: task parameters {query} lie outside what the model was trained on "
+            f"(Mahalanobis distance {distance:.2f} to the nearest of its "
+            f"{self.mixture.n_components} task-parameter components, beyond "
+            f"{self.out_of_distribution_threshold():.2f}, the chi-square "
+            f"{OUT_OF_DISTRIBUTION_PROBABILITY} quantile for {self.n_params} parameters): "
+            "the prediction is a linear extrapolation"
+        )
 
     def save(self, path: str | os.PathLike) -> None:
         """Write the model as arrays only (atomically); load with :meth:`load`."""
