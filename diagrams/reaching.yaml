@@ -40,8 +40,19 @@ exploration:
   query_components: 1
   query_reg_covar: 1.0e-6
   discard_contact_trials: true
+  # How queries are chosen (tpdrake/exploration.py): demonstrated (the
+  # paper's: drawn from the GMM over the demonstrated task parameters),
+  # least_explored, max_error, uncertainty, learning_progress or frontier.
+  # `tpdrake ... --strategy NAME` overrides it.
+  strategy: demonstrated
 task_model:
+  # K*: a number (the paper's 1), or auto: chosen per run between 1 and
+  # max_components by held-out likelihood (selection: cv, over
+  # selection_folds folds) or by BIC (selection: bic).
   n_components: 1
+  max_components: 4
+  selection: cv
+  selection_folds: 5
   reg_covar: 1.0e-6
   n_init: 5
   max_iter: 200
@@ -53,3 +64,14 @@ evaluation:
   runs: 30
   tests: 10
   recorded_reproductions: 3
+  # Trial counts of the learning curve (steps 2 and 3 on the same test
+  # queries); the final trial count is always added. [] : the final one only.
+  checkpoints: []
+  # Test queries: demonstrated (the paper's: the demonstrated distribution)
+  # or extended (uniform over the demonstrated region, one box per cluster,
+  # grown by `extension` times its width on every side; unreachable targets
+  # dropped and counted; errors also reported inside and outside).
+  test_region: demonstrated
+  extension: 0.5
+  # Extended region: candidates drawn per test query at most before giving up.
+  max_candidates_per_test: 50

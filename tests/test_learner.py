@@ -39,9 +39,11 @@ def test_each_step_reduces_the_final_point_error(reaching_scenario, seed):
     # the default 1 ms to within 0.02 mm (measured, seeds 0-2) at a tenth of the cost.
     # 30 test queries, not 10: steps 2 and 3 are close, and with 10 queries the order
     # of the two is noise for some runs (seed 0: 1.60 / 1.59 mm; seed 6 with other
-    # queries: 1.50 / 1.67 mm). Measured with these queries, step 1 / 2 / 3:
-    #   seed 0: 18.0 / 2.08 / 1.36 mm, seed 1: 15.5 / 2.50 / 1.79 mm,
-    #   seed 2: 18.4 / 2.35 / 1.68 mm (seeds 3-7: step 3 below step 2 by 13-47 %).
+    # queries: 1.50 / 1.67 mm). Measured with these queries, step 1 / 2 / 3, one
+    # exploration query drawn per proposal (DemonstratedStrategy):
+    #   seed 0: 18.0 / 1.87 / 1.31 mm, seed 1: 15.5 / 3.14 / 1.93 mm,
+    #   seed 2: 18.5 / 1.88 / 1.78 mm (all queries drawn at once before the
+    #   strategies: 2.08 / 1.36, 2.50 / 1.79, 2.35 / 1.68 mm for steps 2 / 3).
     scenario = reaching_scenario
     assert scenario.trajectory.n_components == 4 and scenario.exploration.n_trials == 50
     demos = reaching_demos_for(scenario, seed)
@@ -182,3 +184,151 @@ def test_demonstrations_timed_unlike_the_scenario_are_refused_with_the_remedy(
     assert fitted.demonstrations.n_samples == reaching_demos.n_samples
     assert fitted.duration == pytest.approx(reaching_demos.t[-1] - reaching_demos.t[0])
     assert timed_like(reaching_scenario, reaching_demos) is reaching_scenario
+
+
+class ScriptedStrategy:
+    """Proposes given queries in order and records what it is told."""
+
+    def __init__(self, queries):
+        self.queries = [np.asarray(q, dtype=float) for q in queries]
+        self.proposed = []
+        self.observed = []
+
+    def propose(self, rng):
+        query = self.queries[len(self.proposed)]
+        self.proposed.append(query)
+        return query
+
+    def observe(self, query, measured, accepted):
+        self.observed.append((np.array(query), np.array(measured), accepted))
+
+
+def test_a_user_strategy_chooses_the_queries_and_hears_every_outcome(
+    reaching_scenario, reaching_demos
+):
+    queries = reaching_demos.task_params[:5] + 0.01
+    strategy = ScriptedStrategy(queries)
+    executor = OffsetExecutor(OFFSET)
+    # Trial 2 is rejected (as one touching the obstacle would be).
+    result = learn(
+        reaching_demos,
+        reaching_scenario,
+        executor,
+        np.random.default_rng(0),
+        n_trials=5,
+        strategy=strategy,
+        accept_trial=lambda trial: not np.array_equal(trial.query, queries[2]),
+    )
+    assert len(strategy.observed) == 5
+    for k, (query, measured, accepted) in enumerate(strategy.observed):
+        np.testing.assert_array_equal(query, queries[k])
+        np.testing.assert_array_equal(executor.calls[k][1], queries[k])  # what ran
+        np.testing.assert_array_equal(measured, queries[k] + OFFSET)  # what was measured
+        assert accepted == (k != 2) == result.trials[k].accepted
+    n_demos = reaching_demos.n_demos
+    assert result.dataset.shape[0] == n_demos + 4
+    np.testing.assert_array_equal(
+        result.dataset[n_demos:, N_TRAJ:], np.delete(queries, 2, 0) + OFFSET
+    )
+
+
+def test_the_default_strategy_is_the_scenarios(reaching_scenario, reaching_demos):
+    from tpdrake.exploration import DemonstratedStrategy
+    from tpdrake.learner import encode, fit_query_mixture
+
+    executor = IdealExecutor(reaching_scenario, dt=0.01)
+    default = learn(
+        reaching_demos, reaching_scenario, executor, np.random.default_rng(3), n_trials=4
+    )
+    # The learner's stream: the query mixture first, then one draw per proposal.
+    rng = np.random.default_rng(3)
+    task_params = encode(reaching_demos, reaching_scenario).task_params
+    mixture = fit_query_mixture(task_params, reaching_scenario, rng)
+    for trial in default.trials:
+        np.testing.assert_array_equal(trial.query, mixture.sample(1, rng)[0])
+    explicit = learn(
+        reaching_demos,
+        reaching_scenario,
+        executor,
+        np.random.default_rng(3),
+        n_trials=4,
+        strategy=DemonstratedStrategy(mixture),
+    )
+    np.testing.assert_array_equal(default.dataset, explicit.dataset)
+
+
+@pytest.mark.parametrize("proposal", [np.zeros(3), np.full(6, np.nan)], ids=["wrong_shape", "nan"])
+def test_a_bad_proposal_stops_the_learning_with_the_strategy_named(
+    reaching_scenario, reaching_demos, proposal
+):
+    executor = OffsetExecutor(OFFSET)
+    with pytest.raises(RuntimeError, match=r"ScriptedStrategy proposed task parameters"):
+        learn(
+            reaching_demos,
+            reaching_scenario,
+            executor,
+            np.random.default_rng(0),
+            n_trials=2,
+            strategy=ScriptedStrategy([proposal]),
+        )
+    assert executor.calls == []
+
+
+def test_checkpoint_counts_are_sorted_distinct_and_end_with_the_trial_count():
+    from tpdrake.learner import checkpoint_counts
+
+    assert checkpoint_counts([20, 5, 5, 10], 20) == [5, 10, 20]
+    assert checkpoint_counts([5, 10, 50], 30) == [5, 10, 30]  # beyond the trials: left out
+    assert checkpoint_counts([], 7) == [7]
+    assert checkpoint_counts([0], 0) == [0]
+    with pytest.raises(ValueError, match=">= 0"):
+        checkpoint_counts([-1], 5)
+
+
+def test_checkpoints_record_the_dataset_and_do_not_change_the_learning(
+    reaching_scenario, reaching_demos
+):
+    from tpdrake.learner import make_elitist
+
+    executor = IdealExecutor(reaching_scenario, dt=0.01)
+    n_demos = reaching_demos.n_demos
+    accept = lambda trial: trial.query[3] > 0.35  # noqa: E731  (some trials rejected)
+    plain = learn(reaching_demos, reaching_scenario, executor, np.random.default_rng(2),
+                  n_trials=6, accept_trial=accept)  # fmt: skip
+    curve = learn(reaching_demos, reaching_scenario, executor, np.random.default_rng(2),
+                  n_trials=6, accept_trial=accept, checkpoints=[4, 0, 2])  # fmt: skip
+    np.testing.assert_array_equal(curve.dataset, plain.dataset)
+    np.testing.assert_array_equal(curve.step3.mixture.means, plain.step3.mixture.means)
+    assert [c.trials for c in curve.checkpoints] == [0, 2, 4, 6]
+    assert [c.trials for c in plain.checkpoints] == [6]
+    accepted = np.cumsum([0] + [t.accepted for t in curve.trials])
+    assert 0 < accepted[-1] < 6  # the filter did reject some
+    assert [c.n_rows for c in curve.checkpoints] == [n_demos + accepted[n] for n in (0, 2, 4, 6)]
+    # The last checkpoint is the final model itself, not a refit.
+    step2, step3 = curve.predictors_at(curve.checkpoints[-1], np.random.default_rng(99))
+    assert step2 is curve.step2 and step3 is curve.step3
+    # An earlier one: elitist regression on the first rows, a task model fitted on them.
+    early = curve.checkpoints[1]
+    step2, step3 = curve.predictors_at(early, np.random.default_rng(99))
+    np.testing.assert_array_equal(step2.task_vectors, curve.dataset[: early.n_rows])
+    expected = make_elitist(curve.dataset[: early.n_rows], curve.encoded, reaching_scenario)
+    query = reaching_demos.task_params[0] + 0.02
+    np.testing.assert_array_equal(step2.predict(query).to_vector(),
+                                  expected.predict(query).to_vector())  # fmt: skip
+    own = learn(reaching_demos, reaching_scenario, executor, np.random.default_rng(2),
+                n_trials=2, accept_trial=accept)  # fmt: skip
+    np.testing.assert_array_equal(own.dataset, curve.dataset[: early.n_rows])
+    assert step3.mixture.means.shape[1] == N_TRAJ + 6
+
+
+def test_auto_task_model_size_passes_through(reaching_scenario, reaching_demos):
+    from dataclasses import replace
+
+    scenario = reaching_scenario.replace(
+        task_model=replace(reaching_scenario.task_model, n_components="auto", max_components=3)
+    )
+    result = learn(reaching_demos, scenario, IdealExecutor(scenario, dt=0.01),
+                   np.random.default_rng(0), n_trials=4)  # fmt: skip
+    selection = result.step3.selection
+    assert selection is not None and list(selection.candidates) == [1, 2, 3]
+    assert result.step3.mixture.n_components == selection.n_components

@@ -1,5 +1,6 @@
 """Scenario files (tpdrake.scenario): the built-ins, typed loading, validation, resolution."""
 
+import json
 import math
 
 import pytest
@@ -136,3 +137,125 @@ def test_unknown_name_lists_the_builtins():
         load_scenario("reach")
     listed = str(error.value).split("give one of ")[1].split(" or a path")[0].split(", ")
     assert {"reaching", "wam"} <= set(listed)
+
+
+# --set: overrides by dotted path, checked like the YAML (tpdrake.scenario.apply_overrides).
+
+
+def _differences(first, second, where=""):
+    """Dotted paths of the leaves where two asdict() trees differ."""
+    if isinstance(first, dict):
+        return [p for key in first for p in _differences(first[key], second[key], f"{where}.{key}")]
+    if isinstance(first, list) and first and isinstance(first[0], dict):
+        return [
+            p for i, (a, b) in enumerate(zip(first, second, strict=True))
+            for p in _differences(a, b, f"{where}[{i}]")
+        ]  # fmt: skip
+    return [] if first == second else [where.lstrip(".")]
+
+
+@pytest.mark.parametrize("name", ["reaching", "wam"])
+def test_overriding_every_field_with_its_own_value_gives_the_same_scenario(name):
+    import dataclasses
+
+    from tpdrake.scenario import apply_overrides
+
+    scenario = load_scenario(name)
+    leaves = []
+
+    def collect(data, where):
+        for key, value in data.items():
+            if isinstance(value, dict):
+                collect(value, f"{where}{key}.")
+            elif isinstance(value, list) and value and isinstance(value[0], dict):
+                for i, item in enumerate(value):
+                    collect(item, f"{where}{key}[{i}].")
+            else:
+                leaves.append((f"{where}{key}", value))
+
+    collect(dataclasses.asdict(scenario), "")
+    assert len(leaves) > 60
+    # Written the way a user types them: YAML text (JSON is YAML; strings plain).
+    texts = [
+        f"{key}={value if isinstance(value, str) else json.dumps(value)}" for key, value in leaves
+    ]
+    assert apply_overrides(scenario, texts) == scenario
+
+
+def test_overrides_change_exactly_the_named_fields():
+    import dataclasses
+
+    from tpdrake.scenario import apply_overrides
+
+    scenario = load_scenario("wam")
+    changed = apply_overrides(
+        scenario,
+        [
+            "exploration.n_trials=12",
+            "task_model.n_components=auto",
+            "evaluation.checkpoints=[5, 10]",
+            "plant.obstacles[0].size=[0.2, 0.1, 0.5]",
+            "plant.kp[1]=9000",
+            "simulation.settle=1",  # an int where a float is expected, as in YAML
+        ],
+    )
+    assert changed.exploration.n_trials == 12
+    assert changed.task_model.n_components == "auto"
+    assert changed.evaluation.checkpoints == [5, 10]
+    assert changed.plant.obstacles[0].size == [0.2, 0.1, 0.5]
+    assert changed.plant.kp == [3600.0, 9000.0, 2400.0, 2000.0]
+    assert changed.simulation.settle == 1.0 and isinstance(changed.simulation.settle, float)
+    assert sorted(_differences(dataclasses.asdict(scenario), dataclasses.asdict(changed))) == [
+        "evaluation.checkpoints",
+        "exploration.n_trials",
+        "plant.kp",
+        "plant.obstacles[0].size",
+        "simulation.settle",
+        "task_model.n_components",
+    ]
+    assert scenario.exploration.n_trials == 30  # the input is not modified
+
+
+@pytest.mark.parametrize(
+    ("override", "match"),
+    [
+        ("exploration.n_trails=3", r"^--set exploration.n_trails: unknown scenario field"),
+        ("explorations.n_trials=3", r"unknown scenario field 'explorations'"),
+        ("plant.kp.x=1", r"unknown scenario field 'plant.kp.x'"),
+        (
+            "plant.obstacles[3].size=[1, 1, 1]",
+            r"^--set plant.obstacles\[3\].size: .*no entry \[3\]",
+        ),
+        ("demonstrations.count=twelve", r"^--set demonstrations.count: 'twelve' does not fit"),
+        ("demonstrations.count=12.5", r"^--set demonstrations.count: '12.5' does not fit"),
+        ("simulation.settle=[1]", r"^--set simulation.settle: .*does not fit"),
+        ("plant.gravity=3", r"^--set plant.gravity: .*does not fit"),
+        ("exploration.n_trials", r"give KEY=VALUE"),
+        ("exploration.n_trials=", r"give KEY=VALUE"),
+        ("plant.kp=[1,", r"^--set plant.kp: .*not a YAML value"),
+        ("evaluation.test_region=far", r"evaluation.test_region is 'far'"),
+        ("exploration.strategy=random", r"exploration.strategy is 'random'; use one of"),
+        ("evaluation.checkpoints=[5, -1]", r"evaluation.checkpoints .*must be >= 0"),
+        ("evaluation.extension=-0.1", r"evaluation.extension is -0.1"),
+        ("task_model.n_components=many", r"task_model.n_components is 'many'"),
+        ("task_model.selection=aic", r"task_model.selection is 'aic'"),
+    ],
+)
+def test_bad_overrides_are_one_line_errors_naming_the_key(override, match):
+    from tpdrake.scenario import apply_overrides
+
+    with pytest.raises(ScenarioError, match=match) as error:
+        apply_overrides(load_scenario("reaching"), [override])
+    message = str(error.value)
+    assert "\n" not in message
+    assert override.partition("=")[0].split("[")[0].split(".")[0] in message
+
+
+@pytest.mark.parametrize("name", ["reaching", "wam"])
+def test_builtin_scenarios_keep_the_papers_method(name):
+    # The README's paper table is the paper's: its sampler, a fixed K*, its test queries.
+    scenario = load_scenario(name)
+    assert scenario.exploration.strategy == "demonstrated"
+    assert isinstance(scenario.task_model.n_components, int)
+    assert scenario.evaluation.test_region == "demonstrated"
+    assert scenario.evaluation.checkpoints == []

@@ -1,11 +1,18 @@
 """The three steps of the paper over an :class:`Executor` (paper II-B).
 
 1. Demonstrations -> task vectors; elitist regression on them (step-1 predictor).
-2. Exploration: sample task parameters from the demonstrated distribution,
-   regress a trajectory, *execute* it, measure what it achieved, and add
-   ``[x[t], x*[p]]`` to the dataset (step-2 predictor = elitist regression
-   on the grown dataset).
-3. A GMM over all task vectors with GMR (step-3 predictor).
+2. Exploration: a query strategy (:mod:`tpdrake.exploration`; the paper's
+   samples the demonstrated distribution) proposes task parameters, the
+   learner regresses a trajectory, *executes* it, measures what it
+   achieved, adds ``[x[t], x*[p]]`` to the dataset and tells the strategy
+   (step-2 predictor = elitist regression on the grown dataset).
+3. A GMM over all task vectors with GMR (step-3 predictor); its K* fixed
+   or chosen from the data (``task_model.n_components: auto``).
+
+For learning curves, :func:`learn` remembers the dataset size at given trial
+counts (:class:`Checkpoint`); :meth:`LearningResult.predictors_at` rebuilds
+the step-2 and step-3 predictors of a checkpoint from the first rows of the
+dataset (the final checkpoint returns ``step2`` and ``step3`` themselves).
 
 The learner knows nothing of Drake: trials go through the ``Executor``
 protocol. :class:`IdealExecutor` runs the spring-damper exactly in numpy for
@@ -13,13 +20,14 @@ tasks whose positions are the measured tip (the reaching task).
 """
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 
 from tpdrake.demonstrations import Demonstrations
+from tpdrake.exploration import ExplorationContext, QueryStrategy, make_strategy
 from tpdrake.gmm import GaussianMixture, fit_gmm
 from tpdrake.scenario import Scenario
 from tpdrake.task_model import TaskModel, elitist_regression, fit_task_model
@@ -119,6 +127,15 @@ class Trial:
         return final_point_error(self.query, self.measured)
 
 
+@dataclass(frozen=True)
+class Checkpoint:
+    """A point of the learning curve: after ``trials`` exploration trials, the
+    dataset held its first ``n_rows`` rows (demonstrations + accepted trials)."""
+
+    trials: int
+    n_rows: int
+
+
 @dataclass(frozen=True, eq=False)
 class LearningResult:
     """Everything the three steps produce.
@@ -128,13 +145,20 @@ class LearningResult:
     encoded : EncodedDemonstrations
         Step 1's task vectors (P, N_t + Np) and the tensor-GMM fit.
     query_mixture : GaussianMixture
-        Distribution of the demonstrated task parameters (queries are drawn from it).
+        Distribution of the demonstrated task parameters (the paper's sampler).
     trials : list of Trial
         The exploration trials in order.
     step1, step2 : ElitistPredictor
         Elitist regression on the demonstrations / on demonstrations + trials.
     step3 : TaskModel
         The final GMM + GMR.
+    dataset : array, shape (P', N_t + Np)
+        Demonstrations and accepted trials, in order.
+    checkpoints : tuple of Checkpoint
+        Increasing trial counts of the learning curve; the last one is the
+        final trial count (``len(trials)``, the whole dataset).
+    scenario : Scenario
+        The settings it was learnt with (for :meth:`predictors_at`).
     """
 
     encoded: EncodedDemonstrations
@@ -144,11 +168,33 @@ class LearningResult:
     step2: ElitistPredictor
     step3: TaskModel
     dataset: np.ndarray = field(repr=False)
+    checkpoints: tuple[Checkpoint, ...] = ()
+    scenario: Scenario | None = field(default=None, repr=False)
 
     def predictor(self, step: int) -> Predictor:
         """The predictor of step 1, 2 or 3."""
         predictors: dict[int, Predictor] = {1: self.step1, 2: self.step2, 3: self.step3}
         return predictors[step]
+
+    def predictors_at(
+        self, checkpoint: Checkpoint, rng: np.random.Generator
+    ) -> tuple["ElitistPredictor", TaskModel]:
+        """Step-2 and step-3 predictors on the data gathered up to ``checkpoint``.
+
+        The final checkpoint returns ``step2`` and ``step3`` themselves (no
+        refit); an earlier one builds elitist regression on the first
+        ``n_rows`` rows and fits a task model on them with ``rng`` (use a
+        stream of its own, so the learning curve does not change the learning).
+        """
+        if checkpoint.n_rows == self.dataset.shape[0] and checkpoint.trials == len(self.trials):
+            return self.step2, self.step3
+        if self.scenario is None:
+            raise ValueError("this LearningResult carries no scenario to refit with")
+        rows = self.dataset[: checkpoint.n_rows]
+        return (
+            make_elitist(rows, self.encoded, self.scenario),
+            fit_step3(rows, self.encoded, self.scenario, rng),
+        )
 
 
 def fit_query_mixture(
@@ -198,6 +244,51 @@ def encode(demos: Demonstrations, scenario: Scenario) -> EncodedDemonstrations:
     )
 
 
+def fit_step3(
+    dataset: np.ndarray,
+    encoded: EncodedDemonstrations,
+    scenario: Scenario,
+    rng: np.random.Generator,
+) -> TaskModel:
+    """Step 3 on ``dataset`` (P', N_t + Np) with the scenario's task-model settings.
+
+    ``task_model.n_components: auto`` chooses K* between 1 and
+    ``task_model.max_components`` by ``task_model.selection`` (see
+    :func:`tpdrake.task_model.fit_task_model`).
+    """
+    config = scenario.task_model
+    return fit_task_model(
+        dataset,
+        encoded.vectors.shape[1],
+        encoded.priors,
+        scenario=scenario.name,
+        n_components=config.n_components,
+        rng=rng,
+        max_components=config.max_components,
+        selection=config.selection,
+        selection_folds=config.selection_folds,
+        reconstruction_covar=encoded.reconstruction_covar,
+        reg_covar=config.reg_covar,
+        n_init=config.n_init,
+        max_iter=config.max_iter,
+        tol=config.tol,
+        motion_samples=scenario.demonstrations.n_samples,
+        motion_dt=scenario.demonstrations.dt,
+    )
+
+
+def checkpoint_counts(checkpoints: Iterable[int], n_trials: int) -> list[int]:
+    """Sorted distinct trial counts of a learning curve, ending with ``n_trials``.
+
+    Counts above ``n_trials`` are left out (a campaign run with fewer trials
+    than its scenario's checkpoints); negative counts are an error.
+    """
+    counts = sorted({int(n) for n in checkpoints})
+    if counts and counts[0] < 0:
+        raise ValueError(f"checkpoint trial counts must be >= 0, got {counts[0]}")
+    return [n for n in counts if n < n_trials] + [n_trials]
+
+
 def learn(
     demos: Demonstrations,
     scenario: Scenario,
@@ -207,6 +298,9 @@ def learn(
     n_trials: int | None = None,
     on_trial: Callable[[int, Trial], None] | None = None,
     accept_trial: Callable[[Trial], bool] | None = None,
+    strategy: QueryStrategy | None = None,
+    reachable: Callable[[np.ndarray], np.ndarray] | None = None,
+    checkpoints: Iterable[int] = (),
 ) -> LearningResult:
     """Run the three steps of the paper.
 
@@ -215,11 +309,11 @@ def learn(
     demos : Demonstrations
         P demonstrations with their task parameters.
     scenario : Scenario
-        All settings (K, K*, regularisations, trial count, ...).
+        All settings (K, K*, regularisations, trial count, strategy, ...).
     executor : Executor
         Runs exploration trials and measures achieved task parameters.
     rng : numpy.random.Generator
-        Source of every random choice (query sampling, EM initialisation).
+        Source of every random choice (query mixture, proposals, EM initialisation).
     n_trials : int, optional
         Overrides ``scenario.exploration.n_trials``.
     on_trial : callable, optional
@@ -228,6 +322,19 @@ def learn(
         ``accept_trial(trial) -> bool``, called right after the trial ran;
         a rejected trial (e.g. one that hit the obstacle) is kept in
         ``trials`` with ``accepted=False`` but not added to the dataset.
+    strategy : QueryStrategy, optional
+        Chooses the queries: ``propose(rng) -> (Np,)`` before each trial,
+        ``observe(query, measured, accepted)`` after it. Default: the
+        built-in strategy named by ``scenario.exploration.strategy``, made
+        by :func:`tpdrake.exploration.make_strategy`.
+    reachable : callable, optional
+        ``reachable(task_params (N, Np)) -> bool (N,)``, handed to the
+        built-in strategies (those that must not propose what the robot
+        cannot reach); None: everything is reachable.
+    checkpoints : iterable of int
+        Trial counts at which the dataset size is remembered for the
+        learning curve (see :func:`checkpoint_counts`; the final count is
+        always added).
     """
     demos.check_fits(scenario.n_dof, scenario.n_task_params)
     if timed_like(scenario, demos) is not scenario:
@@ -243,11 +350,32 @@ def learn(
 
     # Step 2: exploration. The measured x*[p] is stored, never the query.
     rows = [row for row in encoded.task_vectors]
+    if strategy is None:
+        context = ExplorationContext(
+            demo_task_params=encoded.task_params,
+            query_mixture=query_mixture,
+            n_traj=n_traj,
+            dataset=lambda: np.asarray(rows),
+            reachable=reachable,
+        )
+        strategy = make_strategy(scenario, context)
     trials: list[Trial] = []
     count = scenario.exploration.n_trials if n_trials is None else n_trials
-    queries = query_mixture.sample(count, rng) if count > 0 else np.empty((0, 0))
-    for index in range(count):
-        query = queries[index]
+    counts = checkpoint_counts(checkpoints, count)
+    marks: list[Checkpoint] = []
+    n_params = encoded.task_params.shape[1]
+    for index in range(count + 1):
+        if counts and counts[0] == index:
+            marks.append(Checkpoint(trials=index, n_rows=len(rows)))
+            counts.pop(0)
+        if index == count:
+            break
+        query = np.asarray(strategy.propose(rng), dtype=float)
+        if query.shape != (n_params,) or not np.all(np.isfinite(query)):
+            raise RuntimeError(
+                f"query strategy {type(strategy).__name__} proposed task parameters of shape "
+                f"{query.shape} (finite: {np.all(np.isfinite(query))}); expected ({n_params},)"
+            )
         current = make_elitist(np.asarray(rows), encoded, scenario)
         model = current.predict(query)
         measured = np.asarray(executor.execute(model, query), dtype=float)
@@ -262,28 +390,14 @@ def learn(
         trials.append(trial)
         if trial.accepted:
             rows.append(np.concatenate([trial.vector, measured]))
+        strategy.observe(query, measured, trial.accepted)
         if on_trial is not None:
             on_trial(index, trial)
     dataset = np.asarray(rows)
     step2 = make_elitist(dataset, encoded, scenario)
 
     # Step 3: the task-parameterised model over all task vectors.
-    config = scenario.task_model
-    step3 = fit_task_model(
-        dataset,
-        n_traj,
-        encoded.priors,
-        scenario=scenario.name,
-        n_components=config.n_components,
-        rng=rng,
-        reconstruction_covar=encoded.reconstruction_covar,
-        reg_covar=config.reg_covar,
-        n_init=config.n_init,
-        max_iter=config.max_iter,
-        tol=config.tol,
-        motion_samples=demos.n_samples,
-        motion_dt=demos.dt,
-    )
+    step3 = fit_step3(dataset, encoded, scenario, rng)
     return LearningResult(
         encoded=encoded,
         query_mixture=query_mixture,
@@ -292,6 +406,8 @@ def learn(
         step2=step2,
         step3=step3,
         dataset=dataset,
+        checkpoints=tuple(marks),
+        scenario=scenario,
     )
 
 

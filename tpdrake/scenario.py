@@ -13,11 +13,17 @@ numerics can be configured without building a diagram.
 
 import dataclasses
 import math
+import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 DIAGRAMS_DIR = Path(__file__).resolve().parent.parent / "diagrams"
 """Folder of the built-in scenario files (``reaching.yaml``, ``wam.yaml``)."""
+
+
+TEST_REGIONS = ("demonstrated", "extended")
+"""Values of ``evaluation.test_region``."""
 
 
 class ScenarioError(ValueError):
@@ -222,6 +228,12 @@ class TaskModelConfig:
     n_components: int | str = 1
     # Largest K* tried by n_components: auto.
     max_components: int = 4
+    # How n_components: auto chooses K*: "cv" (mean held-out log-likelihood
+    # over selection_folds folds; the default, see tpdrake/task_model.py) or
+    # "bic" (Bayesian information criterion of a fit on all task vectors).
+    selection: str = "cv"
+    # Folds of the cross-validated choice of K*.
+    selection_folds: int = 5
     # Regularisation added to every covariance in the M-step.
     reg_covar: float = 1e-6
     # Number of EM restarts (k-means++ initialisations); the best is kept.
@@ -262,6 +274,9 @@ class EvaluationConfig:
     # Growth of the demonstrated region on every side, as a fraction of its
     # width per task dimension (0.5: half its width).
     extension: float = 0.5
+    # Extended test region: candidates drawn per test query at most, before
+    # giving up (unreachable candidates are dropped and counted).
+    max_candidates_per_test: int = 50
 
 
 @dataclass
@@ -390,7 +405,93 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
         fail("task_model.n_components", f"is {task.n_components}; use an integer >= 1 or auto")
     if task.max_components < 1 or task.n_init < 1:
         fail("task_model", "needs max_components >= 1 and n_init >= 1")
+    if task.selection not in ("cv", "bic"):
+        fail("task_model.selection", f"is {task.selection!r}; use cv or bic")
+    if task.selection_folds < 2:
+        fail("task_model.selection_folds", f"is {task.selection_folds}; use 2 or more")
     if scenario.simulation.settle < 0 or scenario.simulation.ds_period < 0:
         fail("simulation", "needs settle >= 0 and ds_period >= 0")
-    if scenario.evaluation.runs < 1 or scenario.evaluation.tests < 1:
+    from tpdrake.exploration import STRATEGY_NAMES
+
+    if explo.strategy not in STRATEGY_NAMES:
+        fail(
+            "exploration.strategy", f"is {explo.strategy!r}; use one of {', '.join(STRATEGY_NAMES)}"
+        )
+    evaluation = scenario.evaluation
+    if evaluation.runs < 1 or evaluation.tests < 1:
         fail("evaluation", "needs runs >= 1 and tests >= 1")
+    if any(n < 0 for n in evaluation.checkpoints):
+        fail("evaluation.checkpoints", f"are {evaluation.checkpoints}; trial counts must be >= 0")
+    if evaluation.test_region not in TEST_REGIONS:
+        fail(
+            "evaluation.test_region",
+            f"is {evaluation.test_region!r}; use one of {', '.join(TEST_REGIONS)}",
+        )
+    if not (math.isfinite(evaluation.extension) and evaluation.extension >= 0):
+        fail("evaluation.extension", f"is {evaluation.extension}; use a fraction >= 0")
+    if evaluation.max_candidates_per_test < 1:
+        fail("evaluation.max_candidates_per_test", "must be >= 1")
+
+
+def _override_target(data: dict, key: str) -> tuple[dict | list, str | int]:
+    """The container and the name (or index) in ``data`` that the dotted ``key`` names."""
+    node: dict | list = data
+    parts = key.split(".")
+    target: tuple[dict | list, str | int] | None = None
+    for depth, part in enumerate(parts):
+        match = re.fullmatch(r"([A-Za-z_]\w*)((?:\[\d+\])*)", part)
+        if match is None or not isinstance(node, dict) or match[1] not in node:
+            where = ".".join([*parts[:depth], match[1] if match else part])
+            raise ScenarioError(f"--set {key}: unknown scenario field {where!r}")
+        container: dict | list = node
+        name: str | int = match[1]
+        for index_text in re.findall(r"\[(\d+)\]", match[2]):
+            value = container[name]  # type: ignore[index]
+            index = int(index_text)
+            if not isinstance(value, list) or index >= len(value):
+                raise ScenarioError(f"--set {key}: {match[1]} has no entry [{index}]")
+            container, name = value, index
+        target = (container, name)
+        node = container[name]  # type: ignore[index]
+    assert target is not None
+    return target
+
+
+def apply_overrides(scenario: Scenario, overrides: Sequence[str]) -> Scenario:
+    """A copy of ``scenario`` with fields set by ``KEY=VALUE`` strings (CLI ``--set``).
+
+    ``KEY`` is the dotted path of a field (``exploration.strategy``,
+    ``evaluation.checkpoints``, ``plant.obstacles[0].size``); ``VALUE`` is
+    parsed as YAML (``0.5``, ``auto``, ``[5, 10]``). The whole scenario is
+    then read again with the typed loader of the scenario files and
+    validated, so an override is checked exactly like the same value in a
+    YAML file.
+
+    Raises
+    ------
+    ScenarioError
+        ``KEY=VALUE`` malformed, an unknown key, a value of the wrong type, or
+        an inconsistent result; the message names the key.
+    """
+    from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
+
+    data = dataclasses.asdict(scenario)
+    for text in overrides:
+        key, equals, value_text = text.partition("=")
+        key = key.strip()
+        if not equals or not key or not value_text.strip():
+            raise ScenarioError(f"--set {text!r}: give KEY=VALUE, e.g. exploration.n_trials=50")
+        try:
+            value = yaml_load(data=value_text)
+        except Exception as error:  # the YAML parser's own error types
+            raise ScenarioError(f"--set {key}: {value_text!r} is not a YAML value") from error
+        container, name = _override_target(data, key)
+        container[name] = value  # type: ignore[index]
+        try:
+            yaml_load_typed(schema=Scenario, data=yaml_dump(data))
+        except (RuntimeError, ValueError, TypeError, AssertionError) as error:
+            message = str(error).strip().splitlines()[0] if str(error).strip() else repr(error)
+            raise ScenarioError(f"--set {key}: {value_text!r} does not fit ({message})") from None
+    result = yaml_load_typed(schema=Scenario, data=yaml_dump(data))
+    validate_scenario(result, source="--set " + " ".join(overrides))
+    return result
