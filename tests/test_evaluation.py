@@ -12,14 +12,15 @@ import pytest
 
 from tpdrake.evaluation import STEPS, CampaignError, run_campaign, summarise
 from tpdrake.files import read_npz
-from tpdrake.scenario import load_scenario
+from tpdrake.scenario import apply_overrides, load_scenario
 
 TINY = dict(runs=2, trials=2, tests=2, seed=5)
 
 
 @pytest.fixture(scope="module")
 def reaching():
-    return load_scenario("reaching")
+    # Learning-curve points after 0 and 1 of the 2 trials (and the final one).
+    return apply_overrides(load_scenario("reaching"), ["evaluation.checkpoints=[0, 1]"])
 
 
 @pytest.fixture(scope="module")
@@ -60,6 +61,13 @@ def test_summary_statistics_match_numpy(reaching):
             "exploration_contacts": 1,
             "exploration_discarded": 1,
             "exploration_trial_errors_m": [0.1, 0.2],
+            "learning_curve": {
+                "trials": [0, 1, 2],
+                "exploration": rng.uniform(size=3).tolist(),
+                "task_model": rng.uniform(size=3).tolist(),
+            },
+            "task_model_components": int(rng.integers(1, 4)),
+            "test_candidates_dropped": 2,
         }
         for _ in range(7)
     ]
@@ -71,6 +79,44 @@ def test_summary_statistics_match_numpy(reaching):
         assert summary["summary"][step]["q3_m"] == pytest.approx(np.quantile(values, 0.75))
         assert summary["test_contacts"][step] == sum(r["test_contacts"][step] for r in records)
     assert summary["exploration_trials"] == 14
+    assert summary["test_candidates_dropped"] == 14
+    assert summary["task_model_components"] == [r["task_model_components"] for r in records]
+    # The learning curve, transposed: one list of R run errors per checkpoint.
+    assert summary["learning_curve"]["trials"] == [0, 1, 2]
+    for step in ("exploration", "task_model"):
+        for k in range(3):
+            values = [r["learning_curve"][step][k] for r in records]
+            assert summary["learning_curve"][step][k] == values
+            stats = summary["learning_curve_summary"][step][k]
+            assert stats["median_m"] == pytest.approx(np.median(values))
+            assert stats["q3_m"] == pytest.approx(np.quantile(values, 0.75))
+
+
+def test_learning_curve_ends_at_the_step_errors_and_starts_at_the_demonstrations(one_process):
+    curve = one_process["learning_curve"]
+    assert curve["trials"] == [0, 1, 2]
+    for step in ("exploration", "task_model"):
+        assert len(curve[step]) == 3 and all(len(values) == 2 for values in curve[step])
+        assert curve[step][-1] == one_process["errors_m"][step]  # exactly, not refitted
+    # After 0 trials elitist regression sees only the demonstrations: step 1 itself.
+    assert curve["exploration"][0] == one_process["errors_m"]["demonstrations"]
+    for record in one_process["per_run"]:
+        rows = record["learning_curve"]["dataset_rows"]
+        assert rows == [12, 12 + 1, 12 + 2]  # no obstacle: every trial accepted
+        assert record["learning_curve"]["task_model_components"] == [1, 1, 1]
+    assert one_process["strategy"] == "demonstrated"
+    assert one_process["test_region"] == "demonstrated"
+    assert one_process["task_model_components"] == [1, 1]
+    assert "errors_inside_m" not in one_process  # only with the extended test region
+
+
+def test_learning_curve_plot_is_written(one_process, tmp_path):
+    from tpdrake.evaluation import plot_learning_curve, plot_learning_curves
+
+    plot_learning_curve(one_process, tmp_path / "curve.png")
+    plot_learning_curves({"a": one_process, "b": one_process}, tmp_path / "curves.png")
+    for name in ("curve.png", "curves.png"):
+        assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_other_arguments_on_an_existing_folder_are_refused(reaching, tmp_path):
@@ -146,3 +192,173 @@ def test_unreachable_scheduler_is_a_clear_error(reaching, tmp_path):
             **TINY,
         )
     assert not (tmp_path / "never").exists()
+
+
+# Extended test region: queries beyond the demonstrations, reachable only.
+
+
+class CountingReachable:
+    """Wraps a reachability check and remembers every candidate and answer."""
+
+    def __init__(self, check):
+        self.check = check
+        self.candidates = []
+        self.answers = []
+
+    def __call__(self, task_params):
+        answers = np.asarray(self.check(task_params), dtype=bool)
+        self.candidates.extend(np.asarray(task_params))
+        self.answers.extend(answers)
+        return answers
+
+
+def _grown_boxes(task_params, labels, fraction):
+    """Per-label boxes of the points, grown by ``fraction`` of their width (reference)."""
+    boxes = []
+    for label in np.unique(labels):
+        points = task_params[labels == label]
+        low, high = points.min(axis=0), points.max(axis=0)
+        boxes.append((low - fraction * (high - low), high + fraction * (high - low)))
+    return boxes
+
+
+def _in_boxes(points, boxes):
+    return np.array([any(np.all((p >= lo) & (p <= hi)) for lo, hi in boxes) for p in points])
+
+
+def test_extended_wam_queries_lie_in_the_grown_region_and_are_reachable():
+    from tpdrake.evaluation import draw_test_queries
+    from tpdrake.reachability import make_reachable
+
+    scenario = apply_overrides(load_scenario("wam"), ["evaluation.test_region=extended"])
+    # Demonstrated targets as the planner draws them: half left, half right of the pillar.
+    rng = np.random.default_rng(4)
+    side = np.repeat([1.0, -1.0], 5)
+    demo_targets = np.column_stack(
+        [rng.uniform(0.5, 0.7, 10), side * rng.uniform(0.2, 0.4, 10), rng.uniform(0.3, 0.5, 10)]
+    )
+    reachable = CountingReachable(make_reachable(scenario))
+    tests = draw_test_queries(scenario, demo_targets, 8, np.random.default_rng(1), reachable)
+    assert tests.queries.shape == (8, 3)
+    # Grown region: one box per side, each side pushed out by half the box's width.
+    grown = _grown_boxes(demo_targets, side, 0.5)
+    assert np.all(_in_boxes(tests.queries, grown))
+    assert not np.all(_in_boxes(tests.queries, _grown_boxes(demo_targets, side, 0.0)))
+    # Every kept query was judged reachable; the dropped ones were not, and are counted.
+    candidates = np.asarray(reachable.candidates)
+    answers = np.asarray(reachable.answers)
+    np.testing.assert_array_equal(candidates[answers], tests.queries)
+    assert tests.dropped == int(np.sum(~answers))
+    demonstrated = _grown_boxes(demo_targets, side, 0.0)
+    np.testing.assert_array_equal(tests.inside, _in_boxes(tests.queries, demonstrated))
+    # Same stream, same queries.
+    again = draw_test_queries(scenario, demo_targets, 8, np.random.default_rng(1),
+                              make_reachable(scenario))  # fmt: skip
+    np.testing.assert_array_equal(again.queries, tests.queries)
+
+
+def test_an_unreachable_extended_region_is_a_clear_error():
+    from tpdrake.evaluation import draw_test_queries
+
+    scenario = apply_overrides(
+        load_scenario("reaching"),
+        ["evaluation.test_region=extended", "evaluation.max_candidates_per_test=3"],
+    )
+    demo_params = np.random.default_rng(0).uniform(size=(6, 6))
+    with pytest.raises(CampaignError, match=r"evaluation.extension.*max_candidates_per_test = 3"):
+        draw_test_queries(scenario, demo_params, 2, np.random.default_rng(0),
+                          lambda params: np.zeros(len(params), dtype=bool))  # fmt: skip
+
+
+def test_inside_outside_split_is_exact():
+    from tpdrake.evaluation import split_errors
+
+    errors = {"demonstrations": [1.0, 2.0, 3.0, 4.0], "task_model": [0.5, 0.1, 0.2, 0.9]}
+    inside, outside = split_errors(errors, np.array([True, False, False, True]))
+    assert inside == {"demonstrations": 2.5, "task_model": 0.7}
+    assert outside == {"demonstrations": 2.5, "task_model": pytest.approx(0.15)}
+    inside, outside = split_errors(errors, np.zeros(4, dtype=bool))
+    assert inside == {"demonstrations": None, "task_model": None}  # no query inside: null
+    assert outside["demonstrations"] == 2.5
+
+
+def test_extended_campaign_scores_inside_and_outside(tmp_path):
+    # Grown by 5 % per side in 6-D, about half the region is the demonstrated box.
+    scenario = apply_overrides(
+        load_scenario("reaching"),
+        ["evaluation.test_region=extended", "evaluation.extension=0.05"],
+    )
+    results = run_campaign(scenario, tmp_path, runs=1, trials=1, tests=6, seed=2, jobs=1,
+                           progress=False, record=False)  # fmt: skip
+    (record,) = results["per_run"]
+    queries = np.asarray(record["queries"])
+    # The reaching task has one cluster: the demonstrated region is the demos' bounding box.
+    from tpdrake.evaluation import make_demonstrations, run_seeds
+
+    demos = make_demonstrations(scenario, np.random.default_rng(run_seeds(2, 0)[0]))
+    box = [(demos.task_params.min(axis=0), demos.task_params.max(axis=0))]
+    inside = _in_boxes(queries, box)
+    assert record["queries_inside"] == inside.tolist()
+    assert 0 < inside.sum() < 6, "constructed so that both sides hold queries"
+    for step in STEPS:
+        per_query = np.asarray(record["errors_m"][step])
+        assert record["errors_inside_m"][step] == pytest.approx(per_query[inside].mean())
+        assert record["errors_outside_m"][step] == pytest.approx(per_query[~inside].mean())
+        assert results["errors_inside_m"][step] == [record["errors_inside_m"][step]]
+        assert results["errors_outside_m"][step] == [record["errors_outside_m"][step]]
+    assert results["queries_inside"] == int(inside.sum())
+    assert results["test_candidates_dropped"] == 0  # the point robot reaches the whole box
+
+
+def _fake_results(strategy, finals, curve, contacts):
+    """A results.json for compare_results: per-run step-3 errors, step-3 curve medians."""
+    stats = [{"median_m": m, "q1_m": m, "q3_m": m, "mean_m": m, "max_m": m} for m in curve]
+    return {
+        "scenario": "wam",
+        "strategy": strategy,
+        "runs": len(finals),
+        "errors_m": {"task_model": finals},
+        "summary": {"task_model": {"median_m": float(np.median(finals))}},
+        "learning_curve": {"trials": [5, 10, 20]},
+        "learning_curve_summary": {"exploration": stats, "task_model": stats},
+        "exploration_contacts": contacts,
+        "exploration_discarded": contacts,
+        "exploration_trials": 60,
+        "test_contacts": {"task_model": 0},
+        "task_model_components": [2] * len(finals),
+    }
+
+
+def test_comparison_counts_trials_to_the_papers_median_and_flags_contacts():
+    from tpdrake.evaluation import compare_results, comparison_markdown
+
+    results = {
+        "demonstrated": _fake_results("demonstrated", [0.01, 0.012, 0.008], [0.02, 0.015, 0.01], 2),
+        "max_error": _fake_results("max_error", [0.006, 0.011, 0.004], [0.012, 0.009, 0.006], 5),
+        "uncertainty": _fake_results("uncertainty", [0.020, 0.013, 0.009], [0.03, 0.02, 0.013], 1),
+    }  # fmt: skip
+    comparison = compare_results(results)
+    comparison.update(scenario="wam", runs=3, trials=20, tests=10, test_region="demonstrated")
+    per = comparison["per_strategy"]
+    assert comparison["reference_final_task_model_median_m"] == 0.010
+    assert per["demonstrated"]["trials_to_reference"] == 20
+    assert per["max_error"]["trials_to_reference"] == 10  # 9 mm <= 10 mm at 10 trials
+    assert per["uncertainty"]["trials_to_reference"] is None
+    assert per["max_error"]["more_contacts_than_reference"]
+    assert not per["uncertainty"]["more_contacts_than_reference"]
+    paired = per["max_error"]["paired_task_model_difference_m"]
+    assert paired["runs_better"] == 3 and paired["median_m"] == pytest.approx(-0.004)
+    text = comparison_markdown(comparison)
+    rows = {
+        line.split(" | ")[0].strip("| "): line
+        for line in text.splitlines()
+        if line.startswith("| ")
+    }
+    assert "| 12.0 | 9.0 | 6.0 | 10 | 5 of 60 (5) |" in rows["max_error"]
+    assert "touches the obstacle more often than demonstrated (5 vs 2)" in rows["max_error"]
+    assert "| not reached |" in rows["uncertainty"]
+    assert "more often" not in rows["uncertainty"]
+    # Without the paper's strategy there is no reference.
+    alone = compare_results({"max_error": results["max_error"]})
+    assert alone["reference"] is None
+    assert alone["per_strategy"]["max_error"]["trials_to_reference"] is None

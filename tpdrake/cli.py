@@ -3,14 +3,25 @@
 Subcommands::
 
     tpdrake demos     SCENARIO [--count N] [--seed S] -o DEMOS.npz
-    tpdrake learn     SCENARIO [--demos DEMOS.npz] [--trials N] [--seed S] -o MODEL.npz
+    tpdrake learn     SCENARIO [--demos DEMOS.npz] [--trials N] [--seed S]
+                      [--strategy NAME] [--set KEY=VALUE ...] -o MODEL.npz
     tpdrake reproduce SCENARIO --model MODEL.npz --params V [V ...] [--record OUT.html]
-                      [--save-trajectory OUT.npz]
+                      [--save-trajectory OUT.npz] [--set KEY=VALUE ...]
     tpdrake evaluate  SCENARIO [--runs R] [--trials N] [--tests T] [--jobs J]
-                      [--demos DEMOS.npz] [--seed S] [--scheduler ADDRESS] -o DIR
+                      [--demos DEMOS.npz] [--seed S] [--scheduler ADDRESS] [--no-record]
+                      [--strategy NAME] [--checkpoints N,N,...]
+                      [--test-region demonstrated|extended] [--set KEY=VALUE ...] -o DIR
+    tpdrake compare   SCENARIO --strategies A,B,... [every evaluate option but --strategy]
+                      [--record] -o DIR
     tpdrake diagram   SCENARIO -o OUT.svg
 
 SCENARIO is a built-in name (``reaching``, ``wam``) or a path to a YAML file.
+``--set KEY=VALUE`` (repeatable) overrides a scenario field by its dotted
+path (``exploration.n_trials=50``, ``task_model.n_components=auto``), checked
+exactly like the same value in the YAML file; ``--strategy``,
+``--checkpoints`` and ``--test-region`` are shorthands for
+``exploration.strategy``, ``evaluation.checkpoints`` and
+``evaluation.test_region`` (applied after the ``--set`` list).
 Exit status: 0 on success, 2 with a one-line message for bad input (no
 traceback), and nothing is written to ``-o`` then.
 """
@@ -24,7 +35,8 @@ from pathlib import Path
 import numpy as np
 
 from tpdrake.demonstrations import DemonstrationError, Demonstrations
-from tpdrake.scenario import Scenario, ScenarioError, load_scenario
+from tpdrake.exploration import STRATEGY_NAMES
+from tpdrake.scenario import TEST_REGIONS, Scenario, ScenarioError, load_scenario
 from tpdrake.task_model import ModelFileError
 
 USER_ERRORS = (ScenarioError, DemonstrationError, ModelFileError)
@@ -34,8 +46,31 @@ class UsageError(ValueError):
     """Bad command-line input."""
 
 
+def _overrides(args) -> list[str]:
+    """The command line's scenario changes as KEY=VALUE: ``--set`` first, then the shorthands."""
+    overrides = list(getattr(args, "set", None) or [])
+    if getattr(args, "strategy", None):
+        overrides.append(f"exploration.strategy={args.strategy}")
+    if getattr(args, "checkpoints", None) is not None:
+        text = args.checkpoints.strip()
+        try:
+            counts = [int(part) for part in text.split(",")] if text else []
+        except ValueError:
+            raise UsageError(
+                f"--checkpoints takes comma-separated trial counts (e.g. 5,10,20), got {text!r}"
+            ) from None
+        overrides.append(f"evaluation.checkpoints={counts}")
+    if getattr(args, "test_region", None):
+        overrides.append(f"evaluation.test_region={args.test_region}")
+    return overrides
+
+
 def _load(args) -> Scenario:
-    return load_scenario(args.scenario)
+    from tpdrake.scenario import apply_overrides
+
+    scenario = load_scenario(args.scenario)
+    overrides = _overrides(args)
+    return apply_overrides(scenario, overrides) if overrides else scenario
 
 
 def _load_demos(args, scenario: Scenario) -> Demonstrations | None:
@@ -76,7 +111,7 @@ def cmd_demos(args) -> int:
 
 
 def cmd_learn(args) -> int:
-    from tpdrake.evaluation import contact_filter, make_demonstrations
+    from tpdrake.evaluation import LazyReachable, contact_filter, make_demonstrations
     from tpdrake.learner import learn
     from tpdrake.simulation import DrakeExecutor
 
@@ -101,13 +136,16 @@ def cmd_learn(args) -> int:
         n_trials=trials,
         on_trial=report,
         accept_trial=contact_filter(scenario, executor),
+        reachable=LazyReachable(scenario),
     )
     result.step3.save(args.output)
     errors = [trial.error for trial in result.trials]
     summary = f"median exploration error {np.median(errors) * 1000:.1f} mm; " if errors else ""
+    sizing = " (K* chosen from the data)" if scenario.task_model.n_components == "auto" else ""
     print(
-        f"{summary}task model with {result.step3.mixture.n_components} components over "
-        f"{result.dataset.shape[0]} task vectors written to {args.output}"
+        f"{summary}task model with {result.step3.mixture.n_components} components{sizing} over "
+        f"{result.dataset.shape[0]} task vectors written to {args.output} "
+        f"(strategy {scenario.exploration.strategy})"
     )
     return 0
 
@@ -133,6 +171,10 @@ def cmd_reproduce(args) -> int:
         )
     if not np.all(np.isfinite(params)):
         raise UsageError("--params must be finite numbers")
+    # Beyond the training data GMR extrapolates linearly: say so, then reproduce.
+    warning = model.out_of_distribution_warning(params)
+    if warning is not None:
+        print(f"tpdrake reproduce: {warning}", file=sys.stderr)
     trajectory = model.predict(params)
     if args.save_trajectory:
         from tpdrake.files import save_npz_atomic
@@ -179,27 +221,41 @@ def _demos_for_recording(scenario: Scenario) -> Demonstrations:
     return make_demonstrations(scenario, np.random.default_rng(scenario.seed))
 
 
-def cmd_evaluate(args) -> int:
-    from tpdrake.evaluation import STEPS, run_campaign
-
+def _campaign_arguments(args, scenario: Scenario, demos, pairs: int) -> dict:
     for name in ("runs", "tests", "jobs"):
         _positive(f"--{name}", getattr(args, name))
     _positive("--trials", args.trials, 0)
-    scenario, demos = _scenario_and_demos(args)
     runs = scenario.evaluation.runs if args.runs is None else args.runs
+    return {
+        "runs": runs,
+        "trials": scenario.exploration.n_trials if args.trials is None else args.trials,
+        "tests": scenario.evaluation.tests if args.tests is None else args.tests,
+        "seed": scenario.seed if args.seed is None else args.seed,
+        "jobs": args.jobs or min(os.cpu_count() or 1, runs * pairs),
+        "demos": demos,
+        "scheduler": args.scheduler,
+        "overrides": _overrides(args),
+    }
+
+
+def _mm(value: float | None) -> str:
+    return "n/a" if value is None else f"{value * 1000:.1f} mm"
+
+
+def cmd_evaluate(args) -> int:
+    from tpdrake.evaluation import STEPS, run_campaign
+
+    scenario, demos = _scenario_and_demos(args)
     results = run_campaign(
         scenario,
         args.output,
-        runs=runs,
-        trials=scenario.exploration.n_trials if args.trials is None else args.trials,
-        tests=scenario.evaluation.tests if args.tests is None else args.tests,
-        seed=scenario.seed if args.seed is None else args.seed,
-        jobs=args.jobs or min(os.cpu_count() or 1, runs),
-        demos=demos,
-        scheduler=args.scheduler,
         record=not args.no_record,
+        **_campaign_arguments(args, scenario, demos, 1),
     )
-    print(f"{results['scenario']}: {results['runs']} runs in {results['wall_time_s']:.1f} s")
+    print(
+        f"{results['scenario']} ({results['strategy']}, {results['test_region']} test region): "
+        f"{results['runs']} runs in {results['wall_time_s']:.1f} s"
+    )
     for step, name in enumerate(STEPS, start=1):
         stats = results["summary"][name]
         print(
@@ -207,8 +263,51 @@ def cmd_evaluate(args) -> int:
             f"[{stats['q1_m'] * 1000:.1f}, {stats['q3_m'] * 1000:.1f}], "
             f"{results['test_contacts'][name]} obstacle contacts"
         )
-    files = "results.json, errors.png" + ("" if args.no_record else ", paths.png, recording.html")
+    curve = results["learning_curve_summary"]["task_model"]
+    points = ", ".join(
+        f"{n}: {_mm(stats['median_m'])}"
+        for n, stats in zip(results["learning_curve"]["trials"], curve, strict=True)
+    )
+    print(f"  learning curve, step-3 median after N trials: {points}")
+    if results["test_region"] == "extended":
+        for side in ("inside", "outside"):
+            stats = results[f"summary_{side}"]["task_model"]
+            print(
+                f"  step 3 {side} the demonstrated region: median "
+                f"{_mm(stats['median_m'] if stats else None)}"
+            )
+        print(
+            f"  {results['queries_inside']} of {results['runs'] * results['tests']} test queries "
+            f"inside; {results['test_candidates_dropped']} unreachable candidates dropped"
+        )
+    if scenario.task_model.n_components == "auto":
+        print(f"  K* per run: {results['task_model_components']}")
+    files = "results.json, errors.png, learning_curve.png" + (
+        "" if args.no_record else ", paths.png, recording.html"
+    )
     print(f"results in {args.output}: {files}")
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from tpdrake.evaluation import run_comparison
+
+    names = [name.strip() for name in args.strategies.split(",")]
+    scenario, demos = _scenario_and_demos(args)
+    comparison = run_comparison(
+        scenario,
+        args.output,
+        strategies=names,
+        record=args.record,
+        **_campaign_arguments(args, scenario, demos, len(names)),
+    )
+    print((Path(args.output) / "summary.md").read_text(), end="")
+    print(
+        f"{len(names)} strategies x {comparison['runs']} runs in "
+        f"{comparison['wall_time_s']:.1f} s; results in {args.output}: comparison.json, "
+        f"summary.md, learning_curves.png, and <strategy>/results.json"
+        + (" with recordings" if args.record else " (recordings skipped; --record to add them)")
+    )
     return 0
 
 
@@ -222,7 +321,57 @@ def cmd_diagram(args) -> int:
     return 0
 
 
+def _set_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a scenario field by its dotted path, e.g. exploration.n_trials=50 "
+        "(repeatable; VALUE is YAML, checked like the scenario file)",
+    )
+
+
+def _strategy_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--strategy",
+        metavar="NAME",
+        help=f"exploration strategy, one of {', '.join(STRATEGY_NAMES)} "
+        "(= --set exploration.strategy=NAME; scenario default: demonstrated, the paper's)",
+    )
+
+
+def _campaign_options(parser: argparse.ArgumentParser) -> None:
+    """The options ``evaluate`` and ``compare`` share."""
+    parser.add_argument("--runs", type=int, help="independent runs (scenario default)")
+    parser.add_argument("--trials", type=int, help="exploration trials per run")
+    parser.add_argument("--tests", type=int, help="test queries per run and step")
+    parser.add_argument(
+        "--jobs", type=int, help="worker processes (default: one per core); same results"
+    )
+    parser.add_argument("--demos", help="DEMOS.npz used by every run; default: generate")
+    parser.add_argument("--seed", type=int, help="campaign seed (scenario default)")
+    parser.add_argument(
+        "--scheduler", help="address of a Dask distributed scheduler to send the runs to"
+    )
+    parser.add_argument(
+        "--checkpoints",
+        metavar="N,N,...",
+        help="trial counts of the learning curve (= --set evaluation.checkpoints=[N, ...]; "
+        "the final trial count is always added)",
+    )
+    parser.add_argument(
+        "--test-region",
+        choices=TEST_REGIONS,
+        help="where test queries come from (= --set evaluation.test_region=...): the "
+        "demonstrated distribution, or the demonstrated region grown by "
+        "evaluation.extension, reachable targets only",
+    )
+    _set_option(parser)
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from tpdrake.evaluation import REFERENCE_STRATEGY
+
     parser = argparse.ArgumentParser(
         prog="tpdrake",
         description="Learn a task-parameterized movement from demonstrations and "
@@ -243,6 +392,8 @@ def build_parser() -> argparse.ArgumentParser:
     learn.add_argument("--demos", help="DEMOS.npz (t, positions, task_params); default: generate")
     learn.add_argument("--trials", type=int, help="exploration trials (scenario default)")
     learn.add_argument("--seed", type=int, help="random seed (scenario default)")
+    _strategy_option(learn)
+    _set_option(learn)
     learn.add_argument("-o", "--output", required=True, help="MODEL.npz to write")
     learn.set_defaults(func=cmd_learn)
 
@@ -258,24 +409,37 @@ def build_parser() -> argparse.ArgumentParser:
         "--save-trajectory",
         help="write the desired joint trajectory (t, q_desired, v_desired) to this .npz",
     )
+    _set_option(reproduce)
     reproduce.set_defaults(func=cmd_reproduce)
 
     evaluate = commands.add_parser("evaluate", help="the paper's campaign: errors per step")
     evaluate.add_argument("scenario", help=scenario_help)
-    evaluate.add_argument("--runs", type=int, help="independent runs (scenario default)")
-    evaluate.add_argument("--trials", type=int, help="exploration trials per run")
-    evaluate.add_argument("--tests", type=int, help="test queries per run and step")
-    evaluate.add_argument(
-        "--jobs", type=int, help="worker processes (default: one per core); same results"
-    )
-    evaluate.add_argument("--demos", help="DEMOS.npz used by every run; default: generate")
-    evaluate.add_argument("--seed", type=int, help="campaign seed (scenario default)")
-    evaluate.add_argument(
-        "--scheduler", help="address of a Dask distributed scheduler to send the runs to"
-    )
+    _campaign_options(evaluate)
+    _strategy_option(evaluate)
     evaluate.add_argument("--no-record", action="store_true", help="skip recording.html")
     evaluate.add_argument("-o", "--output", required=True, help="output folder DIR")
     evaluate.set_defaults(func=cmd_evaluate)
+
+    compare = commands.add_parser(
+        "compare", help="exploration strategies side by side on the same (paired) runs"
+    )
+    compare.add_argument("scenario", help=scenario_help)
+    compare.add_argument(
+        "--strategies",
+        required=True,
+        help=f"comma-separated strategy names (of {', '.join(STRATEGY_NAMES)}); "
+        f"{REFERENCE_STRATEGY!r} is the paper's, the reference of summary.md",
+    )
+    _campaign_options(compare)
+    recording = compare.add_mutually_exclusive_group()
+    recording.add_argument(
+        "--record", action="store_true", help="write each strategy's recording.html and paths.png"
+    )
+    recording.add_argument(
+        "--no-record", action="store_true", help="skip the recordings (the default for compare)"
+    )
+    compare.add_argument("-o", "--output", required=True, help="output folder DIR")
+    compare.set_defaults(func=cmd_compare)
 
     diagram = commands.add_parser("diagram", help="render the trial diagram as SVG")
     diagram.add_argument("scenario", help=scenario_help)

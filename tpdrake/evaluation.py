@@ -1,16 +1,29 @@
 """The paper's campaign (section III): runs of the three steps, errors per step, plots.
 
-For each of R runs, with its own seed derived from the campaign seed:
-demonstrations (generated, or the user's), the three steps with exploration
-trials executed in Drake, then T test queries sampled from the demonstrated
-task parameters, each reproduced in Drake with the predictor of step 1, 2
-and 3. A run's error for a step is the mean final-point error over its T
-queries.
+For each of R runs, with its own seeds derived from the campaign seed:
+demonstrations (generated, or the user's); T test queries, drawn *before*
+exploration from a stream of their own (so every exploration strategy meets
+the same ones): from the demonstrated task-parameter distribution
+(``evaluation.test_region: demonstrated``, the paper's) or uniformly over
+the demonstrated region grown by ``evaluation.extension`` on every side,
+keeping only targets the robot can reach (``extended``; the queries inside
+and outside the demonstrated region are also scored apart); then the three
+steps with exploration trials executed in Drake, and each test query
+reproduced in Drake with the predictor of step 1, 2 and 3. A run's error for
+a step is the mean final-point error over its T queries. At the trial counts
+of ``evaluation.checkpoints`` the step-2 predictor and a step-3 model fitted
+on the data gathered so far are scored on the same queries: the learning
+curve (its last point is the final trial count, equal to the step errors).
 
 A campaign writes each finished run to ``DIR/runs/`` as it completes
 (atomically), so an interrupted campaign resumes where it stopped; runs are
 independent, so ``--jobs J`` worker processes (or a Dask cluster) give
 bit-for-bit the same numbers as one process.
+
+:func:`run_comparison` runs one campaign per exploration strategy into
+``DIR/<strategy>/`` with the same seeds, demonstrations and test queries (a
+paired comparison), all (strategy, run) pairs in one pool, and writes
+``comparison.json``, ``learning_curves.png`` and ``summary.md``.
 """
 
 import hashlib
@@ -19,7 +32,7 @@ import math
 import os
 import sys
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 from multiprocessing import get_context
@@ -29,14 +42,28 @@ import numpy as np
 
 from tpdrake.demonstrations import Demonstrations, generate_reaching
 from tpdrake.files import atomic_path, save_npz_atomic, write_text_atomic
-from tpdrake.learner import learn, timed_like
-from tpdrake.scenario import Scenario
+from tpdrake.learner import fit_query_mixture, learn, timed_like
+from tpdrake.regions import RegionError, demonstrated_region
+from tpdrake.scenario import (
+    EvaluationConfig,
+    ExplorationConfig,
+    Scenario,
+    ScenarioError,
+    TaskModelConfig,
+    validate_scenario,
+)
 from tpdrake.task_model import TaskModel
 
 STEPS = ("demonstrations", "exploration", "task_model")
 """Names of the three steps, in order, as used in results.json."""
 
-RESULTS_FORMAT_VERSION = 1
+CURVE_STEPS = ("exploration", "task_model")
+"""Steps measured along the learning curve (step 1 does not change with trials)."""
+
+REFERENCE_STRATEGY = "demonstrated"
+"""The paper's strategy: :func:`run_comparison` measures the others against it."""
+
+RESULTS_FORMAT_VERSION = 2
 
 
 class CampaignError(ValueError):
@@ -58,19 +85,70 @@ def make_demonstrations(
     return generate_wam_demonstrations(scenario, count, rng)
 
 
-# One executor per worker process and scenario: diagrams are built where they
-# run, never pickled.
+# Per worker process: one executor and one reachability check per trial setup,
+# and the demonstrations of the last few runs (a comparison runs the same run
+# for every strategy). Diagrams are built where they run, never pickled.
 _EXECUTORS: dict[str, object] = {}
+_REACHABLE: dict[str, Callable[[np.ndarray], np.ndarray]] = {}
+_DEMOS: dict[tuple, Demonstrations] = {}
+_DEMOS_KEPT = 8
+
+
+def _trial_setup_key(scenario: Scenario, seed: bool = False) -> str:
+    """What a trial depends on: not the learning settings (nor, unless ``seed``, the
+    scenario seed, which the reachability check uses for its IK guesses)."""
+    return repr(
+        scenario.replace(
+            seed=scenario.seed if seed else 0,
+            exploration=ExplorationConfig(),
+            task_model=TaskModelConfig(),
+            evaluation=EvaluationConfig(),
+        )
+    )
 
 
 def _executor_for(scenario: Scenario):
     from tpdrake.simulation import DrakeExecutor
 
-    key = repr(scenario)
+    key = _trial_setup_key(scenario)
     if key not in _EXECUTORS:
         _EXECUTORS.clear()
         _EXECUTORS[key] = DrakeExecutor(scenario)
     return _EXECUTORS[key]
+
+
+def reachable_for(scenario: Scenario) -> Callable[[np.ndarray], np.ndarray]:
+    """The scenario's reachability check (tpdrake.reachability), built once per process."""
+    from tpdrake.reachability import make_reachable
+
+    key = _trial_setup_key(scenario, seed=True)
+    if key not in _REACHABLE:
+        _REACHABLE.clear()
+        _REACHABLE[key] = make_reachable(scenario)
+    return _REACHABLE[key]
+
+
+@dataclass(frozen=True)
+class LazyReachable:
+    """``reachable(task_params (N, Np)) -> bool (N,)`` that builds the check on first use.
+
+    The paper's strategy and test region never ask, so they never pay for
+    building the inverse-kinematics problem.
+    """
+
+    scenario: Scenario
+
+    def __call__(self, task_params: np.ndarray) -> np.ndarray:
+        return reachable_for(self.scenario)(task_params)
+
+
+def _demonstrations_for(scenario: Scenario, seed: int, run_index: int, stream) -> Demonstrations:
+    key = (repr(scenario.plant), repr(scenario.demonstrations), seed, run_index)
+    if key not in _DEMOS:
+        while len(_DEMOS) >= _DEMOS_KEPT:
+            _DEMOS.pop(next(iter(_DEMOS)))
+        _DEMOS[key] = make_demonstrations(scenario, np.random.default_rng(stream))
+    return _DEMOS[key]
 
 
 def contact_filter(scenario: Scenario, executor) -> Callable | None:
@@ -81,8 +159,73 @@ def contact_filter(scenario: Scenario, executor) -> Callable | None:
 
 
 def run_seeds(seed: int, run_index: int) -> list[np.random.SeedSequence]:
-    """Independent seed streams of one run: demonstrations, learning, tests, recording."""
-    return np.random.SeedSequence([seed, run_index]).spawn(4)
+    """Independent seed streams of one run: demonstrations, learning, tests,
+    recording, learning curve (the step-3 refits at the checkpoints)."""
+    return np.random.SeedSequence([seed, run_index]).spawn(5)
+
+
+@dataclass(frozen=True, eq=False)
+class QuerySet:
+    """The test queries of one run.
+
+    Attributes
+    ----------
+    queries : array, shape (T, Np)
+    inside : array of bool, shape (T,), or None
+        Which queries lie in the demonstrated region (``extended`` test region only).
+    dropped : int
+        Candidates left out because the robot cannot reach them (``extended``).
+    """
+
+    queries: np.ndarray
+    inside: np.ndarray | None = None
+    dropped: int = 0
+
+
+def draw_test_queries(
+    scenario: Scenario,
+    demo_task_params: np.ndarray,
+    count: int,
+    rng: np.random.Generator,
+    reachable: Callable[[np.ndarray], np.ndarray] | None = None,
+) -> QuerySet:
+    """Test queries of the scenario's ``evaluation.test_region``.
+
+    ``demonstrated``: ``count`` samples of the GMM over the demonstrated task
+    parameters (:func:`tpdrake.learner.fit_query_mixture`). ``extended``:
+    uniform over the demonstrated region (:func:`tpdrake.regions.demonstrated_region`,
+    one box per cluster of that GMM) grown by ``evaluation.extension`` on every
+    side, candidates that ``reachable`` rejects dropped and counted.
+
+    Parameters
+    ----------
+    demo_task_params : array, shape (P, Np)
+    count : int
+        Number of queries T.
+    rng : numpy.random.Generator
+        The run's test stream (fits the GMM, then draws).
+    reachable : callable, optional
+        ``reachable(task_params (N, Np)) -> bool (N,)``; None: all reachable.
+    """
+    mixture = fit_query_mixture(demo_task_params, scenario, rng)
+    config = scenario.evaluation
+    if count == 0:
+        empty = np.empty((0, demo_task_params.shape[1]))
+        inside = None if config.test_region == "demonstrated" else np.zeros(0, dtype=bool)
+        return QuerySet(empty, inside)
+    if config.test_region == "demonstrated":
+        return QuerySet(mixture.sample(count, rng))
+    region = demonstrated_region(demo_task_params, mixture)
+    try:
+        queries, dropped = region.grow(config.extension).sample(
+            count, rng, reachable, max_tries=count * config.max_candidates_per_test
+        )
+    except RegionError as error:
+        raise CampaignError(
+            f"extended test region: {error} (evaluation.extension = {config.extension}, "
+            f"evaluation.max_candidates_per_test = {config.max_candidates_per_test})"
+        ) from None
+    return QuerySet(queries, region.contains(queries), dropped)
 
 
 @dataclass(frozen=True)
@@ -98,22 +241,67 @@ class RunSpec:
     recorded: int = 3
 
 
+def _score(executor, predictor, queries: np.ndarray) -> tuple[list[float], int, float]:
+    """Errors [m] of a predictor's reproductions of ``queries``, contacts, nearest approach."""
+    errors = []
+    contacts = 0
+    distance = math.inf
+    for query in queries:
+        trial = executor.run(predictor.predict(query), query)
+        errors.append(float(np.linalg.norm(trial.measured[-3:] - query[-3:])))
+        contacts += int(trial.diagnostics.obstacle_contact)
+        distance = min(distance, trial.diagnostics.min_obstacle_distance)
+    return errors, contacts, distance
+
+
+def split_errors(
+    errors: dict[str, list[float]], inside: np.ndarray
+) -> tuple[dict[str, float | None], dict[str, float | None]]:
+    """Mean error per step over the queries inside, and over those outside, a region.
+
+    Parameters
+    ----------
+    errors : dict of step name -> list of float, each of length T
+        Per-query errors [m].
+    inside : array of bool, shape (T,)
+
+    Returns
+    -------
+    inside_means, outside_means : dict of step name -> float or None
+        None for a side without any query.
+    """
+    inside = np.asarray(inside, dtype=bool)
+
+    def mean(values: np.ndarray) -> float | None:
+        return float(np.mean(values)) if values.size else None
+
+    means_in = {name: mean(np.asarray(values)[inside]) for name, values in errors.items()}
+    means_out = {name: mean(np.asarray(values)[~inside]) for name, values in errors.items()}
+    return means_in, means_out
+
+
 def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) -> dict:
     """Run the whole procedure once; a JSON-friendly record plus the step-3 model.
 
     Returns
     -------
     dict
-        ``record`` (errors per step and query, diagnostics), ``model``
-        (the step-3 :class:`TaskModel`), ``demos`` and ``recording_queries``.
+        ``record`` (errors per step and query, learning curve, diagnostics),
+        ``model`` (the step-3 :class:`TaskModel`), ``demos`` and
+        ``recording_queries``.
     """
     scenario = spec.scenario
-    demo_seed, learn_seed, test_seed, record_seed = run_seeds(spec.seed, spec.run_index)
+    demo_seed, learn_seed, test_seed, record_seed, curve_seed = run_seeds(spec.seed, spec.run_index)
     demos = spec.demos
     if demos is None:
-        demos = make_demonstrations(scenario, np.random.default_rng(demo_seed))
+        demos = _demonstrations_for(scenario, spec.seed, spec.run_index, demo_seed)
     executor = _executor_for(scenario)
+    reachable = LazyReachable(scenario)
     started = time.perf_counter()
+    # Test queries first, from their own stream: the same for every strategy.
+    tests = draw_test_queries(
+        scenario, demos.task_params, spec.tests, np.random.default_rng(test_seed), reachable
+    )
     exploration_contacts = 0
 
     def trial_done(index, trial):
@@ -130,42 +318,67 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
         n_trials=spec.trials,
         on_trial=trial_done,
         accept_trial=contact_filter(scenario, executor),
+        reachable=reachable,
+        checkpoints=scenario.evaluation.checkpoints,
     )
-    queries = result.query_mixture.sample(spec.tests, np.random.default_rng(test_seed))
+    queries = tests.queries
     errors: dict[str, list[float]] = {}
     contacts: dict[str, int] = {}
     min_distance: dict[str, float | None] = {}
     for step, name in enumerate(STEPS, start=1):
-        predictor = result.predictor(step)
-        step_errors = []
-        step_contacts = 0
-        step_distance = math.inf
-        for query in queries:
-            trial = executor.run(predictor.predict(query), query)
-            step_errors.append(float(np.linalg.norm(trial.measured[-3:] - query[-3:])))
-            step_contacts += int(trial.diagnostics.obstacle_contact)
-            step_distance = min(step_distance, trial.diagnostics.min_obstacle_distance)
-        errors[name] = step_errors
-        contacts[name] = step_contacts
-        min_distance[name] = None if math.isinf(step_distance) else step_distance
+        errors[name], contacts[name], distance = _score(executor, result.predictor(step), queries)
+        min_distance[name] = None if math.isinf(distance) else distance
+    mean_error = {name: float(np.mean(values)) for name, values in errors.items()}
+
+    # The learning curve: the same queries at every checkpoint; the last one is
+    # the final predictors themselves (their errors above, not re-run).
+    curve: dict[str, list] = {"trials": [], "dataset_rows": [], "task_model_components": []}
+    curve.update({name: [] for name in CURVE_STEPS})
+    curve_rng = np.random.default_rng(curve_seed)
+    for checkpoint in result.checkpoints:
+        if checkpoint == result.checkpoints[-1]:
+            components = result.step3.mixture.n_components
+            for name in CURVE_STEPS:
+                curve[name].append(mean_error[name])
+        else:
+            step2, step3 = result.predictors_at(checkpoint, curve_rng)
+            components = step3.mixture.n_components
+            for name, predictor in zip(CURVE_STEPS, (step2, step3), strict=True):
+                curve[name].append(float(np.mean(_score(executor, predictor, queries)[0])))
+        curve["trials"].append(checkpoint.trials)
+        curve["dataset_rows"].append(checkpoint.n_rows)
+        curve["task_model_components"].append(int(components))
     record = {
         "run": spec.run_index,
         "seed": spec.seed,
+        "strategy": scenario.exploration.strategy,
+        "test_region": scenario.evaluation.test_region,
         "errors_m": errors,
-        "mean_error_m": {name: float(np.mean(values)) for name, values in errors.items()},
+        "mean_error_m": mean_error,
+        "learning_curve": curve,
+        "task_model_components": int(result.step3.mixture.n_components),
         "test_contacts": contacts,
         "test_min_obstacle_distance_m": min_distance,
+        "test_candidates_dropped": tests.dropped,
+        "exploration_queries": [trial.query.tolist() for trial in result.trials],
         "exploration_trial_errors_m": [trial.error for trial in result.trials],
         "exploration_contacts": exploration_contacts,
         "exploration_discarded": sum(not trial.accepted for trial in result.trials),
         "queries": queries.tolist(),
         "n_demos": demos.n_demos,
         "tensor_gmm_iterations": int(result.encoded.fit.n_iter),
-        "wall_time_s": time.perf_counter() - started,
     }
-    recording_queries = result.query_mixture.sample(
-        spec.recorded, np.random.default_rng(record_seed)
-    )
+    if tests.inside is not None:
+        record["queries_inside"] = tests.inside.tolist()
+        record["errors_inside_m"], record["errors_outside_m"] = split_errors(errors, tests.inside)
+    record["wall_time_s"] = time.perf_counter() - started
+    recording_queries = draw_test_queries(
+        scenario,
+        demos.task_params,
+        spec.recorded,
+        np.random.default_rng(record_seed),
+        reachable,
+    ).queries
     return {
         "record": record,
         "model": result.step3,
@@ -268,6 +481,150 @@ def _iter_dask(specs: list[RunSpec], client) -> Iterable[dict]:
             yield future.result()
 
 
+class _CampaignFolder:
+    """One campaign's folder: its fingerprint, finished runs and final outputs."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        out_dir: Path,
+        *,
+        runs: int,
+        trials: int,
+        tests: int,
+        seed: int,
+        demos: Demonstrations | None,
+        overrides: Sequence[str],
+    ):
+        self.scenario = scenario
+        self.out_dir = out_dir
+        self.runs, self.trials, self.tests, self.seed = runs, trials, tests, seed
+        self.demos = demos
+        self.overrides = list(overrides)
+        self.fingerprint = _fingerprint(scenario, runs, trials, tests, seed, demos)
+        self.first_run: dict | None = None
+        self.pending: list[int] = []
+
+    @property
+    def manifest(self) -> Path:
+        return self.out_dir / "campaign.json"
+
+    def check(self) -> None:
+        """Refuse a folder that is not one or holds a campaign with other arguments."""
+        if self.out_dir.exists() and not self.out_dir.is_dir():
+            raise CampaignError(f"{self.out_dir} exists and is not a folder; give another -o DIR")
+        if not self.manifest.exists():
+            return
+        try:
+            stored = json.loads(self.manifest.read_text())
+        except json.JSONDecodeError:
+            stored = None
+        version = stored.get("format_version") if isinstance(stored, dict) else None
+        if version != RESULTS_FORMAT_VERSION:
+            raise CampaignError(
+                f"{self.out_dir} holds a campaign in results format {version}, this tpdrake "
+                f"writes format {RESULTS_FORMAT_VERSION}; use another -o DIR or delete that one"
+            )
+        if stored != self.fingerprint:
+            raise CampaignError(
+                f"{self.out_dir} holds a campaign with other arguments (scenario, --set, runs, "
+                "trials, tests, seed or demonstrations); use another -o DIR or delete that one"
+            )
+
+    def open(self) -> list[RunSpec]:
+        """Write the manifest if new; the specs of the runs still missing."""
+        if not self.manifest.exists():
+            write_json_atomic(self.manifest, self.fingerprint)
+        self.pending = [i for i in range(self.runs) if not _run_path(self.out_dir, i).exists()]
+        recorded = self.scenario.evaluation.recorded_reproductions
+        return [
+            RunSpec(self.scenario, i, self.seed, self.trials, self.tests, self.demos, recorded)
+            for i in self.pending
+        ]
+
+    def store(self, output: dict) -> None:
+        """Write one finished run (model, recording inputs of run 0, record last)."""
+        index = output["record"]["run"]
+        output["model"].save(_model_path(self.out_dir, index))
+        if index == 0:
+            self.first_run = output
+            save_npz_atomic(
+                self.out_dir / "runs" / "run_000_recording.npz",
+                queries=output["recording_queries"],
+                t=output["demos"].t,
+                positions=output["demos"].positions,
+                task_params=output["demos"].task_params,
+            )
+        write_json_atomic(_run_path(self.out_dir, index), output["record"])
+
+    def finish(self, *, started: float, jobs: int, record: bool) -> dict:
+        """Summarise every run into results.json, the plots and (optionally) the recording."""
+        records = [json.loads(_run_path(self.out_dir, i).read_text()) for i in range(self.runs)]
+        results = summarise(
+            self.scenario,
+            records,
+            runs=self.runs,
+            seed=self.seed,
+            trials=self.trials,
+            tests=self.tests,
+        )
+        results["overrides"] = self.overrides
+        results["wall_time_s"] = time.perf_counter() - started
+        results["jobs"] = jobs
+        results["resumed_runs"] = self.runs - len(self.pending)
+        plot_errors(results, self.out_dir / "errors.png")
+        plot_learning_curve(results, self.out_dir / "learning_curve.png")
+        if record:
+            model = (
+                self.first_run["model"]
+                if self.first_run
+                else TaskModel.load(_model_path(self.out_dir, 0))
+            )
+            with np.load(self.out_dir / "runs" / "run_000_recording.npz") as data:
+                demo_arrays = {key: data[key] for key in data.files}
+            queries = demo_arrays.pop("queries")
+            record_reproductions(
+                self.scenario,
+                model,
+                Demonstrations(**demo_arrays),
+                queries,
+                html_path=self.out_dir / "recording.html",
+                plot_path=self.out_dir / "paths.png",
+            )
+        write_json_atomic(self.out_dir / "results.json", results)
+        return results
+
+
+def _prepare(scenario, runs, trials, tests, jobs, demos):
+    if runs < 1 or tests < 1 or trials < 0 or jobs < 1:
+        raise CampaignError("need runs >= 1, tests >= 1, trials >= 0 and jobs >= 1")
+    if demos is not None:
+        demos.check_fits(scenario.n_dof, scenario.n_task_params, source="--demos")
+        scenario = timed_like(scenario, demos)
+    return scenario
+
+
+def _execute(
+    folders: dict[str, _CampaignFolder],
+    specs: list[RunSpec],
+    *,
+    jobs: int,
+    client,
+    progress: bool | None,
+    trials: int,
+) -> None:
+    """Run ``specs`` in one pool; store each finished run in its strategy's folder."""
+    total = sum(folder.runs for folder in folders.values())
+    bar = Progress(total, trials, progress)
+    bar.done_runs = total - len(specs)
+    bar.show()
+    outputs = _iter_dask(specs, client) if client else _iter_local(specs, jobs, bar)
+    for output in outputs:
+        folders[output["record"]["strategy"]].store(output)
+        bar.run_done()
+    bar.close()
+
+
 def run_campaign(
     scenario: Scenario,
     out_dir: str | os.PathLike,
@@ -281,124 +638,348 @@ def run_campaign(
     scheduler: str | None = None,
     progress: bool | None = None,
     record: bool = True,
+    overrides: Sequence[str] = (),
 ) -> dict:
     """Run (or resume) a campaign into ``out_dir`` and write its results.
 
     Writes ``runs/run_NNN.json`` per finished run, then ``results.json``,
-    ``errors.png``, ``paths.png`` and ``recording.html``. Re-running with
-    the same arguments skips finished runs; other arguments on a folder
-    holding a campaign are refused.
+    ``errors.png``, ``learning_curve.png``, and with ``record``
+    ``paths.png`` and ``recording.html``. Re-running with the same
+    arguments skips finished runs; other arguments on a folder holding a
+    campaign are refused. ``overrides`` (the command line's ``KEY=VALUE``
+    scenario changes, already applied to ``scenario``) is recorded in
+    results.json.
 
     Returns
     -------
     dict
         The content of ``results.json``.
     """
-    if runs < 1 or tests < 1 or trials < 0 or jobs < 1:
-        raise CampaignError("need runs >= 1, tests >= 1, trials >= 0 and jobs >= 1")
-    if demos is not None:
-        demos.check_fits(scenario.n_dof, scenario.n_task_params, source="--demos")
-        scenario = timed_like(scenario, demos)
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise CampaignError(f"{out_dir} exists and is not a folder; give another -o DIR")
+    scenario = _prepare(scenario, runs, trials, tests, jobs, demos)
+    folder = _CampaignFolder(
+        scenario,
+        Path(out_dir),
+        runs=runs,
+        trials=trials,
+        tests=tests,
+        seed=seed,
+        demos=demos,
+        overrides=overrides,
+    )
+    folder.check()
     # Connect first: an unreachable scheduler must leave no folder behind.
     client = _connect_dask(scheduler) if scheduler else None
-    fingerprint = _fingerprint(scenario, runs, trials, tests, seed, demos)
-    manifest = out_dir / "campaign.json"
-    if manifest.exists():
-        try:
-            stored = json.loads(manifest.read_text())
-        except json.JSONDecodeError:
-            stored = None
-        if stored != fingerprint:
-            raise CampaignError(
-                f"{out_dir} holds a campaign with other arguments (scenario, runs, trials, "
-                "tests, seed or demonstrations); use another -o DIR or delete that one"
-            )
-    else:
-        write_json_atomic(manifest, fingerprint)
     started = time.perf_counter()
-    pending = [i for i in range(runs) if not _run_path(out_dir, i).exists()]
-    specs = [
-        RunSpec(scenario, i, seed, trials, tests, demos, scenario.evaluation.recorded_reproductions)
-        for i in pending
-    ]
-    bar = Progress(runs, trials, progress)
-    bar.done_runs = runs - len(pending)
-    bar.show()
-    first_run: dict | None = None
-    outputs = _iter_dask(specs, client) if client else _iter_local(specs, jobs, bar)
-    for output in outputs:
-        index = output["record"]["run"]
-        output["model"].save(_model_path(out_dir, index))
-        if index == 0:
-            first_run = output
-            save_npz_atomic(
-                out_dir / "runs" / "run_000_recording.npz",
-                queries=output["recording_queries"],
-                t=output["demos"].t,
-                positions=output["demos"].positions,
-                task_params=output["demos"].task_params,
-            )
-        write_json_atomic(_run_path(out_dir, index), output["record"])
-        bar.run_done()
-    bar.close()
-    records = [json.loads(_run_path(out_dir, i).read_text()) for i in range(runs)]
-    results = summarise(scenario, records, runs=runs, seed=seed, trials=trials, tests=tests)
-    results["wall_time_s"] = time.perf_counter() - started
-    results["jobs"] = jobs
-    results["resumed_runs"] = runs - len(pending)
-    plot_errors(results, out_dir / "errors.png")
-    if record:
-        model = first_run["model"] if first_run else TaskModel.load(_model_path(out_dir, 0))
-        with np.load(out_dir / "runs" / "run_000_recording.npz") as data:
-            demo_arrays = {key: data[key] for key in data.files}
-        queries = demo_arrays.pop("queries")
-        record_reproductions(
-            scenario,
-            model,
-            Demonstrations(**demo_arrays),
-            queries,
-            html_path=out_dir / "recording.html",
-            plot_path=out_dir / "paths.png",
+    specs = folder.open()
+    _execute(
+        {scenario.exploration.strategy: folder},
+        specs,
+        jobs=jobs,
+        client=client,
+        progress=progress,
+        trials=trials,
+    )
+    return folder.finish(started=started, jobs=jobs, record=record)
+
+
+def _with_strategy(scenario: Scenario, name: str) -> Scenario:
+    from dataclasses import replace
+
+    changed = scenario.replace(exploration=replace(scenario.exploration, strategy=name))
+    validate_scenario(changed, source="--strategies")
+    return changed
+
+
+def run_comparison(
+    scenario: Scenario,
+    out_dir: str | os.PathLike,
+    *,
+    strategies: Sequence[str],
+    runs: int,
+    trials: int,
+    tests: int,
+    seed: int,
+    jobs: int = 1,
+    demos: Demonstrations | None = None,
+    scheduler: str | None = None,
+    progress: bool | None = None,
+    record: bool = False,
+    overrides: Sequence[str] = (),
+) -> dict:
+    """Run (or resume) one campaign per strategy, paired, and compare them.
+
+    Every strategy gets the same seeds, hence the same demonstrations and
+    test queries; ``out_dir/<strategy>/`` is an ordinary campaign folder (the
+    :func:`run_campaign` format: ``tpdrake evaluate --strategy NAME`` with the
+    same arguments on it resumes or reproduces it). All (strategy, run)
+    pairs go to one pool of ``jobs`` processes (or the Dask scheduler), run
+    by run, so a worker plans a run's demonstrations once for all strategies.
+    Writes ``comparison.json``, ``learning_curves.png`` (step 3, median and
+    interquartile band per strategy) and ``summary.md``. ``record`` writes
+    each strategy's Meshcat recording and paths plot (off by default: one
+    recording per strategy costs time and says little more).
+
+    Returns
+    -------
+    dict
+        The content of ``comparison.json``.
+    """
+    names = [name.strip() for name in strategies]
+    if not names or any(not name for name in names):
+        raise CampaignError("--strategies needs a comma-separated list of strategy names")
+    if len(set(names)) != len(names):
+        raise CampaignError(f"--strategies lists a strategy twice: {','.join(names)}")
+    scenario = _prepare(scenario, runs, trials, tests, jobs, demos)
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise CampaignError(f"{out} exists and is not a folder; give another -o DIR")
+    try:
+        scenarios = {name: _with_strategy(scenario, name) for name in names}
+    except ScenarioError as error:
+        raise CampaignError(str(error)) from None
+    folders = {
+        name: _CampaignFolder(
+            scenarios[name],
+            out / name,
+            runs=runs,
+            trials=trials,
+            tests=tests,
+            seed=seed,
+            demos=demos,
+            overrides=overrides,
         )
-    write_json_atomic(out_dir / "results.json", results)
-    return results
+        for name in names
+    }
+    for folder in folders.values():
+        folder.check()
+    client = _connect_dask(scheduler) if scheduler else None
+    started = time.perf_counter()
+    pending = {
+        name: {spec.run_index: spec for spec in folder.open()} for name, folder in folders.items()
+    }
+    # Run-major order: the strategies of a run are neighbours in the queue.
+    specs = [pending[name][i] for i in range(runs) for name in names if i in pending[name]]
+    _execute(folders, specs, jobs=jobs, client=client, progress=progress, trials=trials)
+    results = {
+        name: folder.finish(started=started, jobs=jobs, record=record)
+        for name, folder in folders.items()
+    }
+    comparison = compare_results(results)
+    comparison.update(
+        {
+            "scenario": scenario.name,
+            "runs": runs,
+            "trials": trials,
+            "tests": tests,
+            "seed": seed,
+            "overrides": list(overrides),
+            "test_region": scenario.evaluation.test_region,
+            "wall_time_s": time.perf_counter() - started,
+            "jobs": jobs,
+            "resumed_runs": sum(r["resumed_runs"] for r in results.values()),
+        }
+    )
+    plot_learning_curves(results, out / "learning_curves.png")
+    write_text_atomic(out / "summary.md", comparison_markdown(comparison))
+    write_json_atomic(out / "comparison.json", comparison)
+    return comparison
+
+
+def _statistics(values) -> dict:
+    q1, median, q3 = np.percentile(values, [25, 50, 75])
+    return {
+        "median_m": float(median),
+        "q1_m": float(q1),
+        "q3_m": float(q3),
+        "mean_m": float(np.mean(values)),
+        "max_m": float(np.max(values)),
+    }
 
 
 def summarise(
     scenario: Scenario, records: list[dict], *, runs: int, seed: int, trials: int, tests: int
 ) -> dict:
-    """results.json content from the run records (without wall time)."""
+    """results.json content from the run records (without wall time and overrides)."""
     errors = {name: [record["mean_error_m"][name] for record in records] for name in STEPS}
-    summary = {}
-    for name, values in errors.items():
-        q1, median, q3 = np.percentile(values, [25, 50, 75])
-        summary[name] = {
-            "median_m": float(median),
-            "q1_m": float(q1),
-            "q3_m": float(q3),
-            "mean_m": float(np.mean(values)),
-            "max_m": float(np.max(values)),
-        }
+    summary = {name: _statistics(values) for name, values in errors.items()}
     contacts = {name: int(sum(r["test_contacts"][name] for r in records)) for name in STEPS}
     exploration_contacts = int(sum(r["exploration_contacts"] for r in records))
     exploration_trials = int(sum(len(r["exploration_trial_errors_m"]) for r in records))
-    return {
+    curves = [record["learning_curve"] for record in records]
+    learning_curve: dict[str, list] = {"trials": curves[0]["trials"]}
+    for name in CURVE_STEPS:
+        learning_curve[name] = [
+            [curve[name][k] for curve in curves] for k in range(len(curves[0]["trials"]))
+        ]
+    results = {
         "scenario": scenario.name,
+        "strategy": scenario.exploration.strategy,
+        "test_region": scenario.evaluation.test_region,
         "runs": runs,
         "seed": seed,
         "trials": trials,
         "tests": tests,
         "errors_m": errors,
         "summary": summary,
+        "learning_curve": learning_curve,
+        "learning_curve_summary": {
+            name: [_statistics(values) for values in learning_curve[name]] for name in CURVE_STEPS
+        },
+        "task_model_components": [int(r["task_model_components"]) for r in records],
         "test_contacts": contacts,
+        "test_candidates_dropped": int(sum(r["test_candidates_dropped"] for r in records)),
         "exploration_contacts": exploration_contacts,
         "exploration_discarded": int(sum(r["exploration_discarded"] for r in records)),
         "exploration_trials": exploration_trials,
-        "per_run": records,
     }
+    if scenario.evaluation.test_region == "extended":
+        # A run with no query on one side has null there; statistics skip it.
+        for side in ("inside", "outside"):
+            per_run = {name: [r[f"errors_{side}_m"][name] for r in records] for name in STEPS}
+            results[f"errors_{side}_m"] = per_run
+            results[f"summary_{side}"] = {
+                name: _statistics([v for v in values if v is not None])
+                if any(v is not None for v in values)
+                else None
+                for name, values in per_run.items()
+            }
+        results["queries_inside"] = int(sum(sum(r["queries_inside"]) for r in records))
+    results["per_run"] = records
+    return results
+
+
+def trials_to_reach(trials: Sequence[int], medians: Sequence[float], target: float) -> int | None:
+    """The first trial count whose median is at or below ``target`` (None: never)."""
+    for count, median in zip(trials, medians, strict=True):
+        if median <= target:
+            return int(count)
+    return None
+
+
+def compare_results(results: dict[str, dict]) -> dict:
+    """comparison.json content from each strategy's results.json (paired by run).
+
+    For every strategy: the step-3 (and step-2) learning-curve medians, the
+    trials it needs to reach the final step-3 median of the paper's strategy
+    (``demonstrated``; None when it does not, or when that strategy is not in
+    the comparison), exploration contacts, and the paired per-run difference
+    of its final step-3 error from the paper strategy's.
+    """
+    reference = results.get(REFERENCE_STRATEGY)
+    target = reference["summary"]["task_model"]["median_m"] if reference else None
+    strategies = {}
+    for name, result in results.items():
+        curve = result["learning_curve_summary"]
+        medians = [stats["median_m"] for stats in curve["task_model"]]
+        entry = {
+            "summary": result["summary"],
+            "trials": result["learning_curve"]["trials"],
+            "learning_curve_median_m": {
+                step: [stats["median_m"] for stats in curve[step]] for step in CURVE_STEPS
+            },
+            "trials_to_reference": (
+                None
+                if target is None
+                else trials_to_reach(result["learning_curve"]["trials"], medians, target)
+            ),
+            "exploration_contacts": result["exploration_contacts"],
+            "exploration_discarded": result["exploration_discarded"],
+            "exploration_trials": result["exploration_trials"],
+            "test_contacts": result["test_contacts"],
+            "task_model_components": result["task_model_components"],
+            "more_contacts_than_reference": (
+                reference is not None
+                and result["exploration_contacts"] > reference["exploration_contacts"]
+            ),
+        }
+        if reference is not None:
+            difference = np.subtract(
+                result["errors_m"]["task_model"], reference["errors_m"]["task_model"]
+            )
+            entry["paired_task_model_difference_m"] = {
+                "median_m": float(np.median(difference)),
+                "runs_better": int(np.sum(difference < 0)),
+                "runs_worse": int(np.sum(difference > 0)),
+            }
+        for side in ("inside", "outside"):
+            if f"summary_{side}" in result:
+                entry[f"summary_{side}"] = result[f"summary_{side}"]
+        strategies[name] = entry
+    return {
+        "strategies": list(results),
+        "reference": REFERENCE_STRATEGY if reference else None,
+        "reference_final_task_model_median_m": target,
+        "per_strategy": strategies,
+    }
+
+
+def _mm(value: float | None) -> str:
+    return "n/a" if value is None else f"{value * 1000:.1f}"
+
+
+def comparison_markdown(comparison: dict) -> str:
+    """summary.md: step-3 medians per checkpoint, trials to the paper's median, contacts."""
+    per = comparison["per_strategy"]
+    first = per[comparison["strategies"][0]]
+    trials = first["trials"]
+    target = comparison["reference_final_task_model_median_m"]
+    lines = [
+        f"# Exploration strategies on {comparison['scenario']}: {comparison['runs']} paired runs, "
+        f"{comparison['trials']} trials, {comparison['tests']} test queries "
+        f"({comparison['test_region']} region)",
+        "",
+        "Step-3 (task model) median over runs of the mean final-point error [mm] at each trial "
+        "count; every strategy with the same seeds, demonstrations and test queries.",
+        "",
+    ]
+    reach_header = (
+        f"trials to {comparison['reference']}'s final median ({_mm(target)} mm)"
+        if target is not None
+        else f"trials to {REFERENCE_STRATEGY}'s final median (not compared)"
+    )
+    header = ["strategy", *[f"{n} trials" for n in trials], reach_header]
+    header += ["exploration contacts (discarded)", "note"]
+    lines.append("| " + " | ".join(header) + " |")
+    lines.append("|---|" + "---:|" * (len(trials) + 2) + "---|")
+    reference = per.get(REFERENCE_STRATEGY)
+    for name in comparison["strategies"]:
+        entry = per[name]
+        medians = [_mm(v) for v in entry["learning_curve_median_m"]["task_model"]]
+        if target is None:
+            reached = "n/a"
+        else:
+            reached = (
+                "not reached"
+                if entry["trials_to_reference"] is None
+                else str(entry["trials_to_reference"])
+            )
+        note = ""
+        if entry["more_contacts_than_reference"] and reference is not None:
+            note = (
+                f"touches the obstacle more often than {REFERENCE_STRATEGY} "
+                f"({entry['exploration_contacts']} vs {reference['exploration_contacts']})"
+            )
+        contacts = (
+            f"{entry['exploration_contacts']} of {entry['exploration_trials']} "
+            f"({entry['exploration_discarded']})"
+        )
+        lines.append("| " + " | ".join([name, *medians, reached, contacts, note]) + " |")
+    if any("summary_inside" in per[name] for name in comparison["strategies"]):
+        lines += [
+            "",
+            "Extended test region, final step-3 median [mm] over the runs' mean errors on the "
+            "queries inside / outside the demonstrated region:",
+            "",
+            "| strategy | inside | outside |",
+            "|---|---:|---:|",
+        ]
+        for name in comparison["strategies"]:
+            sides = [per[name].get(f"summary_{side}") for side in ("inside", "outside")]
+            cells = [
+                _mm(s["task_model"]["median_m"]) if s and s["task_model"] else "n/a" for s in sides
+            ]
+            lines.append(f"| {name} | {cells[0]} | {cells[1]} |")
+    return "\n".join(lines) + "\n"
 
 
 def plot_errors(results: dict, path: Path) -> None:
@@ -418,6 +999,69 @@ def plot_errors(results: dict, path: Path) -> None:
         fontsize=10,
     )
     axes.grid(axis="y", alpha=0.3)
+    figure.tight_layout()
+    _save_figure(figure, path)
+    plt.close(figure)
+
+
+STEP_LABELS = {"exploration": "step 2 (exploration)", "task_model": "step 3 (task model)"}
+
+
+def _band(axes, trials, stats, label, color) -> None:
+    """Median line and interquartile band of per-checkpoint statistics, in mm."""
+    median = [s["median_m"] * 1000.0 for s in stats]
+    axes.fill_between(
+        trials,
+        [s["q1_m"] * 1000.0 for s in stats],
+        [s["q3_m"] * 1000.0 for s in stats],
+        color=color,
+        alpha=0.2,
+        linewidth=0,
+    )
+    axes.plot(trials, median, marker="o", markersize=3, color=color, label=label)
+
+
+def plot_learning_curve(results: dict, path: Path) -> None:
+    """Steps 2 and 3 against the trial count: median and interquartile band over runs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(figsize=(5, 3.5), dpi=120)
+    trials = results["learning_curve"]["trials"]
+    for name, color in zip(CURVE_STEPS, ("tab:blue", "tab:red"), strict=True):
+        _band(axes, trials, results["learning_curve_summary"][name], STEP_LABELS[name], color)
+    axes.set_xlabel("exploration trials")
+    axes.set_ylabel("final-point error [mm]")
+    axes.set_title(
+        f"{results['scenario']} ({results['strategy']}): {results['runs']} runs", fontsize=10
+    )
+    axes.grid(alpha=0.3)
+    axes.legend(fontsize=8)
+    figure.tight_layout()
+    _save_figure(figure, path)
+    plt.close(figure)
+
+
+def plot_learning_curves(results: dict[str, dict], path: Path, step: str = "task_model") -> None:
+    """One curve per strategy (median and interquartile band over runs) for ``step``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(figsize=(5.5, 3.8), dpi=120)
+    colors = plt.get_cmap("tab10")
+    first = next(iter(results.values()))
+    for k, (name, result) in enumerate(results.items()):
+        trials = result["learning_curve"]["trials"]
+        _band(axes, trials, result["learning_curve_summary"][step], name, colors(k % 10))
+    axes.set_xlabel("exploration trials")
+    axes.set_ylabel(f"{STEP_LABELS[step]} error [mm]")
+    axes.set_title(f"{first['scenario']}: {first['runs']} paired runs", fontsize=10)
+    axes.grid(alpha=0.3)
+    axes.legend(fontsize=8)
     figure.tight_layout()
     _save_figure(figure, path)
     plt.close(figure)
