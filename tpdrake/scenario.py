@@ -186,10 +186,54 @@ class StrategyConfig:
     """Settings of the active-exploration strategies (tpdrake/exploration.py)."""
 
     # Candidates drawn from the demonstrated distribution per proposal
-    # (least_explored, max_error, uncertainty).
+    # (least_explored, max_error, uncertainty); the best-scoring one that
+    # `reachable` accepts is proposed.
     candidates: int = 200
-    # Nearest past trials whose errors predict a candidate's error (max_error).
+    # Candidates are kept only inside the ellipsoid holding this probability
+    # mass of their component of the demonstrated distribution, in (0, 1]
+    # (1: no limit); far-tail queries extrapolate and can miss by decimetres
+    # (least_explored, max_error, uncertainty).
+    candidate_coverage: float = 0.95
+    # Nearest past trials whose mean final-point error predicts a candidate's
+    # error (max_error; with fewer trials it proposes the least explored one).
     neighbours: int = 3
+    # Trials a cell holds before it splits in two, along its widest dimension
+    # at the trials' median (learning_progress).
+    cell_capacity: int = 8
+    # Recent trials of a cell whose older and newer halves are compared: the
+    # progress is |mean error (older) - mean error (newer)| [m] (learning_progress).
+    progress_window: int = 8
+    # Share of picks of a uniformly random cell instead of one by progress,
+    # in [0, 1] (learning_progress).
+    random_share: float = 0.2
+    # Softmax temperature over the cells' progress, relative to the largest
+    # progress (dimensionless, > 0; smaller: greedier) (learning_progress).
+    progress_temperature: float = 0.25
+    # Growth of the demonstrated task parameters' bounding box the cells tile,
+    # on every side, as a fraction of its width per dimension (learning_progress).
+    cell_margin: float = 0.1
+    # Draws of the demonstrated distribution per proposal, the first inside
+    # the picked cell taken; none inside: uniform in the cell (learning_progress).
+    cell_draws: int = 200
+    # Initial step from a reached point toward a target, in widths of the
+    # demonstrated region per dimension (frontier; its target region is the
+    # demonstrated region grown by evaluation.extension).
+    frontier_step: float = 0.25
+    # Smallest step after shrinking [demonstrated widths] (frontier).
+    frontier_min_step: float = 0.02
+    # Largest step after growing [demonstrated widths] (frontier).
+    frontier_max_step: float = 1.0
+    # Factor on an anchor's step after a bad miss, a contact or an unreachable
+    # proposal, in (0, 1] (frontier).
+    frontier_shrink: float = 0.5
+    # Factor on an anchor's step after a trial within miss_error, >= 1 (frontier).
+    frontier_grow: float = 1.5
+    # Final-point error above which a trial misses badly [m] (frontier); a
+    # trial within it adds its measured point to the reached ones.
+    miss_error: float = 0.05
+    # Targets drawn in the target region per proposal; each gives one step
+    # from its nearest reached point, the first reachable one is proposed (frontier).
+    frontier_targets: int = 20
 
 
 @dataclass
@@ -395,6 +439,35 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
         fail("exploration.elite_fraction", "must be in (0, 1]")
     if explo.query_components < 1:
         fail("exploration.query_components", "must be >= 1")
+    strat = explo.strategies
+    if strat.candidates < 1:
+        fail("exploration.strategies.candidates", "must be >= 1")
+    if not 0 < strat.candidate_coverage <= 1:
+        fail("exploration.strategies.candidate_coverage", "must be in (0, 1]")
+    if strat.neighbours < 1:
+        fail("exploration.strategies.neighbours", "must be >= 1")
+    if strat.cell_capacity < 2:
+        fail("exploration.strategies.cell_capacity", "must be >= 2 (a cell splits its trials)")
+    if strat.progress_window < 2:
+        fail("exploration.strategies.progress_window", "must be >= 2 (two halves are compared)")
+    if not 0 <= strat.random_share <= 1:
+        fail("exploration.strategies.random_share", "must be in [0, 1]")
+    if not strat.progress_temperature > 0:
+        fail("exploration.strategies.progress_temperature", "must be > 0")
+    if not strat.cell_margin >= 0:
+        fail("exploration.strategies.cell_margin", "must be >= 0")
+    if strat.cell_draws < 1:
+        fail("exploration.strategies.cell_draws", "must be >= 1")
+    if not 0 < strat.frontier_min_step <= strat.frontier_step <= strat.frontier_max_step:
+        fail("exploration.strategies.frontier_step", "needs 0 < frontier_min_step <= it <= max")
+    if not 0 < strat.frontier_shrink <= 1:
+        fail("exploration.strategies.frontier_shrink", "must be in (0, 1]")
+    if not strat.frontier_grow >= 1:
+        fail("exploration.strategies.frontier_grow", "must be >= 1")
+    if not strat.miss_error > 0:
+        fail("exploration.strategies.miss_error", "must be > 0 (metres)")
+    if strat.frontier_targets < 1:
+        fail("exploration.strategies.frontier_targets", "must be >= 1")
     task = scenario.task_model
     if isinstance(task.n_components, str):
         if task.n_components != "auto":
