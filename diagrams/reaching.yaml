@@ -43,7 +43,10 @@ exploration:
   # How queries are chosen (tpdrake/exploration.py): demonstrated (the
   # paper's: drawn from the GMM over the demonstrated task parameters),
   # least_explored, max_error, uncertainty, learning_progress or frontier.
-  # `tpdrake ... --strategy NAME` overrides it.
+  # `tpdrake ... --strategy NAME` overrides it. Their settings are
+  # exploration.strategies (tpdrake/scenario.py, StrategyConfig, each field with
+  # its unit); left out here, so the defaults apply (e.g. --set
+  # exploration.strategies.candidates=500).
   strategy: demonstrated
 task_model:
   # K*: a number (the paper's 1), or auto: chosen per run between 1 and

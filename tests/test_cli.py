@@ -245,3 +245,188 @@ def test_demonstrations_of_another_length_and_clock_set_the_trial_timing(capsys,
         assert data["t"][-1] == pytest.approx(3.0)
     # A demonstrated query is reproduced to within a few centimetres.
     assert json.loads(out)["final_point_error_m"] < 0.05
+
+
+# --set, --strategy, --checkpoints, --test-region; compare; the out-of-distribution warning.
+
+
+def test_set_and_shorthands_reach_the_campaign_and_are_recorded(capsys, tmp_path):
+    out_dir = tmp_path / "out"
+    code, out, err = run_cli(
+        capsys, "evaluate", "reaching", "--runs", 1, "--trials", 1, "--tests", 1, "--jobs", 1,
+        "--no-record", "--set", "exploration.elite_fraction=0.6", "--set",
+        "task_model.n_init=2", "--strategy", "demonstrated", "--checkpoints", "0", "-o", out_dir,
+    )  # fmt: skip
+    assert code == 0, err
+    results = json.loads((out_dir / "results.json").read_text())
+    assert results["overrides"] == [
+        "exploration.elite_fraction=0.6",
+        "task_model.n_init=2",
+        "exploration.strategy=demonstrated",
+        "evaluation.checkpoints=[0]",
+    ]
+    stored = json.loads((out_dir / "campaign.json").read_text())["scenario"]
+    assert stored["exploration"]["elite_fraction"] == 0.6
+    assert stored["task_model"]["n_init"] == 2
+    assert results["learning_curve"]["trials"] == [0, 1]
+    assert "learning curve, step-3 median after N trials: 0:" in out
+    assert (out_dir / "learning_curve.png").stat().st_size > 1000
+
+
+def test_learn_takes_set_and_strategy(capsys, reaching_demos_file, tmp_path):
+    path = tmp_path / "m.npz"
+    code, out, err = run_cli(
+        capsys, "learn", "reaching", "--demos", reaching_demos_file, "--set",
+        "exploration.n_trials=2", "--set", "task_model.n_components=2", "--strategy",
+        "demonstrated", "-o", path,
+    )  # fmt: skip
+    assert code == 0, err
+    assert out.count("final-point error") == 2  # exploration.n_trials from --set
+    assert TaskModel.load(path).mixture.n_components == 2
+    assert "(strategy demonstrated)" in out
+
+
+@pytest.mark.parametrize("verb", ["learn", "evaluate", "compare", "reproduce"])
+@pytest.mark.parametrize(
+    ("override", "fragment"),
+    [
+        ("exploration.n_trails=5", "--set exploration.n_trails: unknown scenario field"),
+        ("exploration.n_trials=many", "--set exploration.n_trials: 'many' does not fit"),
+        ("evaluation.test_region=far", "evaluation.test_region is 'far'"),
+    ],
+    ids=["unknown_key", "wrong_type", "bad_value"],
+)
+def test_bad_set_exits_2_with_one_line_naming_the_key(
+    capsys, tmp_path, reaching_model, verb, override, fragment
+):
+    output = tmp_path / "never"
+    argv = {
+        "learn": ["learn", "reaching", "-o", output],
+        "evaluate": ["evaluate", "reaching", "-o", output],
+        "compare": ["compare", "reaching", "--strategies", "demonstrated", "-o", output],
+        "reproduce": ["reproduce", "reaching", "--model", reaching_model, "--params", *[0.1] * 6,
+                      "--save-trajectory", output],
+    }[verb]  # fmt: skip
+    code, out, err = run_cli(capsys, *argv, "--set", override)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"tpdrake {verb}: error:")
+    assert fragment in lines[0]
+    assert not output.exists() and out == ""
+
+
+@pytest.mark.parametrize(
+    ("argv", "fragment"),
+    [
+        (["evaluate", "reaching", "--checkpoints", "5,x"], "--checkpoints takes comma-separated"),
+        (["evaluate", "reaching", "--strategy", "random"], "exploration.strategy is 'random'"),
+        (["compare", "reaching", "--strategies", "demonstrated,nope"], "exploration.strategy is"),
+        (["compare", "reaching", "--strategies", "demonstrated,demonstrated"], "twice"),
+        (["compare", "reaching", "--strategies", ","], "comma-separated list"),
+        (["evaluate", "reaching", "--checkpoints", "-5"], "evaluation.checkpoints"),
+    ],
+)
+def test_bad_strategy_and_checkpoint_options_exit_2(capsys, tmp_path, argv, fragment):
+    output = tmp_path / "never"
+    code, _, err = run_cli(capsys, *argv, "-o", output)
+    assert code == 2
+    assert fragment in err and len(err.strip().splitlines()) == 1
+    assert not output.exists()
+
+
+def test_reproduce_warns_outside_the_training_data_only(
+    capsys, reaching_model, reaching_demos_file
+):
+    with np.load(reaching_demos_file) as data:
+        demonstrated = data["task_params"][0]
+    code, out, err = run_cli(
+        capsys, "reproduce", "reaching", "--model", reaching_model, "--params", *demonstrated
+    )
+    assert code == 0 and "warning" not in err
+    assert json.loads(out)["final_point_error_m"] < 0.05
+    far = demonstrated + np.array([0.0, 0.0, 0.0, 0.4, 0.4, 0.3])
+    code, out, err = run_cli(capsys, "reproduce", "reaching", "--model", reaching_model,
+                             "--params", *far)  # fmt: skip
+    assert code == 0
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("tpdrake reproduce: warning:")
+    assert "linear extrapolation" in lines[0] and "Mahalanobis distance" in lines[0]
+    assert "measured_task_params" in json.loads(out)  # it still reproduces
+
+
+COMPARED = ["--runs", 2, "--trials", 3, "--tests", 2, "--checkpoints", "1", "--seed", 4]
+VOLATILE = {"wall_time_s", "resumed_runs", "jobs"}
+
+
+def _stable(results):
+    return {key: value for key, value in results.items() if key not in VOLATILE}
+
+
+@pytest.fixture(scope="module")
+def comparison(tmp_path_factory):
+    out_dir = tmp_path_factory.mktemp("compare") / "cmp"
+    code = main(["compare", "reaching", "--strategies", "demonstrated,least_explored",
+                 *map(str, COMPARED), "--jobs", "1", "-o", str(out_dir)])  # fmt: skip
+    assert code == 0
+    return out_dir
+
+
+def test_compare_writes_every_output_and_pairs_the_runs(comparison):
+    for name in ("comparison.json", "summary.md", "learning_curves.png"):
+        assert (comparison / name).is_file()
+    data = json.loads((comparison / "comparison.json").read_text())
+    assert data["strategies"] == ["demonstrated", "least_explored"]
+    assert data["reference"] == "demonstrated"
+    first, second = (
+        json.loads((comparison / name / "results.json").read_text()) for name in data["strategies"]
+    )
+    assert first["strategy"] == "demonstrated" and second["strategy"] == "least_explored"
+    for a, b in zip(first["per_run"], second["per_run"], strict=True):
+        assert a["queries"] == b["queries"]  # the same test queries
+        assert a["errors_m"]["demonstrations"] == b["errors_m"]["demonstrations"]  # same demos
+        assert a["exploration_queries"] != b["exploration_queries"]  # explored differently
+    summary = (comparison / "summary.md").read_text()
+    assert "| demonstrated |" in summary and "| least_explored |" in summary
+    assert "trials to demonstrated's final median" in summary
+    median = np.median(first["errors_m"]["task_model"]) * 1000
+    assert f"| {median:.1f} |" in summary.splitlines()[6]  # its final (3-trial) median
+    assert not (comparison / "demonstrated" / "recording.html").exists()  # skipped by default
+
+
+def test_compare_gives_each_strategy_what_evaluate_gives_it(capsys, comparison, tmp_path):
+    out_dir = tmp_path / "alone"
+    code, _, err = run_cli(capsys, "evaluate", "reaching", "--strategy", "least_explored",
+                           *COMPARED, "--jobs", 1, "--no-record", "-o", out_dir)  # fmt: skip
+    assert code == 0, err
+    alone = json.loads((out_dir / "results.json").read_text())
+    compared = json.loads((comparison / "least_explored" / "results.json").read_text())
+    for key in ("errors_m", "learning_curve", "task_model_components", "summary"):
+        assert alone[key] == compared[key], key
+    for a, b in zip(alone["per_run"], compared["per_run"], strict=True):
+        assert {k: v for k, v in a.items() if k != "wall_time_s"} == {
+            k: v for k, v in b.items() if k != "wall_time_s"
+        }
+
+
+def test_compare_resumes_to_identical_results(capsys, comparison):
+    before = json.loads((comparison / "comparison.json").read_text())
+    per_strategy = {
+        name: json.loads((comparison / name / "results.json").read_text())
+        for name in before["strategies"]
+    }
+    # As after a kill: one run of one strategy and the final files missing.
+    (comparison / "least_explored" / "runs" / "run_001.json").unlink()
+    (comparison / "comparison.json").unlink()
+    (comparison / "least_explored" / "results.json").unlink()
+    code, out, err = run_cli(capsys, "compare", "reaching", "--strategies",
+                             "demonstrated,least_explored", *COMPARED, "--jobs", 2,
+                             "-o", comparison)  # fmt: skip
+    assert code == 0, err
+    after = json.loads((comparison / "comparison.json").read_text())
+    assert after["resumed_runs"] == 3
+    assert _stable(after) == _stable(before)
+    for name, results in per_strategy.items():
+        again = json.loads((comparison / name / "results.json").read_text())
+        assert again["errors_m"] == results["errors_m"]
+        assert again["learning_curve"] == results["learning_curve"]
+    assert "| least_explored |" in out

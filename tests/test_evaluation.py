@@ -362,3 +362,27 @@ def test_comparison_counts_trials_to_the_papers_median_and_flags_contacts():
     alone = compare_results({"max_error": results["max_error"]})
     assert alone["reference"] is None
     assert alone["per_strategy"]["max_error"]["trials_to_reference"] is None
+
+
+def test_comparison_table_of_an_extended_region_has_inside_and_outside():
+    from tpdrake.evaluation import compare_results, comparison_markdown
+
+    results = {}
+    for name, (inside, outside) in {
+        "demonstrated": (0.004, 0.041),
+        "frontier": (0.0045, None),
+    }.items():
+        result = _fake_results(name, [0.01, 0.02], [0.03, 0.02, 0.015], 0)
+        result.update(
+            tests=10,
+            queries_inside=7,
+            test_candidates_dropped=3,
+            summary_inside={"task_model": {"median_m": inside}},
+            summary_outside={"task_model": None if outside is None else {"median_m": outside}},
+        )
+        results[name] = result
+    comparison = compare_results(results)
+    comparison.update(scenario="wam", runs=2, trials=20, tests=10, test_region="extended")
+    text = comparison_markdown(comparison)
+    assert "| demonstrated | 4.0 | 41.0 | 7 of 20 | 3 |" in text
+    assert "| frontier | 4.5 | n/a | 7 of 20 | 3 |" in text  # no run had an outside query

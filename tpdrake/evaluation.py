@@ -901,9 +901,12 @@ def compare_results(results: dict[str, dict]) -> dict:
                 "runs_better": int(np.sum(difference < 0)),
                 "runs_worse": int(np.sum(difference > 0)),
             }
-        for side in ("inside", "outside"):
-            if f"summary_{side}" in result:
+        if "summary_inside" in result:
+            for side in ("inside", "outside"):
                 entry[f"summary_{side}"] = result[f"summary_{side}"]
+            entry["queries_inside"] = result["queries_inside"]
+            entry["test_queries"] = result["runs"] * result["tests"]
+            entry["test_candidates_dropped"] = result["test_candidates_dropped"]
         strategies[name] = entry
     return {
         "strategies": list(results),
@@ -968,17 +971,22 @@ def comparison_markdown(comparison: dict) -> str:
         lines += [
             "",
             "Extended test region, final step-3 median [mm] over the runs' mean errors on the "
-            "queries inside / outside the demonstrated region:",
+            "queries inside / outside the demonstrated region (runs without a query on a side "
+            "left out there):",
             "",
-            "| strategy | inside | outside |",
-            "|---|---:|---:|",
+            "| strategy | inside | outside | queries inside | unreachable candidates dropped |",
+            "|---|---:|---:|---:|---:|",
         ]
         for name in comparison["strategies"]:
-            sides = [per[name].get(f"summary_{side}") for side in ("inside", "outside")]
+            entry = per[name]
+            sides = [entry.get(f"summary_{side}") for side in ("inside", "outside")]
             cells = [
                 _mm(s["task_model"]["median_m"]) if s and s["task_model"] else "n/a" for s in sides
             ]
-            lines.append(f"| {name} | {cells[0]} | {cells[1]} |")
+            lines.append(
+                f"| {name} | {cells[0]} | {cells[1]} | {entry.get('queries_inside', 0)} of "
+                f"{entry.get('test_queries', 0)} | {entry.get('test_candidates_dropped', 0)} |"
+            )
     return "\n".join(lines) + "\n"
 
 
