@@ -442,7 +442,7 @@ def test_candidate_strategies_skip_unreachable_candidates():
     context, _ = synthetic_context(0, reachable=lambda X: np.zeros(len(X), bool))
     scenario = load_scenario("wam")
     scenario.exploration.strategy = "least_explored"
-    with pytest.raises(ExplorationError, match="none of 200 candidates is reachable"):
+    with pytest.raises(ExplorationError, match="none of 10 x 10 candidates is reachable"):
         make_strategy(scenario, context).propose(np.random.default_rng(0))
 
 

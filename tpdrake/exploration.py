@@ -51,7 +51,6 @@ from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
-from scipy.linalg import solve_triangular
 from scipy.stats import chi2
 
 from tpdrake.gmm import GaussianMixture
@@ -186,9 +185,9 @@ def central_samples(
         squared = np.empty(n)
         for k in np.unique(labels):
             rows = labels == k
-            whitened = solve_triangular(
-                mixture.cholesky[k], (draws[rows] - mixture.means[k]).T, lower=True
-            )
+            # A solve with the lower Cholesky factor L_k (3 x 3 to 6 x 6; numpy's
+            # solve is faster here than a LAPACK triangular call through scipy).
+            whitened = np.linalg.solve(mixture.cholesky[k], (draws[rows] - mixture.means[k]).T)
             squared[rows] = np.sum(whitened**2, axis=0)
         kept.append(draws[squared <= limit])
         have += kept[-1].shape[0]
@@ -208,6 +207,10 @@ class DemonstratedStrategy:
 
     def observe(self, query: np.ndarray, measured: np.ndarray, accepted: bool) -> None:
         """The paper's sampler does not adapt."""
+
+
+CANDIDATE_ROUNDS = 10
+"""Fresh sets of candidates a candidate strategy draws when none of a set is reachable."""
 
 
 class _History:
@@ -251,6 +254,8 @@ class _CandidateStrategy:
     (``coverage``: proposals in its far tails extrapolate the regression and
     can miss by decimetres). Subclasses define ``scores(candidates (C, Np))
     -> (C,)`` (higher: more useful). Ties break toward the earlier candidate.
+    When ``reachable`` rejects a whole set, a fresh one is drawn (at most
+    :data:`CANDIDATE_ROUNDS` sets).
     """
 
     name = ""
@@ -260,7 +265,7 @@ class _CandidateStrategy:
         mixture: GaussianMixture,
         demo_task_params: np.ndarray,
         *,
-        candidates: int = 200,
+        candidates: int = 10,
         coverage: float = 0.95,
         reachable: Reachable | None = None,
     ):
@@ -292,15 +297,16 @@ class _CandidateStrategy:
         raise NotImplementedError
 
     def propose(self, rng: np.random.Generator) -> np.ndarray:
-        candidates = self.draw_candidates(rng)
-        order = np.argsort(-self.scores(candidates), kind="stable")
-        chosen = first_reachable(candidates[order], self.reachable)
-        if chosen is None:
-            raise ExplorationError(
-                f"{self.name}: none of {self.n_candidates} candidates is reachable; raise "
-                "exploration.strategies.candidates or check the reachability test"
-            )
-        return candidates[order[chosen]]
+        for _ in range(CANDIDATE_ROUNDS):
+            candidates = self.draw_candidates(rng)
+            order = np.argsort(-self.scores(candidates), kind="stable")
+            chosen = first_reachable(candidates[order], self.reachable)
+            if chosen is not None:
+                return candidates[order[chosen]]
+        raise ExplorationError(
+            f"{self.name}: none of {CANDIDATE_ROUNDS} x {self.n_candidates} candidates is "
+            "reachable; check the reachability test or the demonstrated distribution"
+        )
 
     def observe(self, query: np.ndarray, measured: np.ndarray, accepted: bool) -> None:
         self.history.add(query, measured, accepted)
@@ -360,7 +366,7 @@ class MaxErrorStrategy(_CandidateStrategy):
         mixture: GaussianMixture,
         demo_task_params: np.ndarray,
         *,
-        candidates: int = 200,
+        candidates: int = 10,
         coverage: float = 0.95,
         neighbours: int = 3,
         reachable: Reachable | None = None,
@@ -499,7 +505,7 @@ class UncertaintyStrategy(_CandidateStrategy):
         dataset: Callable[[], np.ndarray],
         n_traj: int,
         *,
-        candidates: int = 200,
+        candidates: int = 10,
         coverage: float = 0.95,
         elite_fraction: float = 0.5,
         regularization: float = 1e-6,

@@ -187,8 +187,12 @@ class StrategyConfig:
 
     # Candidates drawn from the demonstrated distribution per proposal
     # (least_explored, max_error, uncertainty); the best-scoring one that
-    # `reachable` accepts is proposed.
-    candidates: int = 200
+    # `reachable` accepts is proposed. Few candidates keep the proposals spread
+    # over the distribution: with many, the best score sits on the edge of the
+    # coverage ellipsoid (WAM, 4 runs of 30 trials, step-3 median with 10 / 200
+    # candidates: least_explored 8.9 / 10.7 mm, max_error 10.3 / 12.9 mm,
+    # uncertainty 11.1 / 11.9 mm; the paper's strategy 9.4 mm).
+    candidates: int = 10
     # Candidates are kept only inside the ellipsoid holding this probability
     # mass of their component of the demonstrated distribution, in (0, 1]
     # (1: no limit); far-tail queries extrapolate and can miss by decimetres
