@@ -384,18 +384,19 @@ def test_frontier_steps_shrink_after_bad_misses_and_grow_after_successes():
     strategy = frontier_on_a_line(step=0.4, min_step=0.05, max_step=0.8, miss_error=0.02)
     rng = np.random.default_rng(0)
     query = strategy.propose(rng)
-    anchor = strategy._pending[1]
+    anchor = strategy.pending_anchor
     assert np.linalg.norm(query - strategy.anchors[anchor]) <= 0.4 + 1e-12
     strategy.observe(query, query + np.array([0.1, 0.0, 0.0]), True)  # a 100 mm miss
+    assert strategy.pending_anchor is None
     assert strategy.steps[anchor] == pytest.approx(0.2)
     assert strategy.anchors.shape[0] == 2  # a miss reaches nothing
     query = strategy.propose(rng)
-    anchor = strategy._pending[1]
+    anchor = strategy.pending_anchor
     before = strategy.steps[anchor]
     strategy.observe(query, query, False)  # rejected (e.g. a contact): shrink as well
     assert strategy.steps[anchor] == pytest.approx(max(0.05, 0.5 * before))
     query = strategy.propose(rng)
-    anchor = strategy._pending[1]
+    anchor = strategy.pending_anchor
     before = strategy.steps[anchor]
     strategy.observe(query, query + np.array([0.001, 0, 0]), True)  # within miss_error
     assert strategy.steps[anchor] == pytest.approx(min(0.8, 1.5 * before))

@@ -774,6 +774,11 @@ class FrontierStrategy:
         """Step of every anchor [widths of ``scale``], shape (A,) (a copy)."""
         return self._steps.copy()
 
+    @property
+    def pending_anchor(self) -> int | None:
+        """Index of the anchor the last proposal stepped from (None once it is observed)."""
+        return None if self._pending is None else self._pending[1]
+
     def _nearest_anchor(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Index of the nearest anchor and its scaled distance for each point (N, Np)."""
         squared = _squared_distances(points / self.scale, self._anchors / self.scale)
