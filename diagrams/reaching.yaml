@@ -12,6 +12,8 @@ plant:
   kd: [100.0, 100.0, 100.0]
   gravity: true
   gravity_compensation: true
+  # Explicit PD at the 2 ms step (see README, "Where this departs from the paper").
+  control: explicit
   start_posture: []
   obstacles: []
 demonstrations:

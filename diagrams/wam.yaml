@@ -9,11 +9,14 @@ plant:
   # 2 ms: the period of the WAM's own joint controller (libbarrett runs at 500 Hz);
   # 1 ms gives the same errors to 0.01 mm (measured) at twice the cost.
   time_step: 0.002
-  # About 4x libbarrett's joint PID gains.
-  kp: [3600.0, 10000.0, 2400.0, 2000.0]
-  kd: [40.0, 80.0, 40.0, 10.0]
+  # libbarrett's own joint PD gains (its PID without the integral term).
+  kp: [900.0, 2500.0, 600.0, 500.0]
+  kd: [10.0, 20.0, 10.0, 2.5]
   gravity: true
   gravity_compensation: true
+  # Explicit PD at the 2 ms step, as libbarrett runs it (see README, "Where this
+  # departs from the paper"); "implicit" for Drake's PD-controlled actuators.
+  control: explicit
   # Start: upper arm upright (tilted 0.2 rad back), elbow bent 1.5 rad so the
   # forearm points forward: tip at (0.26, 0, 1.03) m, 0.13 m above the pillar's
   # top and 0.14 m in front of it, elbow at (-0.07, 0, 0.89) m; 0.16 m from the

@@ -1,10 +1,14 @@
 """Trials in Drake: the DS-GMR system against the numpy rollout, the executor's
-tracking, gravity compensation, determinism, context reuse and diagnostics.
+tracking, the control law, gravity compensation, determinism, context reuse and
+the diagnostics from logged states.
 
 References are independent of the code under test: the numpy rollout
 (:meth:`TrajectoryModel.rollout`) for the desired state, the plant's own
-gravity forces (``CalcGravityGeneralizedForces``, not the InverseDynamics
-system) for the PD sag, joint positions re-checked against the limits here.
+gravity forces (``CalcGravityGeneralizedForces``, not the controller) for the
+PD sag, the linearised closed loop of the explicit PD built here from the
+plant's mass matrix, joint positions re-checked against the limits here,
+signed distances queried at every logged state here, and today's diagnostics
+sampled every 10 ms from Python (``scripts/bench_drake.py``, ``sampled_trial``).
 """
 
 import dataclasses
@@ -20,11 +24,27 @@ from pydrake.systems.framework import DiagramBuilder
 from tpdrake.demonstrations import Demonstrations, generate_reaching
 from tpdrake.learner import encode, spring_damper_of
 from tpdrake.scenario import BoxObstacle, Scenario, load_scenario
-from tpdrake.simulation import DrakeExecutor, TrialResult
+from tpdrake.simulation import (
+    DrakeExecutor,
+    TrialResult,
+    joint_limit_hits,
+    min_obstacle_distance,
+    trial_diagnostics,
+)
 from tpdrake.systems import DsGmrSystem
 from tpdrake.trajectory import TrajectoryModel
 
 SCRIPTS_DIR = Path(__file__).resolve().parent.parent / "scripts"
+
+
+def load_script(name: str):
+    spec = importlib.util.spec_from_file_location(name, SCRIPTS_DIR / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+bench_drake = load_script("bench_drake")
 
 ROLLOUT_TOLERANCE = 1e-12
 """Drake's DS-GMR state vs the numpy rollout [rad or m]: the same ZOH step, rounding only."""
@@ -35,9 +55,6 @@ TRACKING_BOUND = 2e-3
 
 SETTLED_BOUND = 1e-4
 """Tip deviation from the desired position after the 0.5 s settle [m] (about 1.5 um measured)."""
-
-HOLD_BOUND = 1e-3
-"""Tip drift of a held WAM posture with gravity compensation [m] (0.0 measured)."""
 
 
 def shortened(scenario: Scenario, n_samples: int) -> Scenario:
@@ -222,35 +239,134 @@ def test_reused_executor_equals_fresh_executors(reaching, reaching_models):
         assert_same_result(result, DrakeExecutor(reaching).run(model, query))
 
 
-# --- Gravity compensation on the WAM ---------------------------------------------------
+# --- The control law: explicit PD at the 2 ms step, gravity fed forward --------------
 
 LOADED_POSTURE = [1.57, 0.8, 0.0, 0.8]
 """Base turned to the side, shoulder 0.8 rad forward: about 11 N·m of gravity on joint 2."""
 
+STEP = np.array([0.3, 0.3, 0.3, -0.3])
+"""A step of the attractor from the WAM's start posture [rad]."""
+
+STEP_TRACKING_BOUND = {"explicit": 8e-3, "implicit": 9.5e-3}
+"""Largest |q_d - q| while the WAM follows the DS-GMR response to STEP within 1 s
+[rad], libbarrett's gains (7.3 mrad measured with the explicit PD, 8.8 implicit)."""
+
+SETTLED_JOINT_BOUND = 2e-5
+"""|q - target| 0.5 s after the 1 s motion [rad] (1.0e-5 measured: the
+spring-damper's own lag behind the attractor)."""
+
+
+def with_plant(scenario: Scenario, **changes) -> Scenario:
+    return scenario.replace(plant=dataclasses.replace(scenario.plant, **changes))
+
 
 def hold(scenario: Scenario, posture, compensation: bool) -> tuple[DrakeExecutor, TrialResult]:
     """Run the WAM without a model (the DS-GMR system holds ``posture``)."""
-    plant = dataclasses.replace(
-        scenario.plant, start_posture=list(posture), gravity_compensation=compensation
-    )
-    executor = DrakeExecutor(scenario.replace(plant=plant))
+    held = with_plant(scenario, start_posture=list(posture), gravity_compensation=compensation)
+    executor = DrakeExecutor(held)
     return executor, executor.run(None, np.zeros(3))
 
 
+def closed_loop_spectral_radius(plant, posture, kp, kd, time_step: float) -> float:
+    """Spectral radius of the explicit PD's closed loop at ``posture``, linearised.
+
+    Gravity is compensated and the velocity small, so one plant step is
+    ``v+ = v + h M^-1 (-Kp e - Kd v)``, ``e+ = e + h v+`` (semi-implicit Euler).
+    """
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, np.asarray(posture, dtype=float))
+    inverse_mass = np.linalg.inv(plant.CalcMassMatrix(context))
+    h, identity = time_step, np.eye(len(kp))
+    stiffness = h * inverse_mass @ np.diag(kp)
+    damping = h * inverse_mass @ np.diag(kd)
+    transition = np.block(
+        [[identity - h * stiffness, h * (identity - damping)], [-stiffness, identity - damping]]
+    )
+    return float(np.abs(np.linalg.eigvals(transition)).max())
+
+
+def test_explicit_pd_with_libbarretts_gains_is_stable_where_four_times_them_is_not(wam):
+    """The evidence for the control law (README, "Where this departs from the paper").
+
+    At the 2 ms step, the explicit PD with libbarrett's gains has a stable
+    linearised closed loop at the start, a loaded posture and the end of
+    the test step (0.97-0.99); with four times the gains, the gains the
+    implicit PD ran with before, it is unstable at the loaded posture (3.9).
+    """
+    trial = DrakeExecutor(wam).trial_diagram
+    kp, kd = np.asarray(wam.plant.kp), np.asarray(wam.plant.kd)
+    np.testing.assert_array_equal(kp, [900.0, 2500.0, 600.0, 500.0])  # libbarrett's
+    np.testing.assert_array_equal(kd, [10.0, 20.0, 10.0, 2.5])
+    postures = [wam.plant.start_posture, LOADED_POSTURE, np.add(wam.plant.start_posture, STEP)]
+    for posture in postures:
+        assert closed_loop_spectral_radius(trial.plant, posture, kp, kd, 0.002) < 0.995
+    assert closed_loop_spectral_radius(trial.plant, LOADED_POSTURE, 4 * kp, 4 * kd, 0.002) > 3.0
+
+
+@pytest.mark.parametrize("control", ["explicit", "implicit"])
 @pytest.mark.parametrize("posture", ["scenario", "loaded"])
-def test_gravity_compensation_holds_the_posture(wam, posture):
+def test_gravity_compensation_holds_the_posture(wam, posture, control):
     posture = wam.plant.start_posture if posture == "scenario" else LOADED_POSTURE
-    _, result = hold(wam, posture, compensation=True)
+    _, result = hold(with_plant(wam, control=control), posture, compensation=True)
     drift = np.linalg.norm(result.tip_positions - result.tip_positions[0], axis=1)
-    assert drift.max() < HOLD_BOUND
-    np.testing.assert_allclose(result.joint_positions, np.tile(posture, (len(drift), 1)), atol=1e-6)
+    assert drift.max() < 1e-9  # 0.0 measured
+    np.testing.assert_allclose(result.joint_positions, np.tile(posture, (len(drift), 1)), atol=1e-9)
+
+
+def test_four_times_libbarretts_gains_do_not_hold_under_explicit_pd(wam):
+    """Joint 3 falls into a limit cycle at its 15 N·m cap: the posture is lost."""
+    gains = with_plant(wam, kp=[4 * k for k in wam.plant.kp], kd=[4 * k for k in wam.plant.kd])
+    _, result = hold(gains, LOADED_POSTURE, compensation=True)
+    deviation = np.abs(result.joint_positions - np.asarray(LOADED_POSTURE)).max()
+    assert deviation > 1e-3  # 6.5 mrad measured
+
+
+@pytest.fixture(scope="module")
+def step_trials() -> dict[str, TrialResult]:
+    """The DS-GMR response to STEP, 1 s + 0.5 s settle, under each control law."""
+    trials = {}
+    for control in ("explicit", "implicit"):
+        scenario = with_plant(shortened(load_scenario("wam"), 101), control=control)
+        start = np.asarray(scenario.plant.start_posture)
+        trials[control] = DrakeExecutor(scenario).run(constant_attractor(start + STEP), np.zeros(3))
+    return trials
+
+
+@pytest.mark.parametrize("control", ["explicit", "implicit"])
+def test_the_pd_tracks_a_step_and_settles(step_trials, wam, control):
+    result = step_trials[control]
+    bound = STEP_TRACKING_BOUND[control]
+    assert bound / 4 < result.diagnostics.max_tracking_error < bound
+    target = np.asarray(wam.plant.start_posture) + STEP
+    np.testing.assert_allclose(result.joint_positions[-1], target, atol=SETTLED_JOINT_BOUND)
+
+
+def test_explicit_pd_tracks_better_than_implicit_with_the_same_gains(step_trials):
+    """The implicit PD acts on the state at the end of the step: one step of lag."""
+    explicit = step_trials["explicit"].diagnostics.max_tracking_error
+    implicit = step_trials["implicit"].diagnostics.max_tracking_error
+    assert explicit < 0.9 * implicit  # 7.3 and 8.8 mrad measured
+
+
+def test_explicit_pd_recovers_from_a_saturating_step(wam):
+    """The arm starts 0.05 rad off the held posture on every joint: the PD saturates
+    at the effort limits (kp 0.05 > 25, 20, 15, 15 N·m on joints 1-4) and converges."""
+    executor = DrakeExecutor(wam)
+    trial = executor.trial_diagram
+    start = np.asarray(wam.plant.start_posture)
+    executor.reset(None, np.zeros(3))
+    trial.plant.SetPositions(executor._plant_context, trial.robot, start - 0.05)
+    executor.simulator.Initialize()
+    executor.simulator.AdvanceTo(executor.duration)
+    q = trial.plant.GetPositions(executor._plant_context, trial.robot)
+    np.testing.assert_allclose(q, start, atol=1e-7)  # 1.2e-10 measured
 
 
 def test_without_compensation_the_pd_sags_by_gravity_over_kp(wam):
     """No feed-forward: the PD alone holds the arm, deflected by tau_g / Kp per joint.
 
-    Measured at the loaded posture: tip sag 1.2 mm (1.4 mm peak), against 0.0
-    with compensation; joint 2 sags 1.07 mrad = 10.7 N·m / 10000 N·m/rad.
+    Measured at the loaded posture: tip sag 4.7 mm (7.2 mm peak), against 0.0
+    with compensation; joint 2 sags 4.3 mrad = 10.7 N·m / 2500 N·m/rad.
     """
     executor, result = hold(wam, LOADED_POSTURE, compensation=False)
     _, compensated = hold(wam, LOADED_POSTURE, compensation=True)
@@ -265,9 +381,9 @@ def test_without_compensation_the_pd_sags_by_gravity_over_kp(wam):
     np.testing.assert_allclose(sag, expected_sag, rtol=0.01, atol=1e-8)
     tip_sag = np.linalg.norm(result.tip_positions - result.tip_positions[0], axis=1)
     tip_drift = np.linalg.norm(compensated.tip_positions - compensated.tip_positions[0], axis=1)
-    assert tip_sag[-1] > 5e-4  # visibly larger than compensated ...
+    assert tip_sag[-1] > 3e-3  # visibly larger than compensated ...
     assert tip_sag[-1] > 10 * tip_drift.max() + 1e-6
-    assert tip_sag.max() < 3e-3  # ... but bounded by the stiff PD
+    assert tip_sag.max() < 1e-2  # ... but bounded by the PD
 
 
 # --- Diagnostics -----------------------------------------------------------------------
@@ -313,36 +429,199 @@ def constant_attractor(target) -> TrajectoryModel:
 
 
 def test_joint_limit_hits_are_counted(reaching_executor):
-    """The point is pulled to x = 2.5 m, past its 2 m joint limit."""
+    """The point is pulled to x = 2.5 m, past its 2 m joint limit: it reaches the
+    limit once and stays there."""
     start = np.array([1.5, 0.0, 0.1])
     target = np.array([2.5, 0.0, 0.1])
     result = reaching_executor.run(constant_attractor(target), np.concatenate([start, target]))
     upper = reaching_executor.trial_diagram.plant.GetPositionUpperLimits()
-    at_limit = np.any(result.joint_positions > upper - 1e-3, axis=1)
+    at_limit = result.joint_positions[:, 0] > upper[0] - 1e-3
     assert upper[0] == 2.0
-    assert result.diagnostics.joint_limit_hits == np.count_nonzero(at_limit) > 50
+    assert np.count_nonzero(at_limit) > 50 and at_limit[-1]  # many samples, one entry
+    assert result.diagnostics.joint_limit_hits == 1
     # Well inside the limits nothing is counted.
     inside = reaching_executor.run(constant_attractor(start), np.concatenate([start, start]))
     assert inside.diagnostics.joint_limit_hits == 0
+
+
+def test_joint_limit_hits_count_entries_per_joint():
+    lower, upper = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
+    positions = np.array(
+        [[-0.9995, 0.0], [0.0, 0.0], [0.9995, 0.9999], [0.9995, 0.5], [0.0, 0.9991], [0.998, 0.0]]
+    )
+    # joint 0: inside at 0 (counts), enters at 2; joint 1: enters at 2 and at 4.
+    assert joint_limit_hits(positions, lower, upper, 1e-3) == 4
+    assert joint_limit_hits(positions[1:2], lower, upper, 1e-3) == 0
+
+
+# --- Diagnostics from the logged states against today's 10 ms samples -----------------
+
+
+def short_contact_scenario() -> tuple[Scenario, TrajectoryModel, np.ndarray]:
+    """The point crosses the face of a thin box, 0.3 mm deep, at 1.9 m/s, between two
+    10 ms samples.
+
+    A constant attractor pulls the point from (0, 0, 0.1) to (0.4, 0, 0.1); the
+    box (2 mm thick along x, its face at y = 0.0197 m) is centred on x midway
+    between the two 10 ms samples around the peak speed of the contact-free
+    trial (samples 55 and 60 of the 2 ms log).
+    """
+    scenario = shortened(load_scenario("reaching"), 31)  # 0.3 s + 0.5 s settle
+    start, target = np.array([0.0, 0.0, 0.1]), np.array([0.4, 0.0, 0.1])
+    model = constant_attractor(target)
+    query = np.concatenate([start, target])
+    free = DrakeExecutor(scenario)
+    free.run(model, query)
+    _, states, _ = free._logged_states()
+    midway = 0.5 * (states[55, 0] + states[60, 0])
+    depth, radius = 3e-4, 0.02  # the point's collision sphere has radius 0.02 m
+    box = BoxObstacle(center=[midway, radius - depth + 0.05, 0.1], size=[0.002, 0.1, 0.2])
+    return with_plant(scenario, obstacles=[box]), model, query
+
+
+def test_a_contact_shorter_than_10_ms_is_caught_and_10_ms_sampling_misses_it():
+    scenario, model, query = short_contact_scenario()
+    executor = DrakeExecutor(scenario)
+    result = executor.run(model, query)
+    # Independent check, every logged state queried: the contact lasts 3 states (6 ms).
+    _, states, _ = executor._logged_states()
+    distances = np.array([executor._obstacle_distance(q) for q in states[:, :3]])
+    inside = np.flatnonzero(distances <= 0.0)
+    assert 1 <= inside.size <= 4 and np.all(np.diff(inside) == 1)
+    assert (inside.size + 1) * scenario.plant.time_step <= 0.01  # shorter than 10 ms
+    # Caught, with its exact depth, by a few queries only.
+    assert result.diagnostics.obstacle_contact
+    assert result.diagnostics.min_obstacle_distance == distances.min() < 0.0
+    assert executor.last_distance_queries <= 2 * inside.size
+    # Today's 10 ms samples miss it.
+    sampled, _, _ = bench_drake.sampled_trial(executor, model, query)
+    assert not sampled.obstacle_contact and sampled.min_obstacle_distance > 0.0
+
+
+def assert_logged_matches_sampled(executor: DrakeExecutor, model, query):
+    """On today's 10 ms samples the logged states are the sampled ones, bit for bit,
+    and the diagnostics over them are today's; over all logged states they can
+    only be worse (closer, faster, farther off). Returns both diagnostics."""
+    result = executor.run(model, query)
+    times, states, desired = executor._logged_states()
+    sampled, sample_times, sample_positions = bench_drake.sampled_trial(executor, model, query)
+    scenario = executor.scenario
+    n_dof = scenario.n_dof
+    on_grid = np.arange(0, times.size, round(0.01 / scenario.plant.time_step))
+    np.testing.assert_array_equal(times[on_grid], sample_times)
+    np.testing.assert_array_equal(states[on_grid, :n_dof], sample_positions)
+    plant = executor.trial_diagram.plant
+    on_grid_diagnostics, _ = trial_diagnostics(
+        states[on_grid, :n_dof],
+        states[on_grid, n_dof:],
+        desired[on_grid, :n_dof],
+        plant.GetPositionLowerLimits(),
+        plant.GetPositionUpperLimits(),
+        lambda k: executor._obstacle_distance(states[on_grid[k], :n_dof]),
+    )
+    assert on_grid_diagnostics.as_dict() == sampled.as_dict()
+    logged = result.diagnostics
+    assert logged.obstacle_contact == sampled.obstacle_contact
+    assert logged.min_obstacle_distance <= sampled.min_obstacle_distance
+    assert logged.peak_joint_speed >= sampled.peak_joint_speed
+    assert logged.max_tracking_error >= sampled.max_tracking_error
+    return logged, sampled
+
+
+def test_logged_diagnostics_equal_the_sampled_ones_on_the_wam(wam):
+    """The WAM passes the pillar at 0.140 m: a smooth closest approach, seen by both."""
+    logged, sampled = assert_logged_matches_sampled(
+        DrakeExecutor(wam), bench_drake.wam_model(wam), np.zeros(3)
+    )
+    assert not sampled.obstacle_contact
+    assert logged.min_obstacle_distance == pytest.approx(sampled.min_obstacle_distance, abs=1e-4)
+
+
+def test_logged_diagnostics_equal_the_sampled_ones_in_a_long_contact(reaching, reaching_models):
+    """The reaching point pushed round a box in its path: both see the contact."""
+    models, task_params = reaching_models
+    model, query = models[0], task_params[0]
+    _, positions, _ = model.rollout(spring_damper_of(reaching), query[:3], reaching.duration, 0.002)
+    executor = DrakeExecutor(with_box(reaching, positions[positions.shape[0] // 2]))
+    logged, sampled = assert_logged_matches_sampled(executor, model, query)
+    assert logged.obstacle_contact and sampled.obstacle_contact
+
+
+def test_min_obstacle_distance_queries_only_where_needed():
+    """Closed-form distances along a path: d_k = |k - 40| / 1000 + 0.05 (a V with its
+    minimum at state 40), every state moving 1 mm; bounds 1 mm below."""
+    positions = np.arange(100, dtype=float)[:, None] * 1e-3
+    distances = np.abs(np.arange(100) - 40) / 1000 + 0.05
+    queried = []
+
+    def distance_at(k: int) -> float:
+        queried.append(k)
+        return float(distances[k])
+
+    best, queries = min_obstacle_distance(positions, distances - 1e-3, distance_at, np.ones(1))
+    assert best == distances.min() == 0.05
+    assert queries == len(queried) < 10 and 40 in queried
+    # Without bounds every state is queried.
+    queried.clear()
+    best, queries = min_obstacle_distance(
+        positions, np.full(100, -np.inf), distance_at, np.full(1, np.inf)
+    )
+    assert best == 0.05 and queries == 100
+    # Above the cutoff: inf, after one query.
+    far = min_obstacle_distance(positions, distances + 0.2, lambda k: 0.3, np.ones(1))
+    assert far == (np.inf, 0)
+
+
+def test_min_obstacle_distance_queries_every_state_that_can_touch():
+    """A bound <= 0 (it can be in contact) forces a query, whatever else is known."""
+    positions = np.zeros((50, 1))
+    bounds = np.full(50, 0.1)
+    bounds[[7, 31]] = 0.0
+    distances = np.full(50, 0.1)
+    distances[31] = -1e-4  # in contact
+    queried = []
+
+    def distance_at(k: int) -> float:
+        queried.append(k)
+        return float(distances[k])
+
+    best, _ = min_obstacle_distance(positions, bounds, distance_at, np.ones(1))
+    assert best == -1e-4 and {7, 31} <= set(queried)
+
+
+def test_trials_with_an_obstacle_are_deterministic_and_equal_across_reuse(wam):
+    model = bench_drake.wam_model(wam)
+    fresh = DrakeExecutor(wam).run(model, np.zeros(3))
+    reused = DrakeExecutor(wam)
+    reused.run(constant_attractor(np.add(wam.plant.start_posture, STEP)), np.zeros(3))
+    reused.run(None, np.zeros(3))
+    assert_same_result(reused.run(model, np.zeros(3)), fresh)
+    assert_same_result(reused.run(model, np.zeros(3)), fresh)
+    assert fresh.diagnostics.min_obstacle_distance < 0.2  # the pillar is measured
 
 
 # --- The benchmark script at a tiny size ------------------------------------------------
 
 
 def test_bench_drake_script_runs():
-    spec = importlib.util.spec_from_file_location("bench_drake", SCRIPTS_DIR / "bench_drake.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    rows = module.bench_drake(quick=True, repeats=1)
-    assert len(rows) == 3
+    rows = bench_drake.bench_drake(quick=True, repeats=1)
+    assert [row["name"] for row in rows] == [
+        "wam trial DrakeExecutor.run vs implicit-PD plant",
+        "wam trial DrakeExecutor.run vs today's trial",
+        "wam trial AdvanceTo: DS-GMR LeafSystem vs C++ TrajectorySource",
+        "reaching trial DrakeExecutor.run vs today's trial",
+        "attractor per step: table lookup vs TimeGMR(one time)",
+    ]
     for row in rows:
-        assert tuple(row) == module.ROW_KEYS == ("name", "ours_s", "baseline_s", "ratio", "note")
+        assert tuple(row) == bench_drake.ROW_KEYS
         assert row["ours_s"] > 0 and row["baseline_s"] > 0
         assert row["ratio"] == pytest.approx(row["ours_s"] / row["baseline_s"])
+    assert "<= 40 ms" in rows[0]["aim"] and ">= 1.8x faster" in rows[0]["aim"]
+    assert ">= 2.5x faster" in rows[3]["aim"]
     # The C++ replay drives the plant along the same trial (0.0 measured).
-    gap = re.search(r"final joint gap (\S+) rad", rows[0]["note"])
+    gap = re.search(r"final joint gap (\S+) rad", rows[2]["note"])
     assert gap is not None and float(gap.group(1)) < 1e-9
-    assert "benchmark" in module.format_table(rows)
+    assert "benchmark" in bench_drake.format_table(rows)
     with pytest.raises(SystemExit) as exit_info:
-        module.main(["--repeats", "0"])
+        bench_drake.main(["--repeats", "0"])
     assert exit_info.value.code == 2

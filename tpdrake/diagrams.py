@@ -1,10 +1,19 @@
 """Diagram builders: a scenario becomes a Drake Diagram.
 
-The trial diagram reads, left to right::
+The trial diagram reads, left to right (``plant.control: explicit``, the default)::
 
-    ds_gmr (DS-GMR attractor + spring-damper) --desired_state--> plant (PD joint control)
-    plant --state--> gravity_compensation --> actuation_map --> plant.actuation
+    ds_gmr (DS-GMR attractor + spring-damper) --desired_state--> joint_controller
+    plant --state--> joint_controller (PD + gravity feed-forward) --actuation--> plant
     plant <--> scene_graph (obstacle collision geometry) [--> meshcat visualizer]
+    plant --state--> state_log;  ds_gmr --desired_state--> desired_log
+
+and with ``plant.control: implicit``::
+
+    ds_gmr --desired_state--> plant (PD-controlled actuators, solved with the step)
+    plant --state--> gravity_compensation --> actuation_map --> plant.actuation
+
+The two loggers record the robot's state and the desired state at every
+plant step, for the trial's diagnostics (:mod:`tpdrake.simulation`).
 """
 
 import re
@@ -18,9 +27,9 @@ from pydrake.multibody.plant import (
     MultibodyPlant,
 )
 from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains
-from pydrake.systems.controllers import InverseDynamics
-from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import MatrixGain
+from pydrake.systems.controllers import InverseDynamics, JointStiffnessController
+from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
+from pydrake.systems.primitives import LogVectorOutput, MatrixGain, VectorLogSink
 
 from tpdrake.robots import add_obstacles, add_robot
 from tpdrake.scenario import Scenario
@@ -30,7 +39,12 @@ from tpdrake.trajectory import SpringDamper
 
 @dataclass(frozen=True, eq=False)
 class TrialDiagram:
-    """A built trial diagram and handles to its parts."""
+    """A built trial diagram and handles to its parts.
+
+    ``state_log`` records the robot's state ``[q; v]`` and ``desired_log`` the
+    DS-GMR desired state ``[q_d; v_d]``, both at every plant step (from the
+    trial's start, the state at the start of each step).
+    """
 
     diagram: Diagram
     plant: MultibodyPlant
@@ -38,12 +52,17 @@ class TrialDiagram:
     robot: ModelInstanceIndex
     ds_gmr: DsGmrSystem
     visualizer: MeshcatVisualizer | None
+    state_log: VectorLogSink
+    desired_log: VectorLogSink
 
 
 def add_plant(builder: DiagramBuilder, scenario: Scenario):
-    """A discrete MultibodyPlant with the robot under PD joint control and the obstacles.
+    """A discrete MultibodyPlant with the robot and the obstacles.
 
-    Returns ``(plant, scene_graph, robot)``; the plant is finalised.
+    With ``plant.control: implicit`` the robot's actuators get the scenario's
+    PD gains (Drake's PD-controlled actuators); with ``explicit`` they have
+    none and take their torques from the actuation input port. Returns
+    ``(plant, scene_graph, robot)``; the plant is finalised.
     """
     config = scenario.plant
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=config.time_step)
@@ -59,54 +78,121 @@ def add_plant(builder: DiagramBuilder, scenario: Scenario):
             f"{config.model} has {len(actuators)} actuators but plant.kp has {len(config.kp)} "
             "gains; give one PD gain per actuated joint"
         )
-    for actuator, kp, kd in zip(actuators, config.kp, config.kd, strict=True):
-        actuator.set_controller_gains(PdControllerGains(p=kp, d=kd))
+    if config.control == "implicit":
+        for actuator, kp, kd in zip(actuators, config.kp, config.kd, strict=True):
+            actuator.set_controller_gains(PdControllerGains(p=kp, d=kd))
     plant.Finalize()
     return plant, scene_graph, robot
 
 
+def controller_model(scenario: Scenario) -> MultibodyPlant:
+    """The robot alone, without gravity: the model of a PD controller without feed-forward.
+
+    :class:`JointStiffnessController` feeds its model's gravity forward; given
+    this model it is the PD law alone (``plant.gravity_compensation: false``).
+    """
+    config = scenario.plant
+    plant = MultibodyPlant(time_step=config.time_step)
+    add_robot(plant, config)
+    plant.mutable_gravity_field().set_gravity_vector(np.zeros(3))
+    plant.Finalize()
+    return plant
+
+
+def add_explicit_control(
+    builder: DiagramBuilder,
+    scenario: Scenario,
+    plant: MultibodyPlant,
+    robot: ModelInstanceIndex,
+    desired_state: OutputPort,
+) -> JointStiffnessController:
+    """The explicit joint PD law with gravity feed-forward, in C++, driving ``plant``.
+
+    Drake's :class:`JointStiffnessController`:
+    ``u = B^-1 [kp (q_d - q) + kd (v_d - v) - tau_g(q)]`` (``tau_g`` the
+    plant's generalized gravity forces; the models have no force elements),
+    evaluated by the discrete plant from the state at the start of its step
+    and held over the step, like libbarrett's 500 Hz loop. The plant clamps
+    it at the actuators' effort limits. Without ``gravity_compensation`` the
+    controller's model is :func:`controller_model` (no gravity), so the law is
+    the PD alone.
+    """
+    config = scenario.plant
+    model = plant if config.gravity_compensation else controller_model(scenario)
+    controller = JointStiffnessController(
+        model, np.asarray(config.kp, dtype=float), np.asarray(config.kd, dtype=float)
+    )
+    builder.AddNamedSystem("joint_controller", controller)
+    builder.Connect(plant.get_state_output_port(robot), controller.get_input_port_estimated_state())
+    builder.Connect(desired_state, controller.get_input_port_desired_state())
+    builder.Connect(controller.get_output_port_actuation(), plant.get_actuation_input_port(robot))
+    return controller
+
+
+def add_implicit_control(
+    builder: DiagramBuilder,
+    scenario: Scenario,
+    plant: MultibodyPlant,
+    robot: ModelInstanceIndex,
+    desired_state: OutputPort,
+) -> None:
+    """The desired state into the plant's PD-controlled actuators, gravity fed forward.
+
+    Gravity feed-forward: Drake's inverse dynamics in gravity-compensation
+    mode, mapped from generalized forces to actuator inputs (``u = B^T tau``
+    for the permutation-like actuation matrix ``B`` of a fully actuated arm).
+    """
+    builder.Connect(desired_state, plant.get_desired_state_input_port(robot))
+    if not scenario.plant.gravity_compensation:
+        return
+    compensation = InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation)
+    builder.AddNamedSystem("gravity_compensation", compensation)
+    builder.Connect(
+        plant.get_state_output_port(robot), compensation.get_input_port_estimated_state()
+    )
+    actuation_map = MatrixGain(plant.MakeActuationMatrix().T)
+    builder.AddNamedSystem("actuation_map", actuation_map)
+    builder.Connect(
+        compensation.get_output_port_generalized_force(), actuation_map.get_input_port()
+    )
+    builder.Connect(actuation_map.get_output_port(), plant.get_actuation_input_port(robot))
+
+
 def build_trial_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> TrialDiagram:
-    """Build the diagram of one trial: DS-GMR system -> PD-controlled plant.
+    """Build the diagram of one trial: DS-GMR system -> PD joint control -> plant.
 
     Parameters
     ----------
     scenario : Scenario
-        Plant, gains, obstacle, spring-damper, periods.
+        Plant, gains, control law, obstacle, spring-damper, periods.
     meshcat : Meshcat, optional
         When given, a MeshcatVisualizer draws the illustration geometry.
     """
     builder = DiagramBuilder()
 
-    # The robot and the world: a discrete plant with PD-controlled actuators.
+    # The robot and the world: a discrete plant (PD-controlled actuators if implicit).
     plant, scene_graph, robot = add_plant(builder, scenario)
     n_dof = plant.num_positions(robot)
 
-    # The DS-GMR attractor and spring-damper, feeding the desired joint state.
+    # The DS-GMR attractor and spring-damper, producing the desired joint state.
     period = scenario.simulation.ds_period or scenario.plant.time_step
     spring_damper = SpringDamper(scenario.trajectory.stiffness, scenario.trajectory.damping_gain)
     ds_gmr = DsGmrSystem(n_dof, spring_damper, period)
     builder.AddNamedSystem("ds_gmr", ds_gmr)
-    builder.Connect(
-        ds_gmr.get_desired_state_output_port(), plant.get_desired_state_input_port(robot)
-    )
+    desired_state = ds_gmr.get_desired_state_output_port()
 
-    # Gravity feed-forward: Drake's inverse dynamics in gravity-compensation mode,
-    # mapped from generalized forces to actuator inputs (u = B^T tau for the
-    # permutation-like actuation matrix B of a fully actuated arm).
-    if scenario.plant.gravity_compensation:
-        compensation = InverseDynamics(
-            plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation
-        )
-        builder.AddNamedSystem("gravity_compensation", compensation)
-        builder.Connect(
-            plant.get_state_output_port(robot), compensation.get_input_port_estimated_state()
-        )
-        actuation_map = MatrixGain(plant.MakeActuationMatrix().T)
-        builder.AddNamedSystem("actuation_map", actuation_map)
-        builder.Connect(
-            compensation.get_output_port_generalized_force(), actuation_map.get_input_port()
-        )
-        builder.Connect(actuation_map.get_output_port(), plant.get_actuation_input_port(robot))
+    # Joint PD control with gravity feed-forward, explicit (C++ controller) or implicit.
+    if scenario.plant.control == "explicit":
+        add_explicit_control(builder, scenario, plant, robot, desired_state)
+    else:
+        add_implicit_control(builder, scenario, plant, robot, desired_state)
+
+    # The robot's state and the desired state, logged at every plant step.
+    time_step = scenario.plant.time_step
+    state_log = LogVectorOutput(plant.get_state_output_port(robot), builder, time_step)
+    state_log.set_name("state_log")
+    desired_log = LogVectorOutput(desired_state, builder, time_step)
+    desired_log.set_name("desired_log")
 
     # Visualisation, only when asked for.
     visualizer = None
@@ -117,11 +203,13 @@ def build_trial_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> T
 
     # Exported ports, by name.
     builder.ExportOutput(plant.get_state_output_port(robot), "robot_state")
-    builder.ExportOutput(ds_gmr.get_desired_state_output_port(), "desired_state")
+    builder.ExportOutput(desired_state, "desired_state")
     builder.ExportOutput(ds_gmr.get_attractor_output_port(), "attractor")
     diagram = builder.Build()
     diagram.set_name(f"tpdrake_{scenario.name}")
-    return TrialDiagram(diagram, plant, scene_graph, robot, ds_gmr, visualizer)
+    return TrialDiagram(
+        diagram, plant, scene_graph, robot, ds_gmr, visualizer, state_log, desired_log
+    )
 
 
 def diagram_dot(scenario: Scenario) -> str:

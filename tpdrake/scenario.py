@@ -53,6 +53,11 @@ class PlantConfig:
     # Feed the plant's gravity torques forward to the actuators (Drake's
     # InverseDynamics in gravity-compensation mode), as a real WAM controller does.
     gravity_compensation: bool = True
+    # Joint PD law: "explicit" (computed from the state at the start of each
+    # time_step and held over it, as libbarrett's 500 Hz loop does; Drake's
+    # JointStiffnessController) or "implicit" (Drake's PD-controlled actuators,
+    # solved together with the step; stable for any gains, about 3x the cost).
+    control: str = "explicit"
     # Joint-space posture the trials start from [rad or m]; empty when the
     # start is a task parameter (reaching task: the first three parameters).
     start_posture: list[float] = field(default_factory=list)
@@ -354,6 +359,8 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
         fail("plant.kd", f"has {len(plant.kd)} entries but plant.kp has {len(plant.kp)}")
     if plant.time_step <= 0:
         fail("plant.time_step", "must be > 0 (PD-controlled actuators need a discrete plant)")
+    if plant.control not in ("explicit", "implicit"):
+        fail("plant.control", f"is {plant.control!r}; use 'explicit' or 'implicit'")
     if plant.start_posture and len(plant.start_posture) != len(plant.kp):
         fail("plant.start_posture", f"must have {len(plant.kp)} entries (one per joint)")
     if not plant.start_posture and len(plant.kp) != 3:

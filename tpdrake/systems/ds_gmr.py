@@ -138,6 +138,7 @@ class DsGmrSystem(LeafSystem):
         # Without a model the attractor is the position itself (y = a): a rest holds.
         self._hold_transition = np.kron(transition + np.outer(gain, [1.0, 0.0]), identity)
         self._state_index = self.DeclareDiscreteState(2 * n_dof)
+        self._state_index_int = int(self._state_index)
         self._parameter_index = self.DeclareAbstractParameter(
             AbstractValue.Make(DsGmrParameters(None, period))
         )
@@ -207,14 +208,19 @@ class DsGmrSystem(LeafSystem):
         return round((context.get_time() - parameters.start_time) / self._period)
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
-        parameters = self.GetParameters(context)
-        index = int(self._state_index)
-        x = context.get_discrete_state(index).get_value()
+        # The hot path (one call per plant step): ``discrete_state`` holds a copy of the
+        # current state on entry (Drake's contract), updated in place through a numpy
+        # view; the input table is indexed directly.
+        parameter = context.get_abstract_parameter(self._parameter_index)
+        parameters = cast(DsGmrParameters, parameter.get_value())  # type: ignore[func-returns-value]
+        x = discrete_state.get_mutable_value(self._state_index_int)
         if parameters.model is None:
-            discrete_state.set_value(index, self._hold_transition @ x)
-        else:
-            step_input = parameters.step_input(self._step(context, parameters))
-            discrete_state.set_value(index, self._transition @ x + step_input)
+            x[:] = self._hold_transition @ x
+            return
+        step = round((context.get_time() - parameters.start_time) / self._period)
+        table = parameters.input_table
+        step_input = table[step] if 0 <= step < table.shape[0] else parameters.step_input(step)
+        x[:] = self._transition @ x + step_input
 
     def _calc_attractor(self, context: Context, output: BasicVector) -> None:
         parameters = self.GetParameters(context)
