@@ -13,6 +13,8 @@ import hashlib
 import numpy as np
 import pytest
 from pydrake.geometry import Box, MeshcatVisualizer, Role
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.controllers import JointStiffnessController
 
 from tpdrake.diagrams import (
     build_trial_diagram,
@@ -36,12 +38,35 @@ def built(request):
 def test_subsystems_are_named(built):
     scenario, trial = built
     diagram = trial.diagram
-    for name in ("ds_gmr", "plant", "scene_graph", "gravity_compensation", "actuation_map"):
+    for name in ("ds_gmr", "plant", "scene_graph", "joint_controller", "state_log", "desired_log"):
         assert diagram.HasSubsystemNamed(name), name
     assert diagram.GetSubsystemByName("ds_gmr") is trial.ds_gmr
     assert diagram.GetSubsystemByName("plant") is trial.plant
-    assert diagram.GetSubsystemByName("gravity_compensation").get_name() == "gravity_compensation"
+    assert diagram.GetSubsystemByName("state_log") is trial.state_log
+    assert diagram.GetSubsystemByName("desired_log") is trial.desired_log
+    assert isinstance(diagram.GetSubsystemByName("joint_controller"), JointStiffnessController)
+    assert not diagram.HasSubsystemNamed("gravity_compensation")  # the controller feeds it
     assert diagram.get_name() == f"tpdrake_{scenario.name}"
+
+
+def test_loggers_record_every_plant_step(built):
+    """The state at the start of every step, from the initial one: 6 samples in 10 ms."""
+    scenario, trial = built
+    simulator = Simulator(trial.diagram)
+    simulator.AdvanceTo(0.01)
+    context = simulator.get_context()
+    step = scenario.plant.time_step
+    for log_sink, port in (
+        (trial.state_log, trial.plant.get_state_output_port(trial.robot)),
+        (trial.desired_log, trial.ds_gmr.get_desired_state_output_port()),
+    ):
+        log = log_sink.GetLog(log_sink.GetMyContextFromRoot(context))
+        np.testing.assert_allclose(log.sample_times(), step * np.arange(6), rtol=0, atol=1e-12)
+        assert log.data().shape == (2 * scenario.n_dof, 6)
+        subsystem = trial.diagram.GetSubsystemByName(port.get_system().get_name())
+        np.testing.assert_array_equal(
+            log.data()[:, -1], port.Eval(subsystem.GetMyContextFromRoot(context))
+        )
 
 
 def test_exported_ports(built):
@@ -71,25 +96,62 @@ def test_exported_ports(built):
     )
 
 
-def test_plant_is_discrete_with_pd_on_every_actuator(built):
+def test_plant_is_discrete_and_the_explicit_pd_drives_its_actuators(built):
     scenario, trial = built
     plant = trial.plant
     config = scenario.plant
+    assert config.control == "explicit"
     assert plant.time_step() == config.time_step
     assert plant.num_continuous_states() == 0  # discrete: all state is sampled
+    assert trial.diagram.num_continuous_states() == 0  # no integrator in the loop
     assert trial.ds_gmr.period == config.time_step  # ds_period 0 = the plant's step
     np.testing.assert_array_equal(plant.gravity_field().gravity_vector(), [0.0, 0.0, -9.81])
 
     indices = plant.GetJointActuatorIndices(trial.robot)
     assert len(indices) == scenario.n_dof == plant.num_positions(trial.robot)
-    for index, kp, kd in zip(indices, config.kp, config.kd, strict=True):
-        actuator = plant.get_joint_actuator(index)
-        assert actuator.has_controller()
-        gains = actuator.get_controller_gains()
-        assert (gains.p, gains.d) == (kp, kd)
+    for index in indices:
+        assert not plant.get_joint_actuator(index).has_controller()  # no implicit PD
     # Joint order = gain order: actuator i drives the robot's i-th position.
     for i, index in enumerate(indices):
         assert plant.get_joint_actuator(index).joint().position_start() == i
+
+
+def test_the_controller_is_pd_plus_gravity_from_the_desired_state(built):
+    """u = Kp (q_d - q) + Kd (v_d - v) - tau_g(q), read back from the built diagram."""
+    scenario, trial = built
+    diagram, plant = trial.diagram, trial.plant
+    controller = diagram.GetSubsystemByName("joint_controller")
+    context = diagram.CreateDefaultContext()
+    n_dof = scenario.n_dof
+    q, v = np.linspace(0.1, 0.4, n_dof), np.linspace(-0.2, 0.3, n_dof)
+    q_d, v_d = q + np.linspace(0.01, 0.02, n_dof), v - 0.05
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    plant.SetPositions(plant_context, trial.robot, q)
+    plant.SetVelocities(plant_context, trial.robot, v)
+    trial.ds_gmr.SetSpringDamperState(trial.ds_gmr.GetMyMutableContextFromRoot(context), q_d, v_d)
+    actuation = controller.get_output_port_actuation().Eval(
+        controller.GetMyContextFromRoot(context)
+    )
+    gravity = plant.CalcGravityGeneralizedForces(plant_context)
+    kp, kd = np.asarray(scenario.plant.kp), np.asarray(scenario.plant.kd)
+    np.testing.assert_allclose(
+        actuation, kp * (q_d - q) + kd * (v_d - v) - gravity, rtol=1e-12, atol=1e-9
+    )
+
+
+def test_implicit_control_puts_the_pd_on_the_actuators():
+    scenario = load_scenario("wam")
+    implicit = scenario.replace(plant=dataclasses.replace(scenario.plant, control="implicit"))
+    trial = build_trial_diagram(implicit)
+    for name in ("gravity_compensation", "actuation_map", "state_log", "desired_log"):
+        assert trial.diagram.HasSubsystemNamed(name), name
+    assert not trial.diagram.HasSubsystemNamed("joint_controller")
+    indices = trial.plant.GetJointActuatorIndices(trial.robot)
+    for index, kp, kd in zip(indices, scenario.plant.kp, scenario.plant.kd, strict=True):
+        actuator = trial.plant.get_joint_actuator(index)
+        assert actuator.has_controller()
+        gains = actuator.get_controller_gains()
+        assert (gains.p, gains.d) == (kp, kd)
 
 
 def test_obstacles_are_collision_geometry(built):
@@ -121,12 +183,24 @@ def test_visualizer_only_with_a_meshcat(built):
         del visual
 
 
-def test_without_gravity_compensation_there_is_none():
+@pytest.mark.parametrize("control", ["explicit", "implicit"])
+def test_without_gravity_compensation_there_is_none(control):
     scenario = load_scenario("wam")
-    plant = dataclasses.replace(scenario.plant, gravity_compensation=False)
+    plant = dataclasses.replace(scenario.plant, gravity_compensation=False, control=control)
     trial = build_trial_diagram(scenario.replace(plant=plant))
     assert not trial.diagram.HasSubsystemNamed("gravity_compensation")
     assert not trial.diagram.HasSubsystemNamed("actuation_map")
+    if control == "explicit":  # the controller's own model has no gravity
+        context = trial.diagram.CreateDefaultContext()
+        controller = trial.diagram.GetSubsystemByName("joint_controller")
+        posture = np.asarray(scenario.plant.start_posture)
+        trial.plant.SetPositions(trial.plant.GetMyMutableContextFromRoot(context), posture)
+        ds_context = trial.ds_gmr.GetMyMutableContextFromRoot(context)
+        trial.ds_gmr.SetSpringDamperState(ds_context, posture)
+        actuation = controller.get_output_port_actuation().Eval(
+            controller.GetMyContextFromRoot(context)
+        )
+        np.testing.assert_allclose(actuation, 0.0, atol=1e-12)
 
 
 def test_ds_period_of_the_scenario_is_used():
@@ -153,7 +227,7 @@ def test_graphviz_source_is_reproducible(name):
     first, second = diagram_dot(scenario), diagram_dot(scenario)
     assert first == second
     assert first.startswith("digraph _0 {")
-    for subsystem in ("name=ds_gmr", "name=plant", "name=gravity_compensation"):
+    for subsystem in ("name=ds_gmr", "name=plant", "name=joint_controller", "name=state_log"):
         assert subsystem in first
 
 

@@ -1,16 +1,30 @@
-"""The robot models against the published WAM numbers, and the loader.
+"""The robot models against the published WAM numbers, the loader, and the
+kinematic bounds of the robots module.
 
 The reference values are typed in here from ``reference/wam4.md`` (Barrett
-manual D1001, libbarrett wam4.conf), independently of the URDF.
+manual D1001, libbarrett wam4.conf), independently of the URDF. The distance
+bounds are checked against SceneGraph's signed distances and Drake's forward
+kinematics.
 """
 
 import numpy as np
 import pytest
-from pydrake.geometry import Box, Role
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.geometry import Box, Capsule, Cylinder, Role, Sphere
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
 from pydrake.systems.framework import DiagramBuilder
 
-from tpdrake.robots import MODELS_DIR, add_obstacles, add_robot, tip_frame
+from tpdrake.robots import (
+    MODELS_DIR,
+    ObstacleDistanceBound,
+    add_obstacles,
+    add_robot,
+    covering_spheres,
+    geometry_speed_bounds,
+    obstacle_distance,
+    obstacle_geometry_ids,
+    tip_frame,
+)
 from tpdrake.scenario import BoxObstacle, PlantConfig
 
 # Standard (Spong) DH rows (alpha, a, d) of joints 1-4 and the tool; theta_i = q_i.
@@ -241,3 +255,162 @@ def test_obstacles_are_collision_and_visual_boxes():
     plant.SetPositions(plant_context, [0.0, 1.2, 0.0, 0.0])
     pairs = scene_graph.get_query_output_port().Eval(sg_context).ComputePointPairPenetration()
     assert len(pairs) > 0
+
+
+# --- Lower bounds of the obstacle distance (tpdrake.robots.ObstacleDistanceBound) --------
+
+
+def shape_points(shape, rng: np.random.Generator, count: int = 400) -> np.ndarray:
+    """Points (count, 3) in and on a cylinder, capsule or sphere, in its frame."""
+    if isinstance(shape, Sphere):
+        directions = rng.normal(size=(count, 3))
+        directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+        return shape.radius() * directions
+    radius, length = shape.radius(), shape.length()
+    angles = rng.uniform(0.0, 2 * np.pi, count)
+    radii = radius * np.sqrt(rng.uniform(0.0, 1.0, count))
+    radii[: count // 2] = radius  # half on the mantle and the rims
+    z = rng.uniform(-0.5 * length, 0.5 * length, count)
+    z[: count // 8] = 0.5 * length  # a rim
+    points = np.stack([radii * np.cos(angles), radii * np.sin(angles), z], axis=1)
+    if isinstance(shape, Capsule):  # and the end caps
+        caps = rng.normal(size=(count // 4, 3))
+        caps *= radius / np.linalg.norm(caps, axis=1, keepdims=True)
+        caps[:, 2] = np.abs(caps[:, 2]) + 0.5 * length
+        points = np.vstack([points, caps])
+    return points
+
+
+@pytest.mark.parametrize(
+    "shape", [Cylinder(0.045, 0.3), Cylinder(0.09, 0.05), Capsule(0.03, 0.2), Sphere(0.04)]
+)
+def test_covering_spheres_hold_the_shape_and_stay_close(shape):
+    tolerance = 1e-3
+    centers, radius, slab = covering_spheres(shape, tolerance)
+    points = shape_points(shape, np.random.default_rng(3))
+    nearest = np.min(np.linalg.norm(points[:, None, :] - centers[None], axis=2), axis=1)
+    assert np.all(nearest <= radius + 1e-12)  # every point is covered
+    assert radius == pytest.approx(
+        shape.radius() + (0.0 if isinstance(shape, Sphere) else tolerance)
+    )
+    if slab is not None:
+        assert np.all(np.abs(points[:, 2]) <= slab + 1e-12)
+    assert np.all(np.isfinite(centers))
+
+
+def wam_with_obstacles(obstacles, extra_obstacle=None):
+    """The WAM in a diagram with SceneGraph, the given boxes and one more shape
+    (a (name, shape, X_WG) welded to the world), and its bound."""
+    config = PlantConfig(
+        model=WAM.model, tip_frame=WAM.tip_frame, kp=WAM.kp, kd=WAM.kd, obstacles=obstacles
+    )
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.002)
+    robot = add_robot(plant, config)
+    add_obstacles(plant, config)
+    if extra_obstacle is not None:
+        name, shape, X_WG = extra_obstacle
+        plant.RegisterCollisionGeometry(plant.world_body(), X_WG, shape, name, CoulombFriction())
+    plant.Finalize()
+    diagram = builder.Build()
+    inspector = scene_graph.model_inspector()
+    obstacle_ids = obstacle_geometry_ids(plant, inspector)
+    bound = ObstacleDistanceBound(plant, inspector, robot, obstacle_ids)
+    return diagram, plant, robot, obstacle_ids, bound
+
+
+PILLAR = BoxObstacle(center=[0.5, 0.0, 0.45], size=[0.2, 0.1, 0.9])
+
+
+def test_forward_kinematics_in_numpy_is_drakes():
+    _, plant, _, _, bound = wam_with_obstacles([PILLAR])
+    rng = np.random.default_rng(5)
+    positions = rng.uniform(WAM_LOWER, WAM_UPPER, (50, 4))
+    poses = bound.body_poses(positions)
+    assert len(poses) == 4  # the links that carry collision geometry (the base is welded)
+    context = plant.CreateDefaultContext()
+    for k, q in enumerate(positions):
+        plant.SetPositions(context, q)
+        for body, (R_WB, p_WB) in poses.items():
+            X_WB = plant.get_body(body).EvalPoseInWorld(context)
+            np.testing.assert_allclose(R_WB[k], X_WB.rotation().matrix(), atol=1e-14)
+            np.testing.assert_allclose(p_WB[k], X_WB.translation(), atol=1e-14)
+
+
+def true_distances(diagram, plant, robot, obstacle_ids, positions) -> np.ndarray:
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    distances = []
+    for q in positions:
+        plant.SetPositions(plant_context, robot, q)
+        distances.append(obstacle_distance(plant, plant_context, obstacle_ids))
+    return np.array(distances)
+
+
+@pytest.mark.parametrize("rotated", [False, True])
+def test_the_bound_is_below_the_distance_and_close_to_it(rotated):
+    """Random WAM postures near a pillar (upright, or turned and tilted): the bound
+    never exceeds a positive distance, is <= 0 in contact, and is within a few mm."""
+    if rotated:
+        X_WG = RigidTransform(RollPitchYaw(0.3, -0.2, 0.7), [0.45, 0.1, 0.5])
+        obstacles, extra = [], ("obstacle_turned", Box(0.2, 0.1, 0.9), X_WG)
+    else:
+        obstacles, extra = [PILLAR], None
+    diagram, plant, robot, obstacle_ids, bound = wam_with_obstacles(obstacles, extra)
+    assert bound.supported
+    rng = np.random.default_rng(11)
+    positions = rng.uniform(WAM_LOWER, WAM_UPPER, (300, 4))
+    lower = bound(positions)
+    distances = true_distances(diagram, plant, robot, obstacle_ids, positions)
+    contact = distances <= 0.0
+    assert 10 < np.count_nonzero(contact) < 290  # both kinds of posture are tried
+    assert np.all(lower[contact] <= 0.0)
+    gap = distances[~contact] - lower[~contact]
+    assert np.all(gap >= -1e-12)
+    assert np.median(gap) <= 1e-3 + 1e-9 and np.percentile(gap, 95) < 5e-3
+
+
+def test_the_bound_gives_up_on_shapes_it_does_not_know():
+    extra = ("obstacle_ball", Sphere(0.1), RigidTransform([0.5, 0.0, 0.5]))
+    _, _, _, _, bound = wam_with_obstacles([PILLAR], extra)
+    assert not bound.supported
+    np.testing.assert_array_equal(bound(np.zeros((3, 4))), np.full(3, -np.inf))
+
+
+def test_geometry_speed_bounds_bound_every_point():
+    """Between nearby postures no point of a link moves farther than sum_j b_j |dq_j|."""
+    diagram, plant, robot, _, _ = wam_with_obstacles([PILLAR])
+    inspector = diagram.GetSubsystemByName("scene_graph").model_inspector()
+    bounds = geometry_speed_bounds(plant, inspector, robot)
+    assert bounds.shape == (4,) and np.all(bounds > 0.3) and np.all(np.diff(bounds) <= 0)
+    rng = np.random.default_rng(2)
+    context = plant.CreateDefaultContext()
+    geometries = [
+        (body, g)
+        for body in plant.GetBodyIndices(robot)
+        for g in plant.GetCollisionGeometriesForBody(plant.get_body(body))
+    ]
+    points = {g: shape_points(inspector.GetShape(g), rng, 40) for _, g in geometries}
+    largest_ratio = 0.0
+    for _ in range(100):
+        q = rng.uniform(WAM_LOWER, WAM_UPPER)
+        dq = rng.normal(scale=0.05, size=4)
+        moved = []
+        for posture in (q, q + dq):
+            plant.SetPositions(context, posture)
+            world = []
+            for body, g in geometries:
+                X_WG = plant.get_body(body).EvalPoseInWorld(context) @ inspector.GetPoseInFrame(g)
+                world.append(points[g] @ X_WG.rotation().matrix().T + X_WG.translation())
+            moved.append(np.vstack(world))
+        displacement = np.linalg.norm(moved[1] - moved[0], axis=1).max()
+        largest_ratio = max(largest_ratio, displacement / (np.abs(dq) @ bounds))
+    assert 0.3 < largest_ratio <= 1.0
+
+
+def test_point_robot_speed_bounds_are_one():
+    config = PlantConfig(model=POINT.model, tip_frame=POINT.tip_frame, obstacles=[PILLAR])
+    _, plant, scene_graph, robot = build_plant(config)
+    np.testing.assert_array_equal(
+        geometry_speed_bounds(plant, scene_graph.model_inspector(), robot), [1.0, 1.0, 1.0]
+    )
