@@ -37,6 +37,7 @@ before the log-likelihood gain drops below ``tol`` warns with
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -197,7 +198,7 @@ def _compute_precision_cholesky(cholesky: np.ndarray) -> np.ndarray:
     precisions_cholesky : array, shape (..., D, D)
         Upper-triangular ``U`` with ``U U^T = Sigma^{-1}``.
     """
-    return np.swapaxes(np.linalg.inv(cholesky), -1, -2)
+    return np.linalg.inv(cholesky).swapaxes(-1, -2)
 
 
 def _log_det_cholesky(cholesky: np.ndarray) -> np.ndarray:
@@ -212,8 +213,8 @@ def _log_det_cholesky(cholesky: np.ndarray) -> np.ndarray:
     log_det : array, shape (...)
         ``log det Sigma = 2 sum_d log L_dd``.
     """
-    diagonal = np.diagonal(cholesky, axis1=-2, axis2=-1)
-    return 2.0 * np.sum(np.log(diagonal), axis=-1)
+    diagonal = cholesky.diagonal(axis1=-2, axis2=-1)
+    return 2.0 * np.log(diagonal).sum(axis=-1)
 
 
 def _residuals(data_t: np.ndarray, means: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -266,7 +267,7 @@ def _estimate_weighted_log_prob(
     weighted_log_prob : array, shape (K, M)
     """
     n_frames, _, n_features, _ = residuals.shape
-    whitened = np.matmul(np.swapaxes(precisions_cholesky, -1, -2), residuals, out=scratch)
+    whitened = np.matmul(precisions_cholesky.swapaxes(-1, -2), residuals, out=scratch)
     mahalanobis = np.einsum("pkdm,pkdm->km", whitened, whitened)  # summed over frames
     constants = log_priors - 0.5 * (n_frames * n_features * _LOG_2PI + log_det.sum(axis=0))
     mahalanobis *= -0.5
@@ -313,9 +314,14 @@ def _e_step(
     total = responsibilities.sum(axis=0)  # >= 1 where `largest` is finite
     responsibilities /= total
     responsibilities[responsibilities < _RESPONSIBILITY_FLOOR] = 0.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        mean_log_likelihood = float(np.mean(np.log(total) + largest))
-    if not np.isfinite(mean_log_likelihood):
+    # (the method forms of mean, swapaxes, ... skip numpy's Python wrappers: the EM
+    # loop is mostly small array operations, whose call overhead adds up)
+    mean_log_likelihood = math.nan
+    if np.isfinite(largest).all():
+        log_likelihoods = np.log(total)
+        log_likelihoods += largest
+        mean_log_likelihood = float(np.add.reduce(log_likelihoods) / log_likelihoods.size)
+    if not math.isfinite(mean_log_likelihood):
         raise ValueError(
             "the log-likelihood is not finite (datapoints far outside every component): "
             f"{_DEGENERATE_ADVICE}"
@@ -358,32 +364,72 @@ def _m_step(
     """
     n_features = data_t.shape[1]
     nk = responsibilities.sum(axis=1) + _NK_FLOOR
-    means = np.swapaxes(np.matmul(data_t, responsibilities.T), -1, -2) / nk[:, None]
-    residuals_out, scratch = (None, None) if workspace is None else workspace
-    residuals = _residuals(data_t, means, out=residuals_out)
+    means = np.matmul(data_t, responsibilities.T).swapaxes(-1, -2) / nk[:, None]
+    if workspace is None:
+        residuals, scratch = _residuals(data_t, means), None
+    else:
+        residuals, scratch = _residuals_by_product(workspace, means), workspace.scratch
     weighted = np.multiply(residuals, responsibilities[None, :, None, :], out=scratch)
-    covariances = np.matmul(weighted, np.swapaxes(residuals, -1, -2))
+    covariances = np.matmul(weighted, residuals.swapaxes(-1, -2))
     covariances /= nk[None, :, None, None]
-    diagonal = covariances.reshape(-1, n_features * n_features)[:, :: n_features + 1]
-    diagonal += reg_covar  # a strided view of every diagonal
+    covariances += reg_covar * np.eye(n_features)  # adds exact zeros off the diagonal
     return nk / nk.sum(), means, covariances, residuals
 
 
 class _Workspace(NamedTuple):
-    """Work buffers of the EM loop, both shape (P, K, D, M), reused every iteration.
+    """Work buffers of the EM loop, reused every iteration.
 
-    Allocating and freeing these large temporaries every iteration lets the C
+    Allocating and freeing the large temporaries every iteration lets the C
     allocator return the memory to the system and fault it back in, which
-    costs as much as the arithmetic.
+    costs as much as the arithmetic. ``residuals`` and ``scratch`` have shape
+    (P, K, D, M); ``augmented`` (P, D + 1, M) is the data with a last row of
+    ones and ``centring`` (P, K, D, D + 1) holds ``[I | -mu_i^j]`` per frame and
+    component, so that one batched matrix product gives every residual
+    (:func:`_residuals_by_product`).
     """
 
     residuals: np.ndarray
     scratch: np.ndarray
+    augmented: np.ndarray
+    centring: np.ndarray
 
     @classmethod
-    def allocate(cls, n_frames: int, n_components: int, n_features: int, n_samples: int):
+    def allocate(cls, data_t: np.ndarray, n_components: int) -> _Workspace:
+        n_frames, n_features, n_samples = data_t.shape
         shape = (n_frames, n_components, n_features, n_samples)
-        return cls(np.empty(shape), np.empty(shape))
+        augmented = np.ones((n_frames, n_features + 1, n_samples))
+        augmented[:, :n_features] = data_t
+        centring = np.zeros((n_frames, n_components, n_features, n_features + 1))
+        centring[..., :n_features] = np.eye(n_features)
+        return cls(np.empty(shape), np.empty(shape), augmented, centring)
+
+
+def _residuals_by_product(workspace: _Workspace, means: np.ndarray) -> np.ndarray:
+    """:func:`_residuals` as one batched matrix product, bit for bit the same.
+
+    ``[I | -mu] [x; 1]`` adds to ``x_d`` only exact zeros and ``-mu_d``, so
+    every entry is the correctly rounded ``x_d - mu_d``, as the subtraction
+    gives, at a third of its cost (a broadcast subtraction over the
+    components is slow in numpy).
+
+    Parameters
+    ----------
+    workspace : _Workspace
+    means : array, shape (P, K, D)
+
+    Returns
+    -------
+    residuals : array, shape (P, K, D, M)
+        ``workspace.residuals``, overwritten.
+    """
+    n_frames, n_components, n_features, n_samples = workspace.residuals.shape
+    np.negative(means, out=workspace.centring[..., n_features])
+    np.matmul(
+        workspace.centring.reshape(n_frames, n_components * n_features, n_features + 1),
+        workspace.augmented,
+        out=workspace.residuals.reshape(n_frames, n_components * n_features, n_samples),
+    )
+    return workspace.residuals
 
 
 class _Factors(NamedTuple):
@@ -403,7 +449,7 @@ def _factorise_for_fit(covariances: np.ndarray, when: str) -> _Factors:
     when : str
         Where in the fit this happens, for the error message.
     """
-    if not np.all(np.isfinite(covariances)):
+    if not np.isfinite(covariances).all():
         raise ValueError(f"a covariance became non-finite {when}: {_DEGENERATE_ADVICE}")
     try:
         cholesky = _compute_cholesky(covariances)
@@ -472,8 +518,7 @@ def _run_em(
     scikit-learn does), whatever the likelihood does.
     """
     data_t = np.ascontiguousarray(np.swapaxes(data, -1, -2))
-    n_frames, n_features, n_samples = data_t.shape
-    workspace = _Workspace.allocate(n_frames, priors.size, n_features, n_samples)
+    workspace = _Workspace.allocate(data_t, priors.size)
     factors = _factorise_for_fit(covariances, "at the initial parameters")
     log_likelihood, responsibilities = _e_step(
         _residuals(data_t, means, out=workspace.residuals),
