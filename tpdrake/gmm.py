@@ -409,8 +409,9 @@ def _residuals_by_product(workspace: _Workspace, means: np.ndarray) -> np.ndarra
 
     ``[I | -mu] [x; 1]`` adds to ``x_d`` only exact zeros and ``-mu_d``, so
     every entry is the correctly rounded ``x_d - mu_d``, as the subtraction
-    gives, at a third of its cost (a broadcast subtraction over the
-    components is slow in numpy).
+    gives, in about half its time (numpy's broadcast subtraction over the
+    components is slow; measured 25 against 45 us for P = 10, K = 3, D = 5,
+    M = 200).
 
     Parameters
     ----------
