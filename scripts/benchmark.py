@@ -5,7 +5,7 @@ reports the ratio ``baseline / ours`` (above 1: ours is faster, or smaller).
 Times are the best of ``--repeat`` runs with ``time.perf_counter`` unless a
 row says otherwise; a row's ``unit`` says what ``ours_s`` and ``baseline_s``
 hold (``"s"``, or ``"MiB"`` for the memory rows). Figures quoted from the
-literature instead of measured are marked ``quoted``. The table is printed and
+literature instead of measured would be marked ``quoted`` (there are none). The table is printed and
 merged, section by section, into ``results/benchmarks.json`` (written
 atomically; sections from other runs survive).
 
@@ -14,11 +14,13 @@ Sections live in the ``SECTIONS`` registry: a section is a function
 the benchmark.
 
 - ``numerics``: EM, tensor EM and GMR of :mod:`tpdrake.gmm` against
-  scikit-learn, gmr and (quoted) PbDlib.
-- ``drake``: one WAM trial with the DS-GMR LeafSystem against Drake's C++
-  ``TrajectorySource`` replaying the same desired states
-  (``scripts/bench_drake.py``, which also runs on its own); aim: a slowdown
-  of at most 1.3.
+  scikit-learn and gmr; aim: the tensor EM in at most 14 ms per 100
+  iterations (P = 10, M = 200, D = 5, K = 3).
+- ``drake``: a WAM and a reaching trial through ``DrakeExecutor.run`` against
+  the implicit-PD plant alone, today's trial (implicit PD, diagnostics
+  sampled from Python every 10 ms) and a C++ ``TrajectorySource`` replaying
+  the same desired states (``scripts/bench_drake.py``, which also runs on its
+  own and says what each row aims at).
 - ``campaign``: a reaching and a WAM campaign (4 runs, the scenario's trials
   and tests) at ``jobs=1`` against ``jobs=2``; aim: a speed-up of at least
   1.8 on 2 cores. Minutes at full size; one timing each.
@@ -62,12 +64,10 @@ from threadpoolctl import threadpool_limits
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = REPO_ROOT / "results" / "benchmarks.json"
 
-# PbDlib (Octave) tensor-GMM EM, as quoted for the paper's setting (P = 10
-# demonstrations, M = 200 steps, K = 3): 13 ms per iteration. Not measured here.
-PBDLIB_OCTAVE_SECONDS_PER_ITERATION = 13e-3
-
-# Aims of the issue, quoted in the notes of the rows they apply to.
-DRAKE_SLOWDOWN_AIM = 1.3  # DS-GMR trial time / C++ replay time, at most
+# Aims of the issues, quoted in the notes of the rows they apply to.
+TENSOR_EM_AIM = 14e-3  # fit_tensor_gmm, P=10, M=200, D=5, K=3, 100 iterations, at most [s]:
+# 50x faster than the 719 ms that issue 10 measured for PbDlib's EM_tensorGMM under
+# Octave on this machine (Octave is not installed now: not re-measured here)
 CAMPAIGN_SPEEDUP_AIM = 1.8  # campaign time at --jobs 1 / at --jobs 2, at least
 CAMPAIGN_JOBS = 2  # worker processes of the parallel campaign and memory runs
 
@@ -286,14 +286,13 @@ def bench_numerics(config: BenchConfig) -> list[Row]:
         repeat=repeat,
     )
     size = f"P={n_demos}, M={n_steps}, D={n_features}, K={n_components}, {n_iter} iterations"
-    rows.append(
-        Row(
-            name="fit_tensor_gmm (EM, Eq. 5-10)",
-            size=size,
-            ours_s=tensor_s,
-            baseline=f"sklearn GaussianMixture.fit on the {n_demos * n_steps} pooled points",
-            baseline_s=baseline_s,
-            note="baseline fits a plain GMM of the same data volume, not the tensor model",
+    per_100 = tensor_s * 100 / n_iter
+    aim = (
+        ""
+        if config.quick
+        else (
+            f"; aim <= {1e3 * TENSOR_EM_AIM:.0f} ms per 100 iterations: "
+            + ("met" if per_100 <= TENSOR_EM_AIM else "MISSED")
         )
     )
     rows.append(
@@ -301,11 +300,10 @@ def bench_numerics(config: BenchConfig) -> list[Row]:
             name="fit_tensor_gmm (EM, Eq. 5-10)",
             size=size,
             ours_s=tensor_s,
-            baseline="PbDlib Octave, 13 ms/iteration (quoted, not measured)",
-            baseline_s=PBDLIB_OCTAVE_SECONDS_PER_ITERATION * n_iter,
-            quoted=True,
-            note=f"target: < 25 ms per 100 iterations; ours "
-            f"{1e3 * tensor_s * 100 / n_iter:.1f} ms per 100",
+            baseline=f"sklearn GaussianMixture.fit on the {n_demos * n_steps} pooled points",
+            baseline_s=baseline_s,
+            note="baseline fits a plain GMM of the same data volume, not the tensor model; "
+            f"ours {1e3 * per_100:.1f} ms per 100 iterations{aim}",
         )
     )
     return rows
@@ -328,31 +326,28 @@ def _load_script(name: str):
 
 
 def bench_drake(config: BenchConfig) -> list[Row]:
-    """The rows of ``scripts/bench_drake.py`` (measured there), as :class:`Row`.
+    """The rows of ``scripts/bench_drake.py`` (measured there, side by side), as :class:`Row`.
 
     bench_drake reports ``ours / baseline`` and names its rows
-    ``"<ours> vs <baseline>"``; its first row is the trial's ``AdvanceTo``,
-    the figure the aim (a slowdown of at most ``DRAKE_SLOWDOWN_AIM``) is about.
+    ``"<ours> vs <baseline>"``; each row's aim and verdict (if any) go into the note.
     """
     measured = _load_script("bench_drake").bench_drake(quick=config.quick, repeats=config.repeat)
     rows = []
-    for index, row in enumerate(measured):
+    for row in measured:
         name, _, baseline = row["name"].partition(" vs ")
         slowdown = row["ours_s"] / row["baseline_s"]
-        if index == 0:
-            verdict = f"slowdown x{slowdown:.2f} vs C++ replay, aim <= {DRAKE_SLOWDOWN_AIM}"
-        elif slowdown >= 1.0:
-            verdict = f"slowdown x{slowdown:.2f}"
-        else:
-            verdict = f"x{1.0 / slowdown:.3g} faster"
+        verdict = (
+            f"slowdown x{slowdown:.2f}" if slowdown >= 1.0 else f"x{1.0 / slowdown:.3g} faster"
+        )
+        aim = f"; aim {row['aim']}" if row["aim"] else ""
         rows.append(
             Row(
                 name=name,
-                size="scenario wam",
+                size="scenario " + name.split()[0],
                 ours_s=row["ours_s"],
                 baseline=baseline or "baseline",
                 baseline_s=row["baseline_s"],
-                note=f"{verdict}; {row['note']}",
+                note=f"{verdict}{aim}; {row['note']}",
             )
         )
     return rows

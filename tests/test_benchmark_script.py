@@ -66,21 +66,31 @@ def test_quick_numerics_rows(quick_results):
     rows = json.loads(out.read_text())["numerics"]["rows"]
     assert {row["name"] for row in rows} == NUMERICS_ROWS
     assert all(row["unit"] == "s" for row in rows)
-    quoted = [row for row in rows if row["quoted"]]
-    assert len(quoted) == 1 and "PbDlib" in quoted[0]["baseline"]
+    assert not any(row["quoted"] for row in rows)  # every figure is measured here
+    (tensor,) = [row for row in rows if row["name"].startswith("fit_tensor_gmm")]
+    assert "per 100 iterations" in tensor["note"]
 
 
-def test_quick_drake_rows_come_from_bench_drake_with_the_aim(quick_results):
+def test_quick_drake_rows_come_from_bench_drake_with_the_aims(quick_results):
     rows, _ = quick_results
     drake = rows["drake"]
-    assert len(drake) == 3
+    assert len(drake) == 5
     first = drake[0]
-    assert "DS-GMR LeafSystem" in first.name and "TrajectorySource" in first.baseline
-    assert "aim <= 1.3" in first.note and "slowdown x" in first.note
-    assert "final joint gap" in first.note  # bench_drake's own note is kept
+    assert first.name == "wam trial DrakeExecutor.run" and first.baseline == "implicit-PD plant"
+    assert "aim <= 40 ms" in first.note and ">= 1.8x faster" in first.note
+    assert "logged states" in first.note  # bench_drake's own note is kept
+    point = drake[3]
+    assert point.name.startswith("reaching trial") and ">= 2.5x faster" in point.note
+    replay = drake[2]
+    assert "TrajectorySource" in replay.baseline and "final joint gap" in replay.note
     # Our convention: baseline / ours (bench_drake reports ours / baseline).
-    slowdown = float(first.note.split("slowdown x")[1].split()[0])
-    assert slowdown == pytest.approx(1.0 / first.ratio, rel=1e-2)
+    for row in drake:
+        if "slowdown x" in row.note:
+            slowdown = float(row.note.split("slowdown x")[1].split(";")[0])
+            assert slowdown == pytest.approx(1.0 / row.ratio, rel=1e-2)
+        else:
+            faster = float(row.note.split(" faster")[0].lstrip("x"))
+            assert faster == pytest.approx(row.ratio, rel=1e-2)
 
 
 def test_quick_campaign_checks_jobs_give_the_same_errors(quick_results):
