@@ -210,7 +210,7 @@ class DsGmrSystem(LeafSystem):
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         # The hot path (one call per plant step): ``discrete_state`` holds a copy of the
         # current state on entry (Drake's contract), updated in place through a numpy
-        # view; the input table is indexed directly.
+        # view, with no temporary but the product; the input table is indexed directly.
         parameter = context.get_abstract_parameter(self._parameter_index)
         parameters = cast(DsGmrParameters, parameter.get_value())  # type: ignore[func-returns-value]
         x = discrete_state.get_mutable_value(self._state_index_int)
@@ -220,7 +220,7 @@ class DsGmrSystem(LeafSystem):
         step = round((context.get_time() - parameters.start_time) / self._period)
         table = parameters.input_table
         step_input = table[step] if 0 <= step < table.shape[0] else parameters.step_input(step)
-        x[:] = self._transition @ x + step_input
+        np.add(self._transition @ x, step_input, out=x)
 
     def _calc_attractor(self, context: Context, output: BasicVector) -> None:
         parameters = self.GetParameters(context)
