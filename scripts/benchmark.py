@@ -343,7 +343,7 @@ def bench_drake(config: BenchConfig) -> list[Row]:
         rows.append(
             Row(
                 name=name,
-                size="scenario " + name.split()[0],
+                size="scenario " + (name.split()[0] if name.startswith("reaching") else "wam"),
                 ours_s=row["ours_s"],
                 baseline=baseline or "baseline",
                 baseline_s=row["baseline_s"],
