@@ -317,7 +317,7 @@ def _e_step(
     # (the method forms of mean, swapaxes, ... skip numpy's Python wrappers: the EM
     # loop is mostly small array operations, whose call overhead adds up)
     mean_log_likelihood = math.nan
-    if np.isfinite(largest).all():
+    if math.isfinite(largest.min()):  # (a log-density is never +inf; NaN propagates)
         log_likelihoods = np.log(total)
         log_likelihoods += largest
         mean_log_likelihood = float(np.add.reduce(log_likelihoods) / log_likelihoods.size)
@@ -372,7 +372,8 @@ def _m_step(
     weighted = np.multiply(residuals, responsibilities[None, :, None, :], out=scratch)
     covariances = np.matmul(weighted, residuals.swapaxes(-1, -2))
     covariances /= nk[None, :, None, None]
-    covariances += reg_covar * np.eye(n_features)  # adds exact zeros off the diagonal
+    # reg_covar I, added whole: exact zeros off the diagonal
+    covariances += reg_covar * np.eye(n_features) if workspace is None else workspace.regularisation
     return nk / nk.sum(), means, covariances, residuals
 
 
@@ -392,16 +393,18 @@ class _Workspace(NamedTuple):
     scratch: np.ndarray
     augmented: np.ndarray
     centring: np.ndarray
+    regularisation: np.ndarray  # reg_covar I, (D, D)
 
     @classmethod
-    def allocate(cls, data_t: np.ndarray, n_components: int) -> _Workspace:
+    def allocate(cls, data_t: np.ndarray, n_components: int, reg_covar: float) -> _Workspace:
         n_frames, n_features, n_samples = data_t.shape
         shape = (n_frames, n_components, n_features, n_samples)
         augmented = np.ones((n_frames, n_features + 1, n_samples))
         augmented[:, :n_features] = data_t
         centring = np.zeros((n_frames, n_components, n_features, n_features + 1))
         centring[..., :n_features] = np.eye(n_features)
-        return cls(np.empty(shape), np.empty(shape), augmented, centring)
+        regularisation = reg_covar * np.eye(n_features)
+        return cls(np.empty(shape), np.empty(shape), augmented, centring, regularisation)
 
 
 def _residuals_by_product(workspace: _Workspace, means: np.ndarray) -> np.ndarray:
@@ -450,7 +453,8 @@ def _factorise_for_fit(covariances: np.ndarray, when: str) -> _Factors:
     when : str
         Where in the fit this happens, for the error message.
     """
-    if not np.isfinite(covariances).all():
+    if not math.isfinite(covariances.sum()):  # NaN or inf anywhere (the sum of finite
+        # covariances cannot overflow)
         raise ValueError(f"a covariance became non-finite {when}: {_DEGENERATE_ADVICE}")
     try:
         cholesky = _compute_cholesky(covariances)
@@ -519,7 +523,7 @@ def _run_em(
     scikit-learn does), whatever the likelihood does.
     """
     data_t = np.ascontiguousarray(np.swapaxes(data, -1, -2))
-    workspace = _Workspace.allocate(data_t, priors.size)
+    workspace = _Workspace.allocate(data_t, priors.size, reg_covar)
     factors = _factorise_for_fit(covariances, "at the initial parameters")
     log_likelihood, responsibilities = _e_step(
         _residuals(data_t, means, out=workspace.residuals),
