@@ -10,7 +10,7 @@ Subcommands::
                       [--demos DEMOS.npz] [--seed S] [--scheduler ADDRESS] -o DIR
     tpdrake diagram   SCENARIO -o OUT.svg
 
-SCENARIO is a built-in name (``reaching``, ``wam``) or a path to a YAML file.
+SCENARIO is a built-in name (``reaching``, ``wam``, ``push``) or a path to a YAML file.
 Exit status: 0 on success, 2 with a one-line message for bad input (no
 traceback), and nothing is written to ``-o`` then.
 """
@@ -90,7 +90,8 @@ def cmd_learn(args) -> int:
     trials = scenario.exploration.n_trials if args.trials is None else args.trials
 
     def report(index, trial):
-        note = "" if trial.accepted else " (touched the obstacle: discarded)"
+        failure = executor.last_result.diagnostics.failure
+        note = "" if trial.accepted else f" ({failure}: discarded)"
         print(f"trial {index + 1}/{trials}: final-point error {trial.error * 1000:.1f} mm{note}")
 
     result = learn(
@@ -113,7 +114,7 @@ def cmd_learn(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    from tpdrake.learner import spring_damper_of, start_position, timed
+    from tpdrake.learner import final_point_error, spring_damper_of, start_position, timed
     from tpdrake.task_model import TaskModel
 
     scenario = _load(args)
@@ -159,7 +160,7 @@ def cmd_reproduce(args) -> int:
         from tpdrake.simulation import DrakeExecutor
 
         trial = DrakeExecutor(scenario).run(trajectory, params)
-    error = float(np.linalg.norm(trial.measured[-3:] - params[-3:]))
+    error = final_point_error(params, trial.measured, scenario.n_goal_params)
     print(
         json.dumps(
             {
@@ -229,7 +230,7 @@ def build_parser() -> argparse.ArgumentParser:
         "self-guided exploration in a Drake simulation (Bruno, Calinon & Caldwell 2014).",
     )
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    scenario_help = "built-in scenario name (reaching, wam) or a path to a scenario YAML"
+    scenario_help = "built-in scenario name (reaching, wam, push) or a path to a scenario YAML"
 
     demos = commands.add_parser("demos", help="generate demonstrations")
     demos.add_argument("scenario", help=scenario_help)

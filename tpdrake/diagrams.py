@@ -22,6 +22,7 @@ from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import MatrixGain
 
+from tpdrake.objects import add_scene_objects
 from tpdrake.robots import add_obstacles, add_robot
 from tpdrake.scenario import Scenario
 from tpdrake.systems.ds_gmr import DsGmrSystem
@@ -51,6 +52,7 @@ def add_plant(builder: DiagramBuilder, scenario: Scenario):
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kLagged)
     robot = add_robot(plant, config)
     add_obstacles(plant, config)
+    add_scene_objects(plant, config)
     if not config.gravity:
         plant.mutable_gravity_field().set_gravity_vector(np.zeros(3))
     actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices()]
@@ -63,6 +65,14 @@ def add_plant(builder: DiagramBuilder, scenario: Scenario):
         actuator.set_controller_gains(PdControllerGains(p=kp, d=kd))
     plant.Finalize()
     return plant, scene_graph, robot
+
+
+def whole_state_port(plant: MultibodyPlant, robot: ModelInstanceIndex):
+    """The plant's state port that covers all its states: the robot's when it is alone,
+    the whole plant's when free objects (a box) add states of their own."""
+    if plant.num_multibody_states() == plant.num_multibody_states(robot):
+        return plant.get_state_output_port(robot)
+    return plant.get_state_output_port()
 
 
 def build_trial_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> TrialDiagram:
@@ -99,7 +109,7 @@ def build_trial_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> T
         )
         builder.AddNamedSystem("gravity_compensation", compensation)
         builder.Connect(
-            plant.get_state_output_port(robot), compensation.get_input_port_estimated_state()
+            whole_state_port(plant, robot), compensation.get_input_port_estimated_state()
         )
         actuation_map = MatrixGain(plant.MakeActuationMatrix().T)
         builder.AddNamedSystem("actuation_map", actuation_map)

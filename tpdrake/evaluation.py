@@ -29,7 +29,7 @@ import numpy as np
 
 from tpdrake.demonstrations import Demonstrations, generate_reaching
 from tpdrake.files import atomic_path, save_npz_atomic, write_text_atomic
-from tpdrake.learner import learn, timed_like
+from tpdrake.learner import final_point_error, learn, timed_like
 from tpdrake.scenario import Scenario
 from tpdrake.task_model import TaskModel
 
@@ -46,13 +46,18 @@ class CampaignError(ValueError):
 def make_demonstrations(
     scenario: Scenario, rng: np.random.Generator, count: int | None = None
 ) -> Demonstrations:
-    """Generate the scenario's demonstrations (reaching: minimum jerk; wam: planned)."""
+    """Generate the scenario's demonstrations (reaching: minimum jerk; wam: planned;
+    push: the pushing teacher in Drake)."""
     config = scenario.demonstrations
     count = config.count if count is None else count
     if count < 2:
         raise CampaignError(f"need at least 2 demonstrations, asked for {count}")
     if config.generator == "reaching":
         return generate_reaching(config, rng, count)
+    if config.generator == "push":
+        from tpdrake.pushing import generate_push_demonstrations
+
+        return generate_push_demonstrations(scenario, count, rng)
     from tpdrake.planning import generate_wam_demonstrations
 
     return generate_wam_demonstrations(scenario, count, rng)
@@ -74,10 +79,11 @@ def _executor_for(scenario: Scenario):
 
 
 def contact_filter(scenario: Scenario, executor) -> Callable | None:
-    """``accept_trial`` for :func:`learn`: reject trials whose arm touched an obstacle."""
+    """``accept_trial`` for :func:`learn`: reject failed trials (``diagnostics.failure``:
+    the arm touched an obstacle; a measured box never touched, tipped over or dropped)."""
     if not scenario.exploration.discard_contact_trials:
         return None
-    return lambda trial: not executor.last_result.diagnostics.obstacle_contact
+    return lambda trial: not executor.last_result.diagnostics.failed
 
 
 def run_seeds(seed: int, run_index: int) -> list[np.random.SeedSequence]:
@@ -115,10 +121,12 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
     executor = _executor_for(scenario)
     started = time.perf_counter()
     exploration_contacts = 0
+    failures: dict[str, int] = {}
 
     def trial_done(index, trial):
         nonlocal exploration_contacts
         exploration_contacts += int(executor.last_result.diagnostics.obstacle_contact)
+        _count_failure(failures, executor.last_result.diagnostics)
         if on_trial is not None:
             on_trial(index)
 
@@ -135,6 +143,7 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
     errors: dict[str, list[float]] = {}
     contacts: dict[str, int] = {}
     min_distance: dict[str, float | None] = {}
+    test_failures: dict[str, dict[str, int]] = {name: {} for name in STEPS}
     for step, name in enumerate(STEPS, start=1):
         predictor = result.predictor(step)
         step_errors = []
@@ -142,8 +151,9 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
         step_distance = math.inf
         for query in queries:
             trial = executor.run(predictor.predict(query), query)
-            step_errors.append(float(np.linalg.norm(trial.measured[-3:] - query[-3:])))
+            step_errors.append(final_point_error(query, trial.measured, scenario.n_goal_params))
             step_contacts += int(trial.diagnostics.obstacle_contact)
+            _count_failure(test_failures[name], trial.diagnostics)
             step_distance = min(step_distance, trial.diagnostics.min_obstacle_distance)
         errors[name] = step_errors
         contacts[name] = step_contacts
@@ -158,6 +168,8 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
         "exploration_trial_errors_m": [trial.error for trial in result.trials],
         "exploration_contacts": exploration_contacts,
         "exploration_discarded": sum(not trial.accepted for trial in result.trials),
+        "exploration_failures": failures,
+        "test_failures": test_failures,
         "queries": queries.tolist(),
         "n_demos": demos.n_demos,
         "tensor_gmm_iterations": int(result.encoded.fit.n_iter),
@@ -172,6 +184,12 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
         "demos": demos,
         "recording_queries": recording_queries,
     }
+
+
+def _count_failure(counts: dict[str, int], diagnostics) -> None:
+    """Count a failed trial under its reason (``diagnostics.failure``)."""
+    if diagnostics.failure:
+        counts[diagnostics.failure] = counts.get(diagnostics.failure, 0) + 1
 
 
 def _fingerprint(scenario: Scenario, runs: int, trials: int, tests: int, seed: int, demos):
@@ -397,8 +415,22 @@ def summarise(
         "exploration_contacts": exploration_contacts,
         "exploration_discarded": int(sum(r["exploration_discarded"] for r in records)),
         "exploration_trials": exploration_trials,
+        "exploration_failures": _merge_counts(r.get("exploration_failures", {}) for r in records),
+        "test_failures": {
+            name: _merge_counts(r.get("test_failures", {}).get(name, {}) for r in records)
+            for name in STEPS
+        },
         "per_run": records,
     }
+
+
+def _merge_counts(counts: Iterable[dict[str, int]]) -> dict[str, int]:
+    """Sum of failure counts by reason."""
+    total: dict[str, int] = {}
+    for count in counts:
+        for reason, number in count.items():
+            total[reason] = total.get(reason, 0) + number
+    return total
 
 
 def plot_errors(results: dict, path: Path) -> None:
@@ -440,10 +472,13 @@ def record_reproductions(
     """Reproduce ``model`` for each query in Drake, one after another, into a recording.
 
     The Meshcat scene shows the demonstrations' tip paths in grey, the
-    targets, and each reproduction's tip trace in red, growing as it plays.
-    Returns the trial results.
+    targets (green; for a measured body such as the box, its goal), each
+    reproduction's tip trace in red and the measured body's trace in blue,
+    growing as it plays (the body itself moves in the recording). Returns
+    the trial results.
     """
     from tpdrake.recording import (
+        BODY_TRACE_RGBA,
         draw_growing_trace,
         draw_paths,
         draw_targets,
@@ -455,16 +490,18 @@ def record_reproductions(
     if html_path is None:
         executor = DrakeExecutor(scenario)
         demo_tips = _demo_tip_paths(scenario, demos, executor)
+        targets = executor.goal_points(queries)
         results = [executor.run(model.predict(query), query) for query in queries]
     else:
         results = []
         with local_meshcat() as meshcat:
             executor = DrakeExecutor(scenario, meshcat=meshcat)
             demo_tips = _demo_tip_paths(scenario, demos, executor)
+            targets = executor.goal_points(queries)
             visualizer = executor.trial_diagram.visualizer
             assert visualizer is not None  # a Meshcat was given
             draw_paths(meshcat, demo_tips)
-            draw_targets(meshcat, np.asarray(queries)[:, -3:])
+            draw_targets(meshcat, targets)
             visualizer.StartRecording()
             # Trials follow each other in the recording, each from rest.
             gap = math.ceil(executor.duration + 0.5)
@@ -472,11 +509,16 @@ def record_reproductions(
                 trial = executor.run(model.predict(query), query, start_time=float(i * gap))
                 results.append(trial)
                 draw_growing_trace(meshcat, f"reproduction_{i}", trial.times, trial.tip_positions)
+                if trial.body_positions is not None:
+                    draw_growing_trace(
+                        meshcat, f"body_{i}", trial.times, trial.body_positions, BODY_TRACE_RGBA
+                    )
             finish_recording(visualizer, meshcat, html_path)
             # Drop every reference to the Meshcat so its server stops with the block.
             del visualizer, executor
     if plot_path is not None:
-        plot_paths(demo_tips, [r.tip_positions for r in results], queries, plot_path)
+        bodies = [r.body_positions for r in results if r.body_positions is not None]
+        plot_paths(demo_tips, [r.tip_positions for r in results], targets, plot_path, bodies)
     return results
 
 
@@ -488,8 +530,9 @@ def _demo_tip_paths(scenario: Scenario, demos: Demonstrations, executor) -> list
     return [executor.tip_path(demos.positions[j]) for j in range(demos.n_demos)]
 
 
-def plot_paths(demo_tips, reproduced, queries, path: Path) -> None:
-    """3D plot: demonstrated tip paths (grey), reproductions (red), targets (black)."""
+def plot_paths(demo_tips, reproduced, queries, path: Path, body_paths=()) -> None:
+    """3D plot: demonstrated tip paths (grey), reproductions (red), targets (black),
+    the measured body's paths (blue; ``queries`` are then the goal points (N, 3))."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -501,6 +544,8 @@ def plot_paths(demo_tips, reproduced, queries, path: Path) -> None:
         axes.plot(*np.asarray(tips).T, color="0.6", linewidth=1)
     for tips in reproduced:
         axes.plot(*np.asarray(tips).T, color="tab:red", linewidth=2)
+    for positions in body_paths:
+        axes.plot(*np.asarray(positions).T, color="tab:blue", linewidth=2)
     targets = np.asarray(queries)[:, -3:]
     axes.scatter(*targets.T, color="k", marker="x")
     axes.set_xlabel("x [m]")

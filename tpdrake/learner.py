@@ -75,9 +75,17 @@ def start_position(scenario: Scenario, task_params: np.ndarray) -> np.ndarray:
     return np.asarray(scenario.plant.start_posture, dtype=float)
 
 
-def final_point_error(desired: np.ndarray, measured: np.ndarray) -> float:
-    """Distance between desired and achieved final tip position (the last 3 parameters) [m]."""
-    return float(np.linalg.norm(np.asarray(measured)[-3:] - np.asarray(desired)[-3:]))
+def final_point_error(desired: np.ndarray, measured: np.ndarray, n_goal: int = 3):
+    """Distance between desired and achieved goal, the last ``n_goal`` task parameters [m].
+
+    ``n_goal`` is the scenario's ``n_goal_params`` (reaching, WAM: 3, the final
+    tip position; push: 2, the box's final x, y). For task parameters (Np,)
+    the distance is a float; for (T, Np) an array (T,).
+    """
+    difference = np.asarray(measured)[..., -n_goal:] - np.asarray(desired)[..., -n_goal:]
+    if difference.ndim == 1:
+        return float(np.linalg.norm(difference))
+    return np.linalg.norm(difference, axis=-1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,11 +120,14 @@ class Trial:
     vector: np.ndarray
     measured: np.ndarray
     accepted: bool = True
+    # Number of goal coordinates at the end of the task parameters (the
+    # scenario's n_goal_params).
+    n_goal: int = 3
 
     @property
     def error(self) -> float:
         """Final-point error of the trial [m]."""
-        return final_point_error(self.query, self.measured)
+        return final_point_error(self.query, self.measured, self.n_goal)
 
 
 @dataclass(frozen=True, eq=False)
@@ -256,9 +267,9 @@ def learn(
                 f"executor returned task parameters of shape {measured.shape} "
                 f"(finite: {np.all(np.isfinite(measured))}); expected {query.shape}"
             )
-        trial = Trial(query=query, vector=model.to_vector(), measured=measured)
+        trial = Trial(query, model.to_vector(), measured, n_goal=scenario.n_goal_params)
         if accept_trial is not None and not accept_trial(trial):
-            trial = Trial(query, trial.vector, measured, accepted=False)
+            trial = dataclasses.replace(trial, accepted=False)
         trials.append(trial)
         if trial.accepted:
             rows.append(np.concatenate([trial.vector, measured]))
@@ -309,8 +320,10 @@ class IdealExecutor:
     dt: float = 0.001
 
     def __post_init__(self) -> None:
-        if self.scenario.n_dof != 3:
-            raise ValueError("IdealExecutor needs a 3-DOF Cartesian task (positions = tip)")
+        if self.scenario.n_dof != 3 or self.scenario.measurement.body:
+            raise ValueError(
+                "IdealExecutor needs a 3-DOF Cartesian task that measures the tip (positions = tip)"
+            )
         self._spring_damper = spring_damper_of(self.scenario)
 
     def rollout(self, model: TrajectoryModel, task_params: np.ndarray):
@@ -324,15 +337,18 @@ class IdealExecutor:
 
     def execute(self, model: TrajectoryModel, task_params: np.ndarray) -> np.ndarray:
         _, positions = self.rollout(model, task_params)
+        goal = positions[-1][self.scenario.measurement.dims]
         if self.scenario.start_in_task_params:
-            return np.concatenate([positions[0], positions[-1]])
-        return positions[-1].copy()
+            return np.concatenate([positions[0], goal])
+        return goal
 
 
 def evaluate_predictor(
-    predictor: Predictor, queries: np.ndarray, executor: Executor
+    predictor: Predictor, queries: np.ndarray, executor: Executor, n_goal: int = 3
 ) -> tuple[np.ndarray, np.ndarray]:
     """Execute the predictor's trajectory for each query (T, Np).
+
+    ``n_goal`` is the scenario's ``n_goal_params`` (see :func:`final_point_error`).
 
     Returns
     -------
@@ -341,5 +357,5 @@ def evaluate_predictor(
     measured : array, shape (T, Np)
     """
     measured = np.array([executor.execute(predictor.predict(q), q) for q in queries])
-    errors = np.linalg.norm(measured[:, -3:] - queries[:, -3:], axis=1)
+    errors = final_point_error(queries, measured, n_goal)
     return errors, measured

@@ -53,6 +53,8 @@ DEMONSTRATION_RGBA = Rgba(0.45, 0.45, 0.45, 1.0)
 """Demonstrated tip paths: grey lines."""
 TRACE_RGBA = Rgba(0.85, 0.1, 0.1, 1.0)
 """Reproduced tip traces: red lines."""
+BODY_TRACE_RGBA = Rgba(0.1, 0.3, 0.85, 1.0)
+"""Traces of a measured body (the push task's box): blue lines."""
 
 ColorLike = Rgba | Sequence[float]
 

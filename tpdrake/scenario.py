@@ -35,6 +35,20 @@ class BoxObstacle:
 
 
 @dataclass
+class SceneObject:
+    """A model added to the world beside the robot: a fixed table, a box to push."""
+
+    # SDFormat or URDF file of exactly one model, a package:// URL (package
+    # "tpdrake" = models/) or a path.
+    model: str = ""
+    # Position of the model's root body origin in the world: where it is welded
+    # (fixed) or where it rests at the start of every trial (free) [m].
+    position: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    # Weld the model to the world (True) or leave its root body free to move.
+    fixed: bool = False
+
+
+@dataclass
 class PlantConfig:
     """The simulated robot: a URDF under PD joint-position control."""
 
@@ -58,6 +72,8 @@ class PlantConfig:
     start_posture: list[float] = field(default_factory=list)
     # Axis-aligned boxes in the world, modelled as collision geometry.
     obstacles: list[BoxObstacle] = field(default_factory=list)
+    # Other models in the world (tpdrake/objects.py): tables, objects to manipulate.
+    objects: list[SceneObject] = field(default_factory=list)
 
 
 @dataclass
@@ -133,6 +149,33 @@ class WamDemoConfig:
 
 
 @dataclass
+class PushDemoConfig:
+    """The pushing teacher (tpdrake/pushing.py): goals and its closed-loop controller."""
+
+    # Range of the goal's offset from the box's start straight ahead (world +x) [m].
+    goal_forward: list[float] = field(default_factory=lambda: [0.12, 0.28])
+    # Range of the goal's offset from the box's start sideways (world +y) [m].
+    goal_sideways: list[float] = field(default_factory=lambda: [-0.06, 0.06])
+    # Duration of the approach, from the start posture to behind the box [s].
+    approach_time: float = 0.3
+    # Gap between the fingertips and the box's back face at the end of the approach [m].
+    approach_gap: float = 0.01
+    # Height of the fingertips' centres in the world while pushing [m].
+    push_height: float = 0.04
+    # Duration of the push, a minimum-jerk motion from the approach's end to
+    # behind the goal (the same for every distance) [s].
+    push_time: float = 1.2
+    # Integral feedback: the fingertips' reference moves on at this rate times
+    # the box's lag (x, y) behind where the planned push would put it (the
+    # compliant pusher lags while the box slides, the box slips sideways
+    # along the fork) [1/s].
+    feedback_gain: float = 10.0
+    # Goals tried per demonstration before giving up (a failed push is redone
+    # with a new goal).
+    max_attempts: int = 5
+
+
+@dataclass
 class DemonstrationConfig:
     """How demonstrations are generated when the user brings none."""
 
@@ -142,12 +185,15 @@ class DemonstrationConfig:
     n_samples: int = 200
     # Sampling period of the demonstrations (and the paper's dt) [s].
     dt: float = 0.01
-    # Generator: "reaching" (minimum-jerk 3D paths) or "wam" (planned in Drake).
+    # Generator: "reaching" (minimum-jerk 3D paths), "wam" (planned in Drake) or
+    # "push" (a closed-loop pushing teacher in Drake, tpdrake/pushing.py).
     generator: str = "reaching"
     # Parameters of the reaching generator.
     reaching: ReachingDemoConfig = field(default_factory=ReachingDemoConfig)
     # Parameters of the WAM generator.
     wam: WamDemoConfig = field(default_factory=WamDemoConfig)
+    # Parameters of the pushing teacher.
+    push: PushDemoConfig = field(default_factory=PushDemoConfig)
 
 
 @dataclass
@@ -243,6 +289,35 @@ class SimulationConfig:
 
 
 @dataclass
+class MeasurementConfig:
+    """What a trial measures: the goal part of the task parameters it achieved.
+
+    The task parameters are ``[start (3), goal]`` when the start is a task
+    parameter (``plant.start_posture`` empty: the reaching task) and
+    ``[goal]`` otherwise; the goal is the measured point's world coordinates
+    ``dims`` after the motion and the settling. Errors are distances over the
+    goal part only. A measured free body is checked at the end of each trial:
+    a trial that did not move it, tipped it over or dropped it fails
+    (``TrialDiagnostics.failure``) and is left out of the dataset.
+    """
+
+    # Body whose origin is measured; "" measures the robot's tip frame
+    # (plant.tip_frame).
+    body: str = ""
+    # World coordinates of the measured point that are the goal (0 = x, 1 = y, 2 = z).
+    dims: list[int] = field(default_factory=lambda: [0, 1, 2])
+    # A measured body that moved less than this in the horizontal plane was
+    # never pushed (never touched) [m].
+    min_displacement: float = 0.002
+    # A measured body whose z axis ends tilted more than this from the world's
+    # tipped over [deg].
+    max_tilt: float = 20.0
+    # A measured body that ends lower than its start by more than this left
+    # the table [m].
+    max_drop: float = 0.02
+
+
+@dataclass
 class EvaluationConfig:
     """The paper's campaign (section III)."""
 
@@ -279,6 +354,7 @@ class Scenario:
     task_model: TaskModelConfig = field(default_factory=TaskModelConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
+    measurement: MeasurementConfig = field(default_factory=MeasurementConfig)
 
     @property
     def duration(self) -> float:
@@ -296,9 +372,17 @@ class Scenario:
         return len(self.plant.start_posture) == 0
 
     @property
+    def n_goal_params(self) -> int:
+        """Number of measured goal coordinates, the last task parameters (reaching, WAM: 3)."""
+        return len(self.measurement.dims)
+
+    @property
     def n_task_params(self) -> int:
-        """Np: 6 (start and end point) or 3 (end point)."""
-        return 6 if self.start_in_task_params else 3
+        """Np: the start point (3, when a task parameter) and the goal coordinates.
+
+        Reaching 3 + 3 = 6, WAM 3, push (the box's final x, y) 2.
+        """
+        return (3 if self.start_in_task_params else 0) + self.n_goal_params
 
     def replace(self, **changes) -> "Scenario":
         """A copy with top-level fields replaced (``dataclasses.replace``)."""
@@ -366,8 +450,11 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
         fail("demonstrations.count", "must be at least 2")
     if demos.n_samples < 3 or demos.dt <= 0:
         fail("demonstrations", "needs n_samples >= 3 and dt > 0")
-    if demos.generator not in ("reaching", "wam"):
-        fail("demonstrations.generator", f"is {demos.generator!r}; use 'reaching' or 'wam'")
+    if demos.generator not in ("reaching", "wam", "push"):
+        fail(
+            "demonstrations.generator",
+            f"is {demos.generator!r}; use 'reaching', 'wam' or 'push'",
+        )
     traj = scenario.trajectory
     if traj.n_components < 1 or traj.stiffness <= 0 or traj.damping < 0:
         fail("trajectory", "needs n_components >= 1, stiffness > 0 and damping >= 0")
@@ -394,3 +481,35 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
         fail("simulation", "needs settle >= 0 and ds_period >= 0")
     if scenario.evaluation.runs < 1 or scenario.evaluation.tests < 1:
         fail("evaluation", "needs runs >= 1 and tests >= 1")
+    _validate_objects_and_measurement(scenario, fail)
+
+
+def _validate_objects_and_measurement(scenario: Scenario, fail) -> None:
+    """Scene objects, the measured coordinates and the pushing teacher."""
+    for i, item in enumerate(scenario.plant.objects):
+        if not item.model or len(item.position) != 3:
+            fail(f"plant.objects[{i}]", "needs a model file and a 3-vector position")
+    dims = scenario.measurement.dims
+    if not dims or len(set(dims)) != len(dims) or not set(dims) <= {0, 1, 2}:
+        fail("measurement.dims", f"is {dims}; give distinct world coordinates among 0, 1, 2")
+    measurement = scenario.measurement
+    if min(measurement.min_displacement, measurement.max_tilt, measurement.max_drop) < 0:
+        fail("measurement", "needs min_displacement, max_tilt and max_drop >= 0")
+    if scenario.demonstrations.generator == "push":
+        push = scenario.demonstrations.push
+        if not measurement.body or scenario.start_in_task_params:
+            fail(
+                "demonstrations.generator",
+                "push needs measurement.body (the box) and a plant.start_posture",
+            )
+        if len(push.goal_forward) != 2 or not 0 < push.goal_forward[0] <= push.goal_forward[1]:
+            fail("demonstrations.push.goal_forward", "must be [low, high] with 0 < low <= high")
+        if len(push.goal_sideways) != 2 or not push.goal_sideways[0] <= push.goal_sideways[1]:
+            fail("demonstrations.push.goal_sideways", "must be [low, high] with low <= high")
+        positive = (push.approach_time, push.push_time, push.max_attempts)
+        if min(positive) <= 0 or push.approach_time + push.push_time > scenario.duration:
+            fail(
+                "demonstrations.push",
+                "needs approach_time, push_time and max_attempts > 0, and "
+                "approach_time + push_time within the motion's duration",
+            )

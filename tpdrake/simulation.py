@@ -3,8 +3,10 @@
 One diagram, simulator and context are built once and reused for every
 trial. A trial resets the context to its pristine default, sets the trajectory
 model and the start state, simulates ``duration + settle`` seconds and
-measures the tip from the plant state: the end point (and, when the start is
-a task parameter, the start point).
+measures the scenario's measured point (``scenario.measurement``: the tip, or
+a named body such as the push task's box) from the plant state: its goal
+coordinates at the end (and, when the start is a task parameter, the start
+point). A measured body's outcome is checked (moved, upright, on the table).
 """
 
 import math
@@ -16,6 +18,7 @@ from pydrake.systems.analysis import Simulator
 
 from tpdrake.diagrams import TrialDiagram, build_trial_diagram
 from tpdrake.learner import start_position
+from tpdrake.objects import MeasuredPoint
 from tpdrake.robots import obstacle_distance, obstacle_geometry_ids, tip_frame
 from tpdrake.scenario import Scenario
 from tpdrake.trajectory import TrajectoryModel
@@ -46,6 +49,15 @@ class TrialDiagnostics:
         Largest absolute joint velocity over the samples [rad/s or m/s].
     max_tracking_error : float
         Largest ``|q_d - q|`` over joints and samples [rad or m].
+    failure : str
+        Why the trial is no valid outcome, "" when it is one: ``"obstacle
+        contact"``, or for a measured body ``"<body> left the table"``,
+        ``"<body> tipped over"``, ``"<body> never touched"``
+        (:func:`tpdrake.objects.check_body`). Failed trials are left out of
+        the dataset.
+    body_displacement, body_tilt_deg, body_drop : float
+        A measured body's horizontal displacement [m], final tilt [deg] and
+        drop [m] (NaN when the tip is measured).
     """
 
     min_obstacle_distance: float
@@ -53,17 +65,32 @@ class TrialDiagnostics:
     joint_limit_hits: int
     peak_joint_speed: float
     max_tracking_error: float
+    failure: str = ""
+    body_displacement: float = math.nan
+    body_tilt_deg: float = math.nan
+    body_drop: float = math.nan
+
+    @property
+    def failed(self) -> bool:
+        """True when the trial is no valid outcome (see ``failure``)."""
+        return bool(self.failure)
 
     def as_dict(self) -> dict:
-        """JSON-friendly form (inf becomes None)."""
+        """JSON-friendly form (inf and NaN become None)."""
         distance = self.min_obstacle_distance
-        return {
+        result = {
             "min_obstacle_distance_m": None if math.isinf(distance) else distance,
             "obstacle_contact": self.obstacle_contact,
             "joint_limit_hits": self.joint_limit_hits,
             "peak_joint_speed": self.peak_joint_speed,
             "max_tracking_error": self.max_tracking_error,
+            "failure": self.failure,
         }
+        if not math.isnan(self.body_displacement):
+            result["body_displacement_m"] = self.body_displacement
+            result["body_tilt_deg"] = self.body_tilt_deg
+            result["body_drop_m"] = self.body_drop
+        return result
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,6 +106,9 @@ class TrialResult:
     tip_positions : array, shape (S, 3)
         Tip position in the world at each sample [m].
     joint_positions : array, shape (S, n_dof)
+    body_positions : array, shape (S, 3), or None
+        Position of the measured body's origin at each sample [m] (None when
+        the tip is measured).
     """
 
     measured: np.ndarray
@@ -86,6 +116,7 @@ class TrialResult:
     times: np.ndarray
     tip_positions: np.ndarray
     joint_positions: np.ndarray
+    body_positions: np.ndarray | None = None
 
 
 class DrakeExecutor:
@@ -115,8 +146,10 @@ class DrakeExecutor:
         self._sample_period = sample_period
         self._duration = scenario.duration + scenario.simulation.settle
         plant = trial.plant
-        self._lower = plant.GetPositionLowerLimits()
-        self._upper = plant.GetPositionUpperLimits()
+        # The robot's limits (a free box adds positions without limits).
+        self._lower = plant.GetPositionsFromArray(trial.robot, plant.GetPositionLowerLimits())
+        self._upper = plant.GetPositionsFromArray(trial.robot, plant.GetPositionUpperLimits())
+        self._point = MeasuredPoint(plant, scenario, trial.robot)
         inspector = trial.scene_graph.model_inspector()
         self._obstacle_ids = obstacle_geometry_ids(trial.plant, inspector)
         self.last_result: TrialResult | None = None
@@ -167,6 +200,8 @@ class DrakeExecutor:
         peak_speed = 0.0
         tracking = 0.0
         desired_port = trial.ds_gmr.get_desired_state_output_port()
+        X_W_start = self._point.pose(self._plant_context)
+        bodies = np.empty((n_samples + 1, 3)) if self._point.is_body else None
         for k in range(n_samples + 1):
             if k > 0:
                 self.simulator.AdvanceTo(start_time + min(k * self._sample_period, self._duration))
@@ -175,6 +210,8 @@ class DrakeExecutor:
             times[k] = self._context.get_time()
             tips[k] = self._tip.CalcPoseInWorld(self._plant_context).translation()
             joints[k] = q
+            if bodies is not None:
+                bodies[k] = self._point.position(self._plant_context)
             desired = desired_port.Eval(self._ds_context)
             tracking = max(tracking, float(np.max(np.abs(desired[: q.size] - q))))
             peak_speed = max(peak_speed, float(np.max(np.abs(v))))
@@ -187,19 +224,50 @@ class DrakeExecutor:
                     plant, self._plant_context, self._obstacle_ids, OBSTACLE_QUERY_DISTANCE
                 )
                 min_distance = min(min_distance, distance)
+        goal = self._point.goal(self._plant_context)
         if self.scenario.start_in_task_params:
-            measured = np.concatenate([tips[0], tips[-1]])
+            measured = np.concatenate([tips[0], goal])
         else:
-            measured = tips[-1].copy()
+            measured = goal.copy()
+        diagnostics = self._diagnostics(X_W_start, min_distance)
         diagnostics = TrialDiagnostics(
             min_obstacle_distance=min_distance,
             obstacle_contact=bool(min_distance <= 0.0),
             joint_limit_hits=limit_hits,
             peak_joint_speed=peak_speed,
             max_tracking_error=tracking,
+            **diagnostics,
         )
-        self.last_result = TrialResult(measured, diagnostics, times, tips, joints)
+        self.last_result = TrialResult(measured, diagnostics, times, tips, joints, bodies)
         return self.last_result
+
+    def _diagnostics(self, X_W_start, min_distance: float) -> dict:
+        """The failure reason and the measured body's check, at the end of a trial."""
+        check = self._point.check(X_W_start, self._plant_context)
+        failure = "obstacle contact" if min_distance <= 0.0 else ""
+        if check is None:
+            return {"failure": failure}
+        return {
+            "failure": failure or check.failure,
+            "body_displacement": check.displacement,
+            "body_tilt_deg": check.tilt_deg,
+            "body_drop": check.drop,
+        }
+
+    def goal_points(self, task_params: np.ndarray) -> np.ndarray:
+        """World points (N, 3) where the measured point should end for task parameters (N, Np).
+
+        The goal coordinates in place, the others those of the measured point
+        at the start (the box's goal at its start height); for the reaching
+        tasks simply the last three task parameters.
+        """
+        params = np.atleast_2d(np.asarray(task_params, dtype=float))
+        trial = self.trial_diagram
+        context = self._default_context.Clone()
+        plant_context = trial.plant.GetMyMutableContextFromRoot(context)
+        trial.plant.SetPositions(plant_context, trial.robot, start_position(self.scenario, params[0]))
+        reference = self._point.position(plant_context)
+        return self._point.goal_points(reference, params[:, -self.scenario.n_goal_params :])
 
     def tip_path(self, joint_positions: np.ndarray) -> np.ndarray:
         """Tip positions (S, 3) of a joint-space path (S, n_dof), by forward kinematics."""
