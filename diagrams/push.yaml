@@ -1,24 +1,34 @@
-# Pushing a box to a goal on a table (issue 12): the same learner as the two
-# reaching tasks, but the measured task parameters are an object's final
-# position, the outcome of contact and friction. The pusher is the reaching
-# task's point robot with a spherical fingertip (models/pusher3.urdf); the box
-# a 0.1 m cube of 0.5 kg, friction 0.5 (models/push_box.sdf), on a table
-# (models/push_table.sdf). Task parameters: the box centre's final x, y after
-# the motion and the settling (Np = 2). K = 4 gives N_t = 32 and a 34-D task
-# space.
+# Pushing a box to a goal on a table (issue 12): the learner of the two
+# reaching tasks, unchanged, on a task whose measured parameters are an
+# object's final position, the outcome of contact and friction. The pusher is
+# the reaching task's point robot carrying a fork of two spherical fingertips
+# (models/pusher3.urdf, which says why two); the box a 0.1 m cube of 0.5 kg,
+# friction 0.5 (models/push_box.sdf), on a table (models/push_table.sdf).
+# Task parameters: the box centre's final x, y after the motion and the
+# settling (Np = 2, `measurement`). K = 4 gives N_t = 32 and a 34-D task space.
 name: push
 seed: 0
 plant:
   model: package://tpdrake/pusher3.urdf
   tip_frame: pusher_tool
-  # 4 ms: half the cost of 2 ms (a trial with contact costs about twice a
-  # reaching trial); a straight 0.28 m push ends 0.04 mm from where it ends
-  # at 2 ms (measured).
+  # 5 ms: a teacher's push ends within 0.03 mm of where it ends at 2 ms, at
+  # 0.4 times the cost (measured on three pushes).
   time_step: 0.005
+  # A compliant position controller (100 N/m, critically damped for the 1 kg
+  # fork), as an impedance-controlled arm in contact: while the box slides,
+  # the fork lags its reference by friction / kp (2.45 N / 100 N/m = 2.5 cm).
+  # The teacher closes the loop on the box, but its demonstration records the
+  # fork's actual path, and a reproduction of that path lags again: a
+  # demonstration reproduced from its own DS-GMR model leaves the box 6.5 mm
+  # short on average (3.8-13.6 mm, 10 demonstrations, measured). Exploration
+  # measures where the box goes and learns to push further.
   kp: [100.0, 100.0, 100.0]
   kd: [20.0, 20.0, 20.0]
   gravity: true
   gravity_compensation: true
+  # The PD law computed at the start of each step and held over it (Drake's
+  # JointStiffnessController), as in the reaching tasks.
+  control: explicit
   # The fork starts 0.085 m behind the box's back face and 0.06 m above the
   # table; it pushes at 0.04 m, below the box centre (0.05 m), so a push never
   # tips the box (a cube pushed at height h tips only if h > a / (2 mu) = 0.1 m).
@@ -34,19 +44,31 @@ plant:
       position: [0.4, 0.0, 0.05]
       fixed: false
 measurement:
+  # The box's centre, x and y; the start is no task parameter (fixed posture).
   body: push_box
   dims: [0, 1]
+  # A trial fails (left out of the dataset) when the box moved less than
+  # 2 mm (never touched), ends tilted more than 20 degrees (tipped over) or
+  # 2 cm lower than it started (left the table).
   min_displacement: 0.002
   max_tilt: 20.0
   max_drop: 0.02
 demonstrations:
   count: 10
+  # 1.49 s: the approach (0.3 s) and the push (1.1 s), then a short hold.
   n_samples: 150
   dt: 0.01
   generator: push
   push:
-    # Goals 0.12-0.28 m ahead of the box's start and up to 0.06 m to either
-    # side: pushes of 0.12-0.29 m within 27 degrees of straight ahead (+x).
+    # Goals 0.12-0.28 m ahead of the box's start and up to 0.05 m to either
+    # side: pushes of 0.12-0.28 m within 23 degrees of straight ahead (+x);
+    # the Gaussian fitted to their outcomes, which queries come from, reaches
+    # about 30 degrees. Why a rectangle, not a wedge of 0.1-0.3 m and +-30
+    # degrees: one Gaussian over a wedge puts queries at short pushes 40-50
+    # degrees to the side, which no demonstration shows. Why +-0.05 m: the
+    # fork moves the box sideways only through friction; the shortest,
+    # widest push (0.12 m ahead, 0.06 m aside, 27 degrees) already turns the
+    # box by 9 degrees (measured; 0.03 m aside: 0 degrees).
     goal_forward: [0.12, 0.28]
     goal_sideways: [-0.05, 0.05]
     approach_time: 0.3
@@ -64,14 +86,21 @@ trajectory:
   max_iter: 200
   tol: 1.0e-8
 exploration:
-  n_trials: 30
+  # 40 trials: with 30 (and K* = 2) step 3 beat step 2 in one of two 4-run
+  # campaigns (seeds 0, 1), with 40 in all three tried (seeds 0, 1, 2).
+  n_trials: 40
   elite_fraction: 0.5
   elite_regularization: 1.0e-6
   query_components: 1
   query_reg_covar: 1.0e-6
+  # Trials whose box failed (never touched, tipped over, left the table) are
+  # left out of the dataset.
   discard_contact_trials: true
 task_model:
-  n_components: 1
+  # K* = 2: the outcome is not linear in the path (the fork's lag is along
+  # the push direction, its sideways slip grows with the angle); with K* = 1
+  # (30 trials, 4 runs) step 3 was worse than step 2 (2.3 against 2.0 mm).
+  n_components: 2
   reg_covar: 1.0e-6
   n_init: 5
   max_iter: 200

@@ -5,20 +5,21 @@
   base welded at the world origin by tpdrake.robots.add_robot, so q = (x, y, z)
   is the tool frame's position in the world) carrying a fork of two spherical
   fingertips, radius 0.015 m, 0.06 m apart along y, centred on the tool frame,
-  with Coulomb friction 0.5 (Drake combines two surfaces' coefficients as
-  2 mu1 mu2 / (mu1 + mu2): 0.5 against the box).
+  with Coulomb friction 1.0 (rubber; Drake combines two surfaces' coefficients
+  as 2 mu1 mu2 / (mu1 + mu2): 0.67 against the box, so the fork drags it
+  sideways without slipping up to 34 degrees off the face's normal).
 
   Why this robot: the point robot keeps the learner's setting of the reaching
   task (Cartesian positions, n_dof = 3), so the push task differs from
   reaching in what is measured (the box, not the tip). Why two fingertips:
-  pushing a box with one sphere is unstable (a point contact lets it turn
-  away from the push line: measured in this scene, a straight push keeps the
-  box straight but a goal 0.03 m to the side turns it by 12-16 degrees and
-  puts it 13-17 mm further out, a steep step in the outcome around the
-  straight push). Two fingertips on the box face hold it like a short line
-  contact: it does not turn (under 1 degree; 5 at the shortest, widest push) and
-  where it ends depends smoothly on the path, through the friction that lets
-  it slip sideways along the fork.
+  pushing a box with one sphere is unstable, a point contact lets the box turn
+  away from the push line (measured with one 0.015 m sphere: a straight push
+  keeps the box straight, a goal 0.03 m to the side turned it by 12-16 degrees
+  and put it 13-17 mm further out, a step in the outcome at the straight
+  push, and the learner's step 3 ended worse than step 1). Two fingertips on
+  the box's face hold it like a short line contact: pushes 0.03 m aside do
+  not turn it (0.0 degrees), the shortest, widest one (0.12 m ahead, 0.06 m
+  aside) by 9 degrees, and where it ends depends smoothly on the path.
 
   The two carriages get 1 g of mass and inertia, which Drake needs for a body
   moved by a joint. Limits: +-2 m, effort 1000 N, velocity 10 m/s (generous;

@@ -41,7 +41,6 @@ from pydrake.geometry import Box, Meshcat, MeshcatVisualizer, MeshcatVisualizerP
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import (
     BasicVector,
     Context,
@@ -50,11 +49,10 @@ from pydrake.systems.framework import (
     DiscreteValues,
     LeafSystem,
 )
-from pydrake.systems.primitives import MatrixGain
 from pydrake.trajectories import PiecewisePolynomial
 
 from tpdrake.demonstrations import DemonstrationError, Demonstrations, minimum_jerk
-from tpdrake.diagrams import add_plant, whole_state_port
+from tpdrake.diagrams import add_explicit_control, add_implicit_control, add_plant
 from tpdrake.objects import BodyCheck, MeasuredPoint
 from tpdrake.scenario import PushDemoConfig, Scenario
 
@@ -251,7 +249,7 @@ def build_teacher_diagram(scenario: Scenario, meshcat: Meshcat | None = None) ->
     """The trial plant (robot, table, box) driven by the pushing teacher.
 
     As :func:`tpdrake.diagrams.build_trial_diagram` but with the teacher in
-    place of the DS-GMR system; gravity is fed forward the same way.
+    place of the DS-GMR system, under the same joint control.
     """
     builder = DiagramBuilder()
 
@@ -266,25 +264,12 @@ def build_teacher_diagram(scenario: Scenario, meshcat: Meshcat | None = None) ->
     teacher = PushTeacher(plant, point, scenario.demonstrations.push, scenario.plant.time_step)
     builder.AddNamedSystem("push_teacher", teacher)
     builder.Connect(plant.get_state_output_port(), teacher.get_plant_state_input_port())
-    builder.Connect(
-        teacher.get_desired_state_output_port(), plant.get_desired_state_input_port(robot)
-    )
 
-    # Gravity feed-forward, as in the trial diagram.
-    if scenario.plant.gravity_compensation:
-        compensation = InverseDynamics(
-            plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation
-        )
-        builder.AddNamedSystem("gravity_compensation", compensation)
-        builder.Connect(
-            whole_state_port(plant, robot), compensation.get_input_port_estimated_state()
-        )
-        actuation_map = MatrixGain(plant.MakeActuationMatrix().T)
-        builder.AddNamedSystem("actuation_map", actuation_map)
-        builder.Connect(
-            compensation.get_output_port_generalized_force(), actuation_map.get_input_port()
-        )
-        builder.Connect(actuation_map.get_output_port(), plant.get_actuation_input_port(robot))
+    # Joint PD control with gravity feed-forward, as in a trial.
+    if scenario.plant.control == "explicit":
+        add_explicit_control(builder, scenario, plant, robot, teacher.get_desired_state_output_port())
+    else:
+        add_implicit_control(builder, scenario, plant, robot, teacher.get_desired_state_output_port())
 
     visualizer = None
     if meshcat is not None:
