@@ -48,7 +48,7 @@ def test_wam_scenario_matches_the_paper_setup():
     assert len(scenario.plant.obstacles) == 1
 
 
-@pytest.mark.parametrize("name", ["reaching", "wam"])
+@pytest.mark.parametrize("name", ["reaching", "wam", "push"])
 def test_builtin_scenario_values_are_the_files_values(name):
     # Every number of the typed load equals the untyped YAML (nothing dropped or defaulted).
     raw = yaml_load(filename=str(DIAGRAMS_DIR / f"{name}.yaml"))
@@ -92,7 +92,7 @@ def test_wrong_type_is_an_error_naming_the_file(tmp_path, old, new):
     [
         ("kd: [100.0, 100.0, 100.0]", "kd: [100.0, 100.0]", "plant.kd has 2 entries but plant.kp"),
         ("elite_fraction: 0.5", "elite_fraction: 0.0", r"exploration\.elite_fraction must be"),
-        ("generator: reaching", "generator: spline", "use 'reaching' or 'wam'"),
+        ("generator: reaching", "generator: spline", "use 'reaching', 'wam' or 'push'"),
         ("time_step: 0.002", "time_step: 0.0", r"plant\.time_step must be > 0"),
         ("count: 12", "count: 1", r"demonstrations\.count must be at least 2"),
     ],

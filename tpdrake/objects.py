@@ -26,7 +26,7 @@ import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import ModelInstanceIndex, RigidBody
+from pydrake.multibody.tree import Frame, ModelInstanceIndex, RigidBody
 
 from tpdrake.robots import add_tpdrake_package, tip_frame
 from tpdrake.scenario import MeasurementConfig, PlantConfig, Scenario, SceneObject
@@ -64,7 +64,9 @@ def _parse_one(plant: MultibodyPlant, item: SceneObject, where: str) -> ModelIns
         instances = parser.AddModelsFromUrl(item.model)
     else:
         if not Path(item.model).is_file():
-            raise FileNotFoundError(f"{where}.model {item.model!r} is not a file or a package:// URL")
+            raise FileNotFoundError(
+                f"{where}.model {item.model!r} is not a file or a package:// URL"
+            )
         instances = parser.AddModels(item.model)
     if len(instances) != 1:
         raise ValueError(f"{where}.model {item.model} defines {len(instances)} models; give one")
@@ -142,6 +144,7 @@ class MeasuredPoint:
         self.config = config
         self.dims = list(config.dims)
         self.body: RigidBody | None = None
+        self._frame: Frame
         if config.body:
             if not plant.HasBodyNamed(config.body):
                 raise ValueError(

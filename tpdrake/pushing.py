@@ -216,7 +216,7 @@ class PushTeacher(LeafSystem):
                 plan.box_start[1] + phase * (plan.goal[1] - plan.box_start[1]),
             ]
         )
-        box = self._state_port.Eval(context)[self._box_xy]
+        box = np.asarray(self._state_port.Eval(context))[self._box_xy]
         correction = state[6:8] + h * config.feedback_gain * (planned - box)
         r = np.array([xy[0] + correction[0], xy[1] + correction[1], plan.approach_end[2]])
         return np.concatenate([r, (r - state[:3]) / h, correction])
@@ -267,9 +267,13 @@ def build_teacher_diagram(scenario: Scenario, meshcat: Meshcat | None = None) ->
 
     # Joint PD control with gravity feed-forward, as in a trial.
     if scenario.plant.control == "explicit":
-        add_explicit_control(builder, scenario, plant, robot, teacher.get_desired_state_output_port())
+        add_explicit_control(
+            builder, scenario, plant, robot, teacher.get_desired_state_output_port()
+        )
     else:
-        add_implicit_control(builder, scenario, plant, robot, teacher.get_desired_state_output_port())
+        add_implicit_control(
+            builder, scenario, plant, robot, teacher.get_desired_state_output_port()
+        )
 
     visualizer = None
     if meshcat is not None:
@@ -354,7 +358,10 @@ class PushTeacherRunner:
         """
         positions = np.asarray(positions, dtype=float)
         spline = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
-            self.times, positions.T, np.zeros((3, 1)), np.zeros((3, 1))
+            self.times.tolist(),
+            [p.reshape(3, 1) for p in positions],
+            np.zeros((3, 1)),
+            np.zeros((3, 1)),
         )
         start, box = positions[0], self.box_start[:2]
         return self._run(PushPlan(box, start, start, box, box, replay=spline))
@@ -429,4 +436,6 @@ def generate_push_demonstrations(
                 + "; ".join(reasons)
                 + "); check demonstrations.push and the scene"
             )
-    return Demonstrations(t=runner.times, positions=np.array(positions), task_params=np.array(outcomes))
+    return Demonstrations(
+        t=runner.times, positions=np.array(positions), task_params=np.array(outcomes)
+    )

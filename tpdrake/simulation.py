@@ -350,7 +350,9 @@ class DrakeExecutor:
         self._upper = plant.GetPositionsFromArray(trial.robot, plant.GetPositionUpperLimits())
         self._point = MeasuredPoint(plant, scenario, trial.robot)
         self._object_log_context = (
-            None if trial.object_log is None else trial.object_log.GetMyContextFromRoot(self._context)
+            None
+            if trial.object_log is None
+            else trial.object_log.GetMyContextFromRoot(self._context)
         )
         inspector = trial.scene_graph.model_inspector()
         self._obstacle_ids = obstacle_geometry_ids(plant, inspector)
@@ -393,7 +395,7 @@ class DrakeExecutor:
         trial.state_log.GetLog(self._state_log_context).Clear()
         trial.desired_log.GetLog(self._desired_log_context).Clear()
         if trial.object_log is not None:
-            trial.object_log.GetLog(self._object_log_context).Clear()
+            trial.object_log.GetLog(self._object_log_context_or_fail()).Clear()
         self.simulator.Initialize()
 
     def run(
@@ -443,6 +445,11 @@ class DrakeExecutor:
         )
         return self.last_result
 
+    def _object_log_context_or_fail(self):
+        """The object log's context (only called when the diagram has an object log)."""
+        assert self._object_log_context is not None
+        return self._object_log_context
+
     def _body_check(self, X_W_start) -> dict:
         """The measured body's check at the end of the trial, as TrialDiagnostics fields."""
         check = self._point.check(X_W_start, self._plant_context)
@@ -460,7 +467,7 @@ class DrakeExecutor:
         body = self._point.body
         if body is None or trial.object_log is None or not body.is_floating_base_body():
             return None
-        states = trial.object_log.GetLog(self._object_log_context).data().T
+        states = trial.object_log.GetLog(self._object_log_context_or_fail()).data().T
         start = body.floating_positions_start() + 4  # [quaternion (4), position (3)]
         positions = states[:, start : start + 3]
         if positions.shape[0] < n_logged:  # the final state, as in _logged_states
@@ -478,7 +485,9 @@ class DrakeExecutor:
         trial = self.trial_diagram
         context = self._default_context.Clone()
         plant_context = trial.plant.GetMyMutableContextFromRoot(context)
-        trial.plant.SetPositions(plant_context, trial.robot, start_position(self.scenario, params[0]))
+        trial.plant.SetPositions(
+            plant_context, trial.robot, start_position(self.scenario, params[0])
+        )
         reference = self._point.position(plant_context)
         return self._point.goal_points(reference, params[:, -self.scenario.n_goal_params :])
 
