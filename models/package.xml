@@ -4,7 +4,7 @@
 <package format="2">
   <name>tpdrake</name>
   <version>0.1.0</version>
-  <description>Robot models of tpdrake: a 4-DOF Barrett WAM and a 3D point robot.</description>
+  <description>Models of tpdrake: a 4-DOF Barrett WAM, a 3D point robot, and the push task's pusher, box and table.</description>
   <maintainer email="tpdrake@example.invalid">tpdrake developers</maintainer>
   <license>BSD-3-Clause</license>
 </package>

@@ -531,13 +531,19 @@ def _demo_tip_paths(scenario: Scenario, demos: Demonstrations, executor) -> list
 
 
 def plot_paths(demo_tips, reproduced, queries, path: Path, body_paths=()) -> None:
-    """3D plot: demonstrated tip paths (grey), reproductions (red), targets (black),
-    the measured body's paths (blue; ``queries`` are then the goal points (N, 3))."""
+    """3D plot: demonstrated tip paths (grey), reproductions (red), targets (black).
+
+    With the paths of a measured body (``body_paths``, blue; the push task's
+    box), a view from above instead, ``queries`` being the goal points (N, 3).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    if len(body_paths):
+        _plot_paths_from_above(plt, demo_tips, reproduced, queries, path, body_paths)
+        return
     figure = plt.figure(figsize=(5, 4.5), dpi=120)
     axes = figure.add_subplot(projection="3d")
     for tips in demo_tips:
@@ -551,6 +557,25 @@ def plot_paths(demo_tips, reproduced, queries, path: Path, body_paths=()) -> Non
     axes.set_xlabel("x [m]")
     axes.set_ylabel("y [m]")
     axes.set_zlabel("z [m]")
+    figure.tight_layout()
+    _save_figure(figure, path)
+    plt.close(figure)
+
+
+def _plot_paths_from_above(plt, demo_tips, reproduced, goals, path: Path, body_paths) -> None:
+    """x-y plot of the tip paths (grey, red), the body's paths (blue) and goals (black)."""
+    figure, axes = plt.subplots(figsize=(6, 2.6), dpi=120)
+    for tips in demo_tips:
+        axes.plot(*np.asarray(tips)[:, :2].T, color="0.6", linewidth=1)
+    for tips in reproduced:
+        axes.plot(*np.asarray(tips)[:, :2].T, color="tab:red", linewidth=2)
+    for positions in body_paths:
+        axes.plot(*np.asarray(positions)[:, :2].T, color="tab:blue", linewidth=2)
+    axes.scatter(*np.asarray(goals)[:, :2].T, color="k", marker="x", zorder=3)
+    axes.set_aspect("equal")
+    axes.set_xlabel("x [m]")
+    axes.set_ylabel("y [m]")
+    axes.grid(alpha=0.3)
     figure.tight_layout()
     _save_figure(figure, path)
     plt.close(figure)
