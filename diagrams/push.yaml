@@ -86,8 +86,8 @@ trajectory:
   max_iter: 200
   tol: 1.0e-8
 exploration:
-  # 40 trials: with 30 (and K* = 2) step 3 beat step 2 in one of two 4-run
-  # campaigns (seeds 0, 1), with 40 in all three tried (seeds 0, 1, 2).
+  # 40 trials: 70 trials in all per run (with the 30 test reproductions) keep
+  # the 30-run campaign near 2.5 CPU-minutes.
   n_trials: 40
   elite_fraction: 0.5
   elite_regularization: 1.0e-6
@@ -97,9 +97,14 @@ exploration:
   # left out of the dataset.
   discard_contact_trials: true
 task_model:
-  # K* = 2: the outcome is not linear in the path (the fork's lag is along
-  # the push direction, its sideways slip grows with the angle); with K* = 1
-  # (30 trials, 4 runs) step 3 was worse than step 2 (2.3 against 2.0 mm).
+  # K* = 2, as the WAM's. In this 2-D task space the step-3 model and step 2's
+  # elitist regression over the nearest half of the data are about equally
+  # accurate, whatever K* (measured on 12 learning runs of 40 trials, seeds
+  # 8-19, the same 10 test queries for every model: step 3 beat step 2,
+  # median 2.13 mm, in 6 runs with K* = 1 (median 2.28 mm), 4 with K* = 2
+  # (2.17), 8 with K* = 3 (1.95), 8 with K* = 4 (2.01), 10 with K* = 6
+  # (1.75); over the 30-run campaign K* = 6 made step 3 worse, 2.2 mm, with
+  # a few runs at 12-52 mm).
   n_components: 2
   reg_covar: 1.0e-6
   n_init: 5
