@@ -25,7 +25,7 @@ from tpdrake.diagrams import (
 from tpdrake.recording import local_meshcat
 from tpdrake.scenario import DIAGRAMS_DIR, load_scenario
 
-SCENARIOS = ["reaching", "wam"]
+SCENARIOS = ["reaching", "wam", "push"]
 
 
 @pytest.fixture(scope="module", params=SCENARIOS)
@@ -50,19 +50,22 @@ def test_subsystems_are_named(built):
 
 
 def test_loggers_record_every_plant_step(built):
-    """The state at the start of every step, from the initial one: 6 samples in 10 ms."""
+    """The state at the start of every step, from the initial one: 6 samples in 10 ms at 2 ms."""
     scenario, trial = built
     simulator = Simulator(trial.diagram)
     simulator.AdvanceTo(0.01)
     context = simulator.get_context()
     step = scenario.plant.time_step
+    n_samples = round(0.01 / step) + 1
     for log_sink, port in (
         (trial.state_log, trial.plant.get_state_output_port(trial.robot)),
         (trial.desired_log, trial.ds_gmr.get_desired_state_output_port()),
     ):
         log = log_sink.GetLog(log_sink.GetMyContextFromRoot(context))
-        np.testing.assert_allclose(log.sample_times(), step * np.arange(6), rtol=0, atol=1e-12)
-        assert log.data().shape == (2 * scenario.n_dof, 6)
+        np.testing.assert_allclose(
+            log.sample_times(), step * np.arange(n_samples), rtol=0, atol=1e-12
+        )
+        assert log.data().shape == (2 * scenario.n_dof, n_samples)
         subsystem = trial.diagram.GetSubsystemByName(port.get_system().get_name())
         np.testing.assert_array_equal(
             log.data()[:, -1], port.Eval(subsystem.GetMyContextFromRoot(context))
@@ -132,7 +135,10 @@ def test_the_controller_is_pd_plus_gravity_from_the_desired_state(built):
     actuation = controller.get_output_port_actuation().Eval(
         controller.GetMyContextFromRoot(context)
     )
-    gravity = plant.CalcGravityGeneralizedForces(plant_context)
+    # The robot's part (the push task's free box has gravity forces of its own).
+    gravity = plant.GetVelocitiesFromArray(
+        trial.robot, plant.CalcGravityGeneralizedForces(plant_context)
+    )
     kp, kd = np.asarray(scenario.plant.kp), np.asarray(scenario.plant.kd)
     np.testing.assert_allclose(
         actuation, kp * (q_d - q) + kd * (v_d - v) - gravity, rtol=1e-12, atol=1e-9

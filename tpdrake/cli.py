@@ -15,7 +15,7 @@ Subcommands::
                       [--record] -o DIR
     tpdrake diagram   SCENARIO -o OUT.svg
 
-SCENARIO is a built-in name (``reaching``, ``wam``) or a path to a YAML file.
+SCENARIO is a built-in name (``reaching``, ``wam``, ``push``) or a path to a YAML file.
 ``--set KEY=VALUE`` (repeatable) overrides a scenario field by its dotted
 path (``exploration.n_trials=50``, ``task_model.n_components=auto``), checked
 exactly like the same value in the YAML file; ``--strategy``,
@@ -125,7 +125,8 @@ def cmd_learn(args) -> int:
     trials = scenario.exploration.n_trials if args.trials is None else args.trials
 
     def report(index, trial):
-        note = "" if trial.accepted else " (touched the obstacle: discarded)"
+        failure = executor.last_result.diagnostics.failure
+        note = "" if trial.accepted else f" ({failure}: discarded)"
         print(f"trial {index + 1}/{trials}: final-point error {trial.error * 1000:.1f} mm{note}")
 
     result = learn(
@@ -151,7 +152,7 @@ def cmd_learn(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    from tpdrake.learner import spring_damper_of, start_position, timed
+    from tpdrake.learner import final_point_error, spring_damper_of, start_position, timed
     from tpdrake.task_model import TaskModel
 
     scenario = _load(args)
@@ -201,7 +202,7 @@ def cmd_reproduce(args) -> int:
         from tpdrake.simulation import DrakeExecutor
 
         trial = DrakeExecutor(scenario).run(trajectory, params)
-    error = float(np.linalg.norm(trial.measured[-3:] - params[-3:]))
+    error = final_point_error(params, trial.measured, scenario.n_goal_params)
     print(
         json.dumps(
             {
@@ -378,7 +379,7 @@ def build_parser() -> argparse.ArgumentParser:
         "self-guided exploration in a Drake simulation (Bruno, Calinon & Caldwell 2014).",
     )
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    scenario_help = "built-in scenario name (reaching, wam) or a path to a scenario YAML"
+    scenario_help = "built-in scenario name (reaching, wam, push) or a path to a scenario YAML"
 
     demos = commands.add_parser("demos", help="generate demonstrations")
     demos.add_argument("scenario", help=scenario_help)

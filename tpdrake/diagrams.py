@@ -6,6 +6,7 @@ The trial diagram reads, left to right (``plant.control: explicit``, the default
     plant --state--> joint_controller (PD + gravity feed-forward) --actuation--> plant
     plant <--> scene_graph (obstacle collision geometry) [--> meshcat visualizer]
     plant --state--> state_log;  ds_gmr --desired_state--> desired_log
+    [plant --whole state--> object_log, with free objects such as the push task's box]
 
 and with ``plant.control: implicit``::
 
@@ -31,6 +32,7 @@ from pydrake.systems.controllers import InverseDynamics, JointStiffnessControlle
 from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.primitives import LogVectorOutput, MatrixGain, VectorLogSink
 
+from tpdrake.objects import add_scene_objects
 from tpdrake.robots import add_obstacles, add_robot
 from tpdrake.scenario import Scenario
 from tpdrake.systems.ds_gmr import DsGmrSystem
@@ -43,7 +45,9 @@ class TrialDiagram:
 
     ``state_log`` records the robot's state ``[q; v]`` and ``desired_log`` the
     DS-GMR desired state ``[q_d; v_d]``, both at every plant step (from the
-    trial's start, the state at the start of each step).
+    trial's start, the state at the start of each step); ``object_log``, only
+    when free objects share the plant (the push task's box), the whole
+    plant's state at the same times.
     """
 
     diagram: Diagram
@@ -54,6 +58,7 @@ class TrialDiagram:
     visualizer: MeshcatVisualizer | None
     state_log: VectorLogSink
     desired_log: VectorLogSink
+    object_log: VectorLogSink | None = None
 
 
 def add_plant(builder: DiagramBuilder, scenario: Scenario):
@@ -70,6 +75,7 @@ def add_plant(builder: DiagramBuilder, scenario: Scenario):
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kLagged)
     robot = add_robot(plant, config)
     add_obstacles(plant, config)
+    add_scene_objects(plant, config)
     if not config.gravity:
         plant.mutable_gravity_field().set_gravity_vector(np.zeros(3))
     actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices()]
@@ -85,18 +91,27 @@ def add_plant(builder: DiagramBuilder, scenario: Scenario):
     return plant, scene_graph, robot
 
 
-def controller_model(scenario: Scenario) -> MultibodyPlant:
-    """The robot alone, without gravity: the model of a PD controller without feed-forward.
+def controller_model(scenario: Scenario, gravity: bool = False) -> MultibodyPlant:
+    """The robot alone, without gravity (or with it): the model of a PD controller.
 
     :class:`JointStiffnessController` feeds its model's gravity forward; given
-    this model it is the PD law alone (``plant.gravity_compensation: false``).
+    this model without gravity it is the PD law alone
+    (``plant.gravity_compensation: false``); with gravity, the robot's own
+    feed-forward when the plant holds free objects too (the push task's box),
+    whose states the controller must not see.
     """
     config = scenario.plant
     plant = MultibodyPlant(time_step=config.time_step)
     add_robot(plant, config)
-    plant.mutable_gravity_field().set_gravity_vector(np.zeros(3))
+    if not (gravity and config.gravity):
+        plant.mutable_gravity_field().set_gravity_vector(np.zeros(3))
     plant.Finalize()
     return plant
+
+
+def robot_is_alone(plant: MultibodyPlant, robot: ModelInstanceIndex) -> bool:
+    """True when the robot's states are all the plant's (no free objects beside it)."""
+    return plant.num_multibody_states() == plant.num_multibody_states(robot)
 
 
 def add_explicit_control(
@@ -118,7 +133,10 @@ def add_explicit_control(
     the PD alone.
     """
     config = scenario.plant
-    model = plant if config.gravity_compensation else controller_model(scenario)
+    if config.gravity_compensation and robot_is_alone(plant, robot):
+        model = plant
+    else:
+        model = controller_model(scenario, gravity=config.gravity_compensation)
     controller = JointStiffnessController(
         model, np.asarray(config.kp, dtype=float), np.asarray(config.kd, dtype=float)
     )
@@ -147,9 +165,12 @@ def add_implicit_control(
         return
     compensation = InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation)
     builder.AddNamedSystem("gravity_compensation", compensation)
-    builder.Connect(
-        plant.get_state_output_port(robot), compensation.get_input_port_estimated_state()
-    )
+    # The inverse dynamics of the whole plant: with a free box, its state too.
+    if robot_is_alone(plant, robot):
+        state = plant.get_state_output_port(robot)
+    else:
+        state = plant.get_state_output_port()
+    builder.Connect(state, compensation.get_input_port_estimated_state())
     actuation_map = MatrixGain(plant.MakeActuationMatrix().T)
     builder.AddNamedSystem("actuation_map", actuation_map)
     builder.Connect(
@@ -193,6 +214,11 @@ def build_trial_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> T
     state_log.set_name("state_log")
     desired_log = LogVectorOutput(desired_state, builder, time_step)
     desired_log.set_name("desired_log")
+    # With free objects (the push task's box), the whole plant's state as well.
+    object_log = None
+    if not robot_is_alone(plant, robot):
+        object_log = LogVectorOutput(plant.get_state_output_port(), builder, time_step)
+        object_log.set_name("object_log")
 
     # Visualisation, only when asked for.
     visualizer = None
@@ -208,7 +234,7 @@ def build_trial_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> T
     diagram = builder.Build()
     diagram.set_name(f"tpdrake_{scenario.name}")
     return TrialDiagram(
-        diagram, plant, scene_graph, robot, ds_gmr, visualizer, state_log, desired_log
+        diagram, plant, scene_graph, robot, ds_gmr, visualizer, state_log, desired_log, object_log
     )
 
 

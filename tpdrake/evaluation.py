@@ -42,7 +42,7 @@ import numpy as np
 
 from tpdrake.demonstrations import Demonstrations, generate_reaching
 from tpdrake.files import atomic_path, save_npz_atomic, write_text_atomic
-from tpdrake.learner import fit_query_mixture, learn, timed_like
+from tpdrake.learner import final_point_error, fit_query_mixture, learn, timed_like
 from tpdrake.regions import RegionError, demonstrated_region
 from tpdrake.scenario import (
     EvaluationConfig,
@@ -73,13 +73,18 @@ class CampaignError(ValueError):
 def make_demonstrations(
     scenario: Scenario, rng: np.random.Generator, count: int | None = None
 ) -> Demonstrations:
-    """Generate the scenario's demonstrations (reaching: minimum jerk; wam: planned)."""
+    """Generate the scenario's demonstrations (reaching: minimum jerk; wam: planned;
+    push: the pushing teacher in Drake)."""
     config = scenario.demonstrations
     count = config.count if count is None else count
     if count < 2:
         raise CampaignError(f"need at least 2 demonstrations, asked for {count}")
     if config.generator == "reaching":
         return generate_reaching(config, rng, count)
+    if config.generator == "push":
+        from tpdrake.pushing import generate_push_demonstrations
+
+        return generate_push_demonstrations(scenario, count, rng)
     from tpdrake.planning import generate_wam_demonstrations
 
     return generate_wam_demonstrations(scenario, count, rng)
@@ -152,10 +157,11 @@ def _demonstrations_for(scenario: Scenario, seed: int, run_index: int, stream) -
 
 
 def contact_filter(scenario: Scenario, executor) -> Callable | None:
-    """``accept_trial`` for :func:`learn`: reject trials whose arm touched an obstacle."""
+    """``accept_trial`` for :func:`learn`: reject failed trials (``diagnostics.failure``:
+    the arm touched an obstacle; a measured box never touched, tipped over or dropped)."""
     if not scenario.exploration.discard_contact_trials:
         return None
-    return lambda trial: not executor.last_result.diagnostics.obstacle_contact
+    return lambda trial: not executor.last_result.diagnostics.failed
 
 
 def run_seeds(seed: int, run_index: int) -> list[np.random.SeedSequence]:
@@ -241,15 +247,24 @@ class RunSpec:
     recorded: int = 3
 
 
-def _score(executor, predictor, queries: np.ndarray) -> tuple[list[float], int, float]:
-    """Errors [m] of a predictor's reproductions of ``queries``, contacts, nearest approach."""
+def _score(
+    executor, predictor, queries: np.ndarray, failures: dict[str, int] | None = None
+) -> tuple[list[float], int, float]:
+    """Errors [m] of a predictor's reproductions of ``queries``, contacts, nearest approach.
+
+    Failed reproductions (``diagnostics.failure``) are counted by reason into
+    ``failures`` when it is given.
+    """
+    n_goal = executor.scenario.n_goal_params
     errors = []
     contacts = 0
     distance = math.inf
     for query in queries:
         trial = executor.run(predictor.predict(query), query)
-        errors.append(float(np.linalg.norm(trial.measured[-3:] - query[-3:])))
+        errors.append(final_point_error(query, trial.measured, n_goal))
         contacts += int(trial.diagnostics.obstacle_contact)
+        if failures is not None:
+            _count_failure(failures, trial.diagnostics)
         distance = min(distance, trial.diagnostics.min_obstacle_distance)
     return errors, contacts, distance
 
@@ -303,10 +318,12 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
         scenario, demos.task_params, spec.tests, np.random.default_rng(test_seed), reachable
     )
     exploration_contacts = 0
+    failures: dict[str, int] = {}
 
     def trial_done(index, trial):
         nonlocal exploration_contacts
         exploration_contacts += int(executor.last_result.diagnostics.obstacle_contact)
+        _count_failure(failures, executor.last_result.diagnostics)
         if on_trial is not None:
             on_trial(index)
 
@@ -325,8 +342,11 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
     errors: dict[str, list[float]] = {}
     contacts: dict[str, int] = {}
     min_distance: dict[str, float | None] = {}
+    test_failures: dict[str, dict[str, int]] = {name: {} for name in STEPS}
     for step, name in enumerate(STEPS, start=1):
-        errors[name], contacts[name], distance = _score(executor, result.predictor(step), queries)
+        errors[name], contacts[name], distance = _score(
+            executor, result.predictor(step), queries, test_failures[name]
+        )
         min_distance[name] = None if math.isinf(distance) else distance
     mean_error = {name: float(np.mean(values)) for name, values in errors.items()}
 
@@ -364,6 +384,8 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
         "exploration_trial_errors_m": [trial.error for trial in result.trials],
         "exploration_contacts": exploration_contacts,
         "exploration_discarded": sum(not trial.accepted for trial in result.trials),
+        "exploration_failures": failures,
+        "test_failures": test_failures,
         "queries": queries.tolist(),
         "n_demos": demos.n_demos,
         "tensor_gmm_iterations": int(result.encoded.fit.n_iter),
@@ -385,6 +407,12 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
         "demos": demos,
         "recording_queries": recording_queries,
     }
+
+
+def _count_failure(counts: dict[str, int], diagnostics) -> None:
+    """Count a failed trial under its reason (``diagnostics.failure``)."""
+    if diagnostics.failure:
+        counts[diagnostics.failure] = counts.get(diagnostics.failure, 0) + 1
 
 
 def _fingerprint(scenario: Scenario, runs: int, trials: int, tests: int, seed: int, demos):
@@ -831,6 +859,11 @@ def summarise(
         "exploration_contacts": exploration_contacts,
         "exploration_discarded": int(sum(r["exploration_discarded"] for r in records)),
         "exploration_trials": exploration_trials,
+        "exploration_failures": _merge_counts(r.get("exploration_failures", {}) for r in records),
+        "test_failures": {
+            name: _merge_counts(r.get("test_failures", {}).get(name, {}) for r in records)
+            for name in STEPS
+        },
     }
     if scenario.evaluation.test_region == "extended":
         # A run with no query on one side has null there; statistics skip it.
@@ -990,6 +1023,15 @@ def comparison_markdown(comparison: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _merge_counts(counts: Iterable[dict[str, int]]) -> dict[str, int]:
+    """Sum of failure counts by reason."""
+    total: dict[str, int] = {}
+    for count in counts:
+        for reason, number in count.items():
+            total[reason] = total.get(reason, 0) + number
+    return total
+
+
 def plot_errors(results: dict, path: Path) -> None:
     """Box plots of the per-run errors of each step (the paper's Figs. 2-3), in mm."""
     import matplotlib
@@ -1092,10 +1134,13 @@ def record_reproductions(
     """Reproduce ``model`` for each query in Drake, one after another, into a recording.
 
     The Meshcat scene shows the demonstrations' tip paths in grey, the
-    targets, and each reproduction's tip trace in red, growing as it plays.
-    Returns the trial results.
+    targets (green; for a measured body such as the box, its goal), each
+    reproduction's tip trace in red and the measured body's trace in blue,
+    growing as it plays (the body itself moves in the recording). Returns
+    the trial results.
     """
     from tpdrake.recording import (
+        BODY_TRACE_RGBA,
         draw_growing_trace,
         draw_paths,
         draw_targets,
@@ -1107,16 +1152,18 @@ def record_reproductions(
     if html_path is None:
         executor = DrakeExecutor(scenario)
         demo_tips = _demo_tip_paths(scenario, demos, executor)
+        targets = executor.goal_points(queries)
         results = [executor.run(model.predict(query), query) for query in queries]
     else:
         results = []
         with local_meshcat() as meshcat:
             executor = DrakeExecutor(scenario, meshcat=meshcat)
             demo_tips = _demo_tip_paths(scenario, demos, executor)
+            targets = executor.goal_points(queries)
             visualizer = executor.trial_diagram.visualizer
             assert visualizer is not None  # a Meshcat was given
             draw_paths(meshcat, demo_tips)
-            draw_targets(meshcat, np.asarray(queries)[:, -3:])
+            draw_targets(meshcat, targets)
             visualizer.StartRecording()
             # Trials follow each other in the recording, each from rest.
             gap = math.ceil(executor.duration + 0.5)
@@ -1124,11 +1171,16 @@ def record_reproductions(
                 trial = executor.run(model.predict(query), query, start_time=float(i * gap))
                 results.append(trial)
                 draw_growing_trace(meshcat, f"reproduction_{i}", trial.times, trial.tip_positions)
+                if trial.body_positions is not None:
+                    draw_growing_trace(
+                        meshcat, f"body_{i}", trial.times, trial.body_positions, BODY_TRACE_RGBA
+                    )
             finish_recording(visualizer, meshcat, html_path)
             # Drop every reference to the Meshcat so its server stops with the block.
             del visualizer, executor
     if plot_path is not None:
-        plot_paths(demo_tips, [r.tip_positions for r in results], queries, plot_path)
+        bodies = [r.body_positions for r in results if r.body_positions is not None]
+        plot_paths(demo_tips, [r.tip_positions for r in results], targets, plot_path, bodies)
     return results
 
 
@@ -1140,24 +1192,52 @@ def _demo_tip_paths(scenario: Scenario, demos: Demonstrations, executor) -> list
     return [executor.tip_path(demos.positions[j]) for j in range(demos.n_demos)]
 
 
-def plot_paths(demo_tips, reproduced, queries, path: Path) -> None:
-    """3D plot: demonstrated tip paths (grey), reproductions (red), targets (black)."""
+def plot_paths(demo_tips, reproduced, queries, path: Path, body_paths=()) -> None:
+    """3D plot: demonstrated tip paths (grey), reproductions (red), targets (black).
+
+    With the paths of a measured body (``body_paths``, blue; the push task's
+    box), a view from above instead, ``queries`` being the goal points (N, 3).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    if len(body_paths):
+        _plot_paths_from_above(plt, demo_tips, reproduced, queries, path, body_paths)
+        return
     figure = plt.figure(figsize=(5, 4.5), dpi=120)
     axes = figure.add_subplot(projection="3d")
     for tips in demo_tips:
         axes.plot(*np.asarray(tips).T, color="0.6", linewidth=1)
     for tips in reproduced:
         axes.plot(*np.asarray(tips).T, color="tab:red", linewidth=2)
+    for positions in body_paths:
+        axes.plot(*np.asarray(positions).T, color="tab:blue", linewidth=2)
     targets = np.asarray(queries)[:, -3:]
     axes.scatter(*targets.T, color="k", marker="x")
     axes.set_xlabel("x [m]")
     axes.set_ylabel("y [m]")
     axes.set_zlabel("z [m]")
+    figure.tight_layout()
+    _save_figure(figure, path)
+    plt.close(figure)
+
+
+def _plot_paths_from_above(plt, demo_tips, reproduced, goals, path: Path, body_paths) -> None:
+    """x-y plot of the tip paths (grey, red), the body's paths (blue) and goals (black)."""
+    figure, axes = plt.subplots(figsize=(6, 2.6), dpi=120)
+    for tips in demo_tips:
+        axes.plot(*np.asarray(tips)[:, :2].T, color="0.6", linewidth=1)
+    for tips in reproduced:
+        axes.plot(*np.asarray(tips)[:, :2].T, color="tab:red", linewidth=2)
+    for positions in body_paths:
+        axes.plot(*np.asarray(positions)[:, :2].T, color="tab:blue", linewidth=2)
+    axes.scatter(*np.asarray(goals)[:, :2].T, color="k", marker="x", zorder=3)
+    axes.set_aspect("equal")
+    axes.set_xlabel("x [m]")
+    axes.set_ylabel("y [m]")
+    axes.grid(alpha=0.3)
     figure.tight_layout()
     _save_figure(figure, path)
     plt.close(figure)

@@ -4,8 +4,10 @@ One diagram, simulator and context are built once and reused for every
 trial. A trial resets the context to its pristine default, sets the trajectory
 model and the start state, simulates ``duration + settle`` seconds in one
 ``AdvanceTo`` (no Python runs during it but the DS-GMR system's update) and
-measures the tip from the plant state: the end point (and, when the start is
-a task parameter, the start point).
+measures the scenario's measured point (``scenario.measurement``: the tip, or
+a named body such as the push task's box): its goal coordinates at the end
+(and, when the start is a task parameter, the start point). A measured
+body's outcome is checked (moved, upright, on the table).
 
 The diagnostics come from the robot's and the desired state logged by the
 diagram at every plant step (:func:`trial_diagnostics`), computed after the
@@ -14,6 +16,7 @@ the obstacles are queried only at the logged states where the arm can be near
 one (:func:`min_obstacle_distance`).
 """
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -26,6 +29,7 @@ from pydrake.systems.analysis import Simulator
 
 from tpdrake.diagrams import TrialDiagram, build_trial_diagram
 from tpdrake.learner import start_position
+from tpdrake.objects import MeasuredPoint
 from tpdrake.robots import (
     ObstacleDistanceBound,
     add_robot,
@@ -80,6 +84,15 @@ class TrialDiagnostics:
         Largest absolute joint velocity [rad/s or m/s].
     max_tracking_error : float
         Largest ``|q_d - q|`` over joints and logged states [rad or m].
+    failure : str
+        Why the trial is no valid outcome, "" when it is one: ``"obstacle
+        contact"``, or for a measured body ``"<body> left the table"``,
+        ``"<body> tipped over"``, ``"<body> never touched"``
+        (:func:`tpdrake.objects.check_body`). Failed trials are left out of
+        the dataset.
+    body_displacement, body_tilt_deg, body_drop : float
+        A measured body's horizontal displacement [m], final tilt [deg] and
+        drop [m] (NaN when the tip is measured).
     """
 
     min_obstacle_distance: float
@@ -87,17 +100,32 @@ class TrialDiagnostics:
     joint_limit_hits: int
     peak_joint_speed: float
     max_tracking_error: float
+    failure: str = ""
+    body_displacement: float = math.nan
+    body_tilt_deg: float = math.nan
+    body_drop: float = math.nan
+
+    @property
+    def failed(self) -> bool:
+        """True when the trial is no valid outcome (see ``failure``)."""
+        return bool(self.failure)
 
     def as_dict(self) -> dict:
-        """JSON-friendly form (inf becomes None)."""
+        """JSON-friendly form (inf becomes None; the body's fields only for a body)."""
         distance = self.min_obstacle_distance
-        return {
+        result = {
             "min_obstacle_distance_m": None if math.isinf(distance) else distance,
             "obstacle_contact": self.obstacle_contact,
             "joint_limit_hits": self.joint_limit_hits,
             "peak_joint_speed": self.peak_joint_speed,
             "max_tracking_error": self.max_tracking_error,
+            "failure": self.failure,
         }
+        if not math.isnan(self.body_displacement):
+            result["body_displacement_m"] = self.body_displacement
+            result["body_tilt_deg"] = self.body_tilt_deg
+            result["body_drop_m"] = self.body_drop
+        return result
 
 
 @dataclass(frozen=True, eq=False)
@@ -116,6 +144,9 @@ class TrialResult:
     tip_positions : array, shape (S, 3)
         Tip position in the world at each sample [m], by forward kinematics of
         ``joint_positions`` (computed when first read: a learner never reads it).
+    body_positions : array, shape (S, 3), or None
+        Position of the measured body's origin at the sample times [m] (None
+        when the tip is measured).
     """
 
     measured: np.ndarray
@@ -124,6 +155,7 @@ class TrialResult:
     joint_positions: np.ndarray
     tip_path: Callable[[np.ndarray], np.ndarray] = field(repr=False)
     """Forward kinematics of the tip, (S, n_dof) -> (S, 3)."""
+    body_positions: np.ndarray | None = None
 
     @cached_property
     def tip_positions(self) -> np.ndarray:
@@ -313,8 +345,15 @@ class DrakeExecutor:
         self._tip_kinematics = TipKinematics(scenario)
         self._n_dof = plant.num_positions(trial.robot)
         self._duration = scenario.duration + scenario.simulation.settle
-        self._lower = plant.GetPositionLowerLimits()
-        self._upper = plant.GetPositionUpperLimits()
+        # The robot's limits (a free box adds positions without limits).
+        self._lower = plant.GetPositionsFromArray(trial.robot, plant.GetPositionLowerLimits())
+        self._upper = plant.GetPositionsFromArray(trial.robot, plant.GetPositionUpperLimits())
+        self._point = MeasuredPoint(plant, scenario, trial.robot)
+        self._object_log_context = (
+            None
+            if trial.object_log is None
+            else trial.object_log.GetMyContextFromRoot(self._context)
+        )
         inspector = trial.scene_graph.model_inspector()
         self._obstacle_ids = obstacle_geometry_ids(plant, inspector)
         self._distance_bound = ObstacleDistanceBound(
@@ -355,6 +394,8 @@ class DrakeExecutor:
         trial.plant.SetVelocities(self._plant_context, trial.robot, np.zeros(start.size))
         trial.state_log.GetLog(self._state_log_context).Clear()
         trial.desired_log.GetLog(self._desired_log_context).Clear()
+        if trial.object_log is not None:
+            trial.object_log.GetLog(self._object_log_context_or_fail()).Clear()
         self.simulator.Initialize()
 
     def run(
@@ -362,6 +403,7 @@ class DrakeExecutor:
     ) -> TrialResult:
         """Run one trial and return its measurement, diagnostics and sampled tip path."""
         self.reset(model, task_params, start_time)
+        X_W_start = self._point.pose(self._plant_context)
         self.simulator.AdvanceTo(start_time + self._duration)
         times, states, desired = self._logged_states()
         n_dof = self._n_dof
@@ -382,12 +424,72 @@ class DrakeExecutor:
         )
         samples = np.unique(np.append(np.arange(0, times.size, self._stride), times.size - 1))
         joints = positions[samples]
-        if self.scenario.start_in_task_params:
-            measured = self.tip_path(joints[[0, -1]]).reshape(-1)
+        if self._point.is_body:
+            goal = self._point.goal(self._plant_context)
+            diagnostics = dataclasses.replace(diagnostics, **self._body_check(X_W_start))
         else:
-            measured = self.tip_path(joints[-1:])[0]
-        self.last_result = TrialResult(measured, diagnostics, times[samples], joints, self.tip_path)
+            goal = self.tip_path(joints[-1:])[0][self._point.dims]
+        if diagnostics.obstacle_contact:
+            diagnostics = dataclasses.replace(diagnostics, failure="obstacle contact")
+        if self.scenario.start_in_task_params:
+            measured = np.concatenate([self.tip_path(joints[:1])[0], goal])
+        else:
+            measured = goal
+        self.last_result = TrialResult(
+            measured,
+            diagnostics,
+            times[samples],
+            joints,
+            self.tip_path,
+            self._body_positions(samples, times.size),
+        )
         return self.last_result
+
+    def _object_log_context_or_fail(self):
+        """The object log's context (only called when the diagram has an object log)."""
+        assert self._object_log_context is not None
+        return self._object_log_context
+
+    def _body_check(self, X_W_start) -> dict:
+        """The measured body's check at the end of the trial, as TrialDiagnostics fields."""
+        check = self._point.check(X_W_start, self._plant_context)
+        assert check is not None
+        return {
+            "failure": check.failure,
+            "body_displacement": check.displacement,
+            "body_tilt_deg": check.tilt_deg,
+            "body_drop": check.drop,
+        }
+
+    def _body_positions(self, samples: np.ndarray, n_logged: int) -> np.ndarray | None:
+        """The measured body's origin (S, 3) at the samples, from the whole-state log."""
+        trial = self.trial_diagram
+        body = self._point.body
+        if body is None or trial.object_log is None or not body.is_floating_base_body():
+            return None
+        states = trial.object_log.GetLog(self._object_log_context_or_fail()).data().T
+        start = body.floating_positions_start() + 4  # [quaternion (4), position (3)]
+        positions = states[:, start : start + 3]
+        if positions.shape[0] < n_logged:  # the final state, as in _logged_states
+            positions = np.vstack([positions, self._point.position(self._plant_context)])
+        return positions[samples]
+
+    def goal_points(self, task_params: np.ndarray) -> np.ndarray:
+        """World points (N, 3) where the measured point should end for task parameters (N, Np).
+
+        The goal coordinates in place, the others those of the measured point
+        at the start (the box's goal at its start height); for the reaching
+        tasks simply the last three task parameters.
+        """
+        params = np.atleast_2d(np.asarray(task_params, dtype=float))
+        trial = self.trial_diagram
+        context = self._default_context.Clone()
+        plant_context = trial.plant.GetMyMutableContextFromRoot(context)
+        trial.plant.SetPositions(
+            plant_context, trial.robot, start_position(self.scenario, params[0])
+        )
+        reference = self._point.position(plant_context)
+        return self._point.goal_points(reference, params[:, -self.scenario.n_goal_params :])
 
     def _logged_states(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Times (S,), robot states (S, 2 n_dof) and desired states (S, 2 n_dof) of the trial.
