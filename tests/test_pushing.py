@@ -257,7 +257,8 @@ def test_tiny_push_campaign_and_its_recording(tmp_path, capsys):
     args = ["evaluate", "push", "--runs", "2", "--trials", "2", "--tests", "2", "--jobs", "1"]
     assert main([*args, "-o", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert "push: 2 runs" in printed and "step 3 (task_model)" in printed
+    assert "push (demonstrated, demonstrated test region): 2 runs" in printed
+    assert "step 3 (task_model)" in printed
     results = json.loads((out / "results.json").read_text())
     assert results["scenario"] == "push"
     for step in ("demonstrations", "exploration", "task_model"):

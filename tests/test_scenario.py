@@ -177,7 +177,8 @@ def test_overriding_every_field_with_its_own_value_gives_the_same_scenario(name)
     assert len(leaves) > 60
     # Written the way a user types them: YAML text (JSON is YAML; strings plain).
     texts = [
-        f"{key}={value if isinstance(value, str) else json.dumps(value)}" for key, value in leaves
+        f"{key}={value if isinstance(value, str) and value else json.dumps(value)}"
+        for key, value in leaves
     ]
     assert apply_overrides(scenario, texts) == scenario
 
@@ -203,7 +204,7 @@ def test_overrides_change_exactly_the_named_fields():
     assert changed.task_model.n_components == "auto"
     assert changed.evaluation.checkpoints == [5, 10]
     assert changed.plant.obstacles[0].size == [0.2, 0.1, 0.5]
-    assert changed.plant.kp == [3600.0, 9000.0, 2400.0, 2000.0]
+    assert changed.plant.kp == [scenario.plant.kp[0], 9000.0, *scenario.plant.kp[2:]]
     assert changed.simulation.settle == 1.0 and isinstance(changed.simulation.settle, float)
     assert sorted(_differences(dataclasses.asdict(scenario), dataclasses.asdict(changed))) == [
         "evaluation.checkpoints",
