@@ -127,3 +127,17 @@ def test_point_robot_does_not_reach_into_an_obstacle(reaching):
         ]
     )
     assert reachable(queries).tolist() == [False, False, True, False]
+
+
+def test_push_goals_are_admitted_and_checked_for_shape():
+    from tpdrake.reachability import MeasuredBodyReachability
+
+    push = load_scenario("push")
+    reachable = make_reachable(push)
+    assert isinstance(reachable, MeasuredBodyReachability)
+    goals = np.array([[0.3, 0.0], [5.0, -5.0]])
+    assert reachable(goals).tolist() == [True, True]
+    with pytest.raises(ValueError, match=r"shape \(N, 2\)"):
+        reachable(np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="NaN"):
+        reachable(np.array([np.nan, 0.0]))

@@ -196,11 +196,30 @@ class ArmReachability:
         return np.array([self.posture(target) is not None for target in task_params], dtype=bool)
 
 
+class MeasuredBodyReachability:
+    """Reachability of goals for a measured object (the push task): every goal is admitted.
+
+    Where a pushed box comes to rest is an outcome of contact and friction
+    that no kinematic check predicts; a push that fails (the box never
+    touched, tipped over or off the table) is flagged by the trial's
+    diagnostics and left out of the dataset instead. Only the shape of the
+    batch and finiteness are checked.
+    """
+
+    def __init__(self, scenario: Scenario):
+        self.n_params = scenario.n_task_params
+
+    def __call__(self, task_params: np.ndarray) -> np.ndarray:
+        batch = _check_batch(task_params, self.n_params)
+        return np.ones(batch.shape[0], dtype=bool)
+
+
 def make_reachable(scenario: Scenario) -> Callable[[np.ndarray], np.ndarray]:
     """The reachability predicate of a scenario: task parameters (N, Np) -> bool (N,).
 
     ``CartesianReachability`` when the start is in the task parameters (the
-    reaching task), ``ArmReachability`` for ``demonstrations.generator: wam``.
+    reaching task), ``ArmReachability`` for ``demonstrations.generator: wam``,
+    ``MeasuredBodyReachability`` when a named body is measured (the push task).
     A single query (Np,) is taken as a batch of one.
 
     Raises
@@ -213,6 +232,8 @@ def make_reachable(scenario: Scenario) -> Callable[[np.ndarray], np.ndarray]:
         return CartesianReachability(scenario)
     if scenario.demonstrations.generator == "wam":
         return ArmReachability(scenario)
+    if scenario.measurement.body:
+        return MeasuredBodyReachability(scenario)
     raise ValueError(
         f"no reachability check for scenario {scenario.name!r}: a fixed plant.start_posture "
         "needs demonstrations.generator: wam (its clearance and target_tolerance)"
@@ -222,5 +243,6 @@ def make_reachable(scenario: Scenario) -> Callable[[np.ndarray], np.ndarray]:
 __all__ = [
     "ArmReachability",
     "CartesianReachability",
+    "MeasuredBodyReachability",
     "make_reachable",
 ]
