@@ -56,6 +56,7 @@ from scipy.stats import chi2
 from tpdrake.gmm import GaussianMixture
 from tpdrake.regions import Reachable, Region, demonstrated_region
 from tpdrake.scenario import Scenario, StrategyConfig
+from tpdrake.task_model import elite_count
 
 
 class ExplorationError(ValueError):
@@ -396,11 +397,6 @@ class MaxErrorStrategy(_CandidateStrategy):
         return self.predicted_errors(candidates)
 
 
-def elite_counts(n_points: int, fraction: float) -> int:
-    """Elite size ``N = max(2, floor(fraction P))``, at most P (as ``elite_indices``)."""
-    return min(n_points, max(2, int(fraction * n_points)))
-
-
 def elitist_predictive_traces(
     task_vectors: np.ndarray,
     n_traj: int,
@@ -444,7 +440,7 @@ def elitist_predictive_traces(
     task_vectors = np.asarray(task_vectors, dtype=float)
     queries = np.asarray(queries, dtype=float)
     n_points, n_params = task_vectors.shape[0], task_vectors.shape[1] - n_traj
-    count = elite_counts(n_points, fraction)
+    count = elite_count(n_points, fraction)
     elite = np.argsort(
         _squared_distances(queries, task_vectors[:, n_traj:]), axis=1, kind="stable"
     )[:, :count]  # (C, N)

@@ -73,6 +73,11 @@ def _check_task_vectors(task_vectors: np.ndarray, n_traj: int) -> np.ndarray:
     return task_vectors
 
 
+def elite_count(n_points: int, fraction: float) -> int:
+    """Elite size ``N = max(2, floor(fraction P))``, at most ``P`` (Eq. 12: N = P/2)."""
+    return min(n_points, max(2, int(fraction * n_points)))
+
+
 def elite_indices(task_params: np.ndarray, query: np.ndarray, fraction: float) -> np.ndarray:
     """Indices of the ``N = max(2, floor(fraction P))`` points nearest the query.
 
@@ -84,8 +89,7 @@ def elite_indices(task_params: np.ndarray, query: np.ndarray, fraction: float) -
     task_params : array, shape (P, Np)
     query : array, shape (Np,)
     """
-    n_points = task_params.shape[0]
-    count = min(n_points, max(2, int(fraction * n_points)))
+    count = elite_count(task_params.shape[0], fraction)
     distances = np.sum((task_params - query[None, :]) ** 2, axis=1)
     return np.argsort(distances, kind="stable")[:count]
 
