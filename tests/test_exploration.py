@@ -21,9 +21,9 @@ from tpdrake.exploration import (
     MaxErrorStrategy,
     QueryStrategy,
     UncertaintyStrategy,
+    _History,
     central_samples,
     elitist_predictive_traces,
-    final_point_errors,
     first_reachable,
     make_strategy,
 )
@@ -487,10 +487,14 @@ def test_scenario_rejects_bad_strategy_settings(field, value):
         validate_scenario(scenario)
 
 
-def test_final_point_errors_use_the_last_three_parameters():
-    queries = np.array([[9.0, 9.0, 9.0, 0.0, 0.0, 0.0]])
-    measured = np.array([[0.0, 0.0, 0.0, 3.0, 4.0, 0.0]])
-    np.testing.assert_allclose(final_point_errors(queries, measured), [5.0])
+def test_strategy_errors_are_over_the_scenarios_goal_coordinates():
+    # Reaching: the last 3 of 6 parameters; push: both of its 2 (the box's x, y).
+    history = _History(6, n_goal=3)
+    history.add(np.array([9.0, 9.0, 9.0, 0.0, 0.0, 0.0]), np.array([0, 0, 0, 3.0, 4.0, 0]), True)
+    np.testing.assert_allclose(history.errors, [5.0])
+    history = _History(3, n_goal=2)
+    history.add(np.array([7.0, 0.0, 0.0]), np.array([0.0, 3.0, 4.0]), True)
+    np.testing.assert_allclose(history.errors, [5.0])
 
 
 def test_exploration_and_regions_import_no_drake():

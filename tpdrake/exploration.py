@@ -56,7 +56,7 @@ from scipy.stats import chi2
 from tpdrake.gmm import GaussianMixture
 from tpdrake.regions import Reachable, Region, demonstrated_region
 from tpdrake.scenario import Scenario, StrategyConfig
-from tpdrake.task_model import elite_count
+from tpdrake.task_model import elite_count, final_point_error
 
 
 class ExplorationError(ValueError):
@@ -106,23 +106,7 @@ class ExplorationContext:
     dataset: Callable[[], np.ndarray]
     reachable: Callable[[np.ndarray], np.ndarray] | None = None
     region: Region | None = None
-
-
-def final_point_errors(queries: np.ndarray, measured: np.ndarray) -> np.ndarray:
-    """Distance between desired and achieved final points (the last 3 task parameters) [m].
-
-    The same error as :func:`tpdrake.learner.final_point_error`.
-
-    Parameters
-    ----------
-    queries, measured : array, shape (N, Np)
-
-    Returns
-    -------
-    errors : array, shape (N,)
-    """
-    difference = np.asarray(measured, dtype=float)[..., -3:] - np.asarray(queries)[..., -3:]
-    return np.linalg.norm(difference, axis=-1)
+    n_goal: int = 3
 
 
 def _squared_distances(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
@@ -217,7 +201,8 @@ CANDIDATE_ROUNDS = 10
 class _History:
     """The trials seen by ``observe``: queries, measured, accepted, errors (growing arrays)."""
 
-    def __init__(self, n_params: int):
+    def __init__(self, n_params: int, n_goal: int = 3):
+        self.n_goal = n_goal
         self.queries = np.empty((0, n_params))
         self.measured = np.empty((0, n_params))
         self.accepted = np.empty(0, dtype=bool)
@@ -234,7 +219,7 @@ class _History:
         self.queries = np.vstack([self.queries, query])
         self.measured = np.vstack([self.measured, measured])
         self.accepted = np.append(self.accepted, bool(accepted))
-        self.errors = np.append(self.errors, final_point_errors(query, measured))
+        self.errors = np.append(self.errors, final_point_error(query, measured, self.n_goal))
 
     def __len__(self) -> int:
         return self.errors.size
@@ -269,6 +254,7 @@ class _CandidateStrategy:
         candidates: int = 10,
         coverage: float = 0.95,
         reachable: Reachable | None = None,
+        n_goal: int = 3,
     ):
         if candidates < 1:
             raise ValueError(f"candidates must be >= 1, got {candidates}")
@@ -284,7 +270,7 @@ class _CandidateStrategy:
         self.n_candidates = int(candidates)
         self.coverage = float(coverage)
         self.reachable = reachable
-        self.history = _History(mixture.n_features)
+        self.history = _History(mixture.n_features, n_goal)
 
     def draw_candidates(self, rng: np.random.Generator) -> np.ndarray:
         """Candidates from the demonstrated distribution, shape (C, Np)."""
@@ -371,9 +357,15 @@ class MaxErrorStrategy(_CandidateStrategy):
         coverage: float = 0.95,
         neighbours: int = 3,
         reachable: Reachable | None = None,
+        n_goal: int = 3,
     ):
         super().__init__(
-            mixture, demo_task_params, candidates=candidates, coverage=coverage, reachable=reachable
+            mixture,
+            demo_task_params,
+            candidates=candidates,
+            coverage=coverage,
+            reachable=reachable,
+            n_goal=n_goal,
         )
         if neighbours < 1:
             raise ValueError(f"neighbours must be >= 1, got {neighbours}")
@@ -506,9 +498,15 @@ class UncertaintyStrategy(_CandidateStrategy):
         elite_fraction: float = 0.5,
         regularization: float = 1e-6,
         reachable: Reachable | None = None,
+        n_goal: int = 3,
     ):
         super().__init__(
-            mixture, demo_task_params, candidates=candidates, coverage=coverage, reachable=reachable
+            mixture,
+            demo_task_params,
+            candidates=candidates,
+            coverage=coverage,
+            reachable=reachable,
+            n_goal=n_goal,
         )
         self.dataset = dataset
         self.n_traj = int(n_traj)
@@ -589,6 +587,7 @@ class LearningProgressStrategy:
         margin: float = 0.1,
         draws: int = 200,
         reachable: Reachable | None = None,
+        n_goal: int = 3,
     ):
         if capacity < 2 or window < 2 or draws < 1:
             raise ValueError("learning progress needs capacity >= 2, window >= 2 and draws >= 1")
@@ -607,7 +606,7 @@ class LearningProgressStrategy:
         self.lower, self.upper = lower - margin * width, upper + margin * width
         self.scale = np.where(width > 0, width, 1.0)
         self.cells = [Cell(self.lower.copy(), self.upper.copy(), [])]
-        self.history = _History(mixture.n_features)
+        self.history = _History(mixture.n_features, n_goal)
 
     def _cell_of(self, point: np.ndarray) -> int:
         point = np.clip(point, self.lower, self.upper)[None]
@@ -734,6 +733,7 @@ class FrontierStrategy:
         miss_error: float = 0.05,
         targets: int = 20,
         reachable: Reachable | None = None,
+        n_goal: int = 3,
     ):
         if not 0 < min_step <= step <= max_step:
             raise ValueError("frontier needs 0 < min_step <= step <= max_step")
@@ -758,7 +758,7 @@ class FrontierStrategy:
         self._anchors = demo_task_params[inside].copy()
         self._steps = np.full(self._anchors.shape[0], float(step))
         self._pending: tuple[np.ndarray, int] | None = None
-        self.history = _History(target.n_params)
+        self.history = _History(target.n_params, n_goal)
 
     @property
     def anchors(self) -> np.ndarray:
@@ -896,6 +896,7 @@ def make_frontier(
         miss_error=config.miss_error,
         targets=config.frontier_targets,
         reachable=context.reachable,
+        n_goal=context.n_goal,
     )
 
 
@@ -923,6 +924,7 @@ def make_strategy(scenario: Scenario, context: ExplorationContext) -> QueryStrat
             candidates=config.candidates,
             coverage=config.candidate_coverage,
             reachable=reachable,
+            n_goal=context.n_goal,
         )
     if name == "max_error":
         return MaxErrorStrategy(
@@ -932,6 +934,7 @@ def make_strategy(scenario: Scenario, context: ExplorationContext) -> QueryStrat
             coverage=config.candidate_coverage,
             neighbours=config.neighbours,
             reachable=reachable,
+            n_goal=context.n_goal,
         )
     if name == "uncertainty":
         return UncertaintyStrategy(
@@ -944,6 +947,7 @@ def make_strategy(scenario: Scenario, context: ExplorationContext) -> QueryStrat
             elite_fraction=scenario.exploration.elite_fraction,
             regularization=scenario.exploration.elite_regularization,
             reachable=reachable,
+            n_goal=context.n_goal,
         )
     if name == "learning_progress":
         return LearningProgressStrategy(
@@ -956,6 +960,7 @@ def make_strategy(scenario: Scenario, context: ExplorationContext) -> QueryStrat
             margin=config.cell_margin,
             draws=config.cell_draws,
             reachable=reachable,
+            n_goal=context.n_goal,
         )
     if name == "frontier":
         return make_frontier(context, config, scenario.evaluation.extension)

@@ -30,7 +30,7 @@ from tpdrake.demonstrations import Demonstrations
 from tpdrake.exploration import ExplorationContext, QueryStrategy, make_strategy
 from tpdrake.gmm import GaussianMixture, fit_gmm
 from tpdrake.scenario import Scenario
-from tpdrake.task_model import TaskModel, elitist_regression, fit_task_model
+from tpdrake.task_model import TaskModel, elitist_regression, final_point_error, fit_task_model
 from tpdrake.trajectory import (
     EncodedDemonstrations,
     SpringDamper,
@@ -81,19 +81,6 @@ def start_position(scenario: Scenario, task_params: np.ndarray) -> np.ndarray:
     if scenario.start_in_task_params:
         return np.asarray(task_params[:3], dtype=float)
     return np.asarray(scenario.plant.start_posture, dtype=float)
-
-
-def final_point_error(desired: np.ndarray, measured: np.ndarray, n_goal: int = 3):
-    """Distance between desired and achieved goal, the last ``n_goal`` task parameters [m].
-
-    ``n_goal`` is the scenario's ``n_goal_params`` (reaching, WAM: 3, the final
-    tip position; push: 2, the box's final x, y). For task parameters (Np,)
-    the distance is a float; for (T, Np) an array (T,).
-    """
-    difference = np.asarray(measured)[..., -n_goal:] - np.asarray(desired)[..., -n_goal:]
-    if difference.ndim == 1:
-        return float(np.linalg.norm(difference))
-    return np.linalg.norm(difference, axis=-1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -368,6 +355,7 @@ def learn(
             n_traj=n_traj,
             dataset=lambda: np.asarray(rows),
             reachable=reachable,
+            n_goal=scenario.n_goal_params,
         )
         strategy = make_strategy(scenario, context)
     trials: list[Trial] = []
