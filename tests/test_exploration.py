@@ -359,7 +359,7 @@ def test_frontier_moves_outward_on_an_ideal_executor_task_and_never_proposes_the
         query = strategy.propose(rng)
         vector = elitist_regression(np.asarray(rows), n_traj, query)
         model = TrajectoryModel.from_vector(vector, encoded.priors, encoded.reconstruction_covar)
-        measured = executor.execute(model, query)
+        measured = executor.execute(model, query).measured
         rows.append(np.concatenate([vector, measured]))
         strategy.observe(query, measured, True)
         proposals.append(query)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from tpdrake.demonstrations import generate_reaching
-from tpdrake.learner import IdealExecutor, evaluate_predictor, learn
+from tpdrake.learner import IdealExecutor, TrialOutcome, evaluate_predictor, learn
 from tpdrake.scenario import load_scenario
 from tpdrake.task_model import elitist_regression
 
@@ -16,7 +16,10 @@ def reaching_demos_for(scenario, seed):
 
 
 class OffsetExecutor:
-    """Pretends every trial lands at ``query + offset``; records what it was given."""
+    """Pretends every trial lands at ``query + offset``; records what it was given.
+
+    Its diagnostics are the call's number, so a test can tell whose they are.
+    """
 
     def __init__(self, offset, result=None):
         self.offset = np.asarray(offset, dtype=float)
@@ -25,9 +28,8 @@ class OffsetExecutor:
 
     def execute(self, model, task_params):
         self.calls.append((model.to_vector(), np.array(task_params)))
-        if self.result is not None:
-            return self.result
-        return task_params + self.offset
+        measured = task_params + self.offset if self.result is None else self.result
+        return TrialOutcome(measured, diagnostics=len(self.calls) - 1)
 
 
 OFFSET = np.array([0.0, 0.0, 0.0, 0.01, -0.02, 0.005])
@@ -68,10 +70,12 @@ def test_dataset_grows_by_measured_parameters(reaching_scenario, reaching_demos)
         executor,
         np.random.default_rng(0),
         n_trials=6,
-        on_trial=lambda index, trial: seen.append(index),
+        on_trial=lambda index, trial: seen.append((index, trial.diagnostics)),
     )
     n_demos = reaching_demos.n_demos
-    assert seen == list(range(6))
+    # Each trial carries the diagnostics its own execution returned.
+    assert seen == [(k, k) for k in range(6)]
+    assert [trial.diagnostics for trial in result.trials] == list(range(6))
     assert len(result.trials) == len(executor.calls) == 6
     assert result.dataset.shape == (n_demos + 6, N_TRAJ + 6)
     np.testing.assert_array_equal(result.dataset[:n_demos], result.encoded.task_vectors)
@@ -107,8 +111,9 @@ def test_evaluate_predictor_measures_the_final_point_distance(reaching_scenario,
     )
     assert result.dataset.shape == (reaching_demos.n_demos, N_TRAJ + 6)
     queries = result.query_mixture.sample(4, np.random.default_rng(1))
-    errors, measured = evaluate_predictor(result.step3, queries, OffsetExecutor(OFFSET))
-    np.testing.assert_array_equal(measured, queries + OFFSET)
+    errors, outcomes = evaluate_predictor(result.step3, queries, OffsetExecutor(OFFSET))
+    np.testing.assert_array_equal([o.measured for o in outcomes], queries + OFFSET)
+    assert [o.diagnostics for o in outcomes] == [0, 1, 2, 3]  # in query order
     np.testing.assert_allclose(errors, np.linalg.norm(OFFSET[3:]), rtol=1e-12)
 
 
@@ -156,7 +161,9 @@ def test_ideal_executor_measures_start_and_end(reaching_scenario, reaching_demos
     executor = IdealExecutor(reaching_scenario, dt=0.01)
     query = reaching_demos.task_params[3]
     model = result.step1.predict(query)
-    measured = executor.execute(model, query)
+    outcome = executor.execute(model, query)
+    measured = outcome.measured
+    assert outcome.diagnostics is None  # the ideal executor observes nothing else
     times, positions = executor.rollout(model, query)
     assert times[-1] == pytest.approx(reaching_scenario.duration + 0.5)
     np.testing.assert_array_equal(measured[:3], query[:3])  # starts at rest at x[p] start

@@ -15,14 +15,17 @@ the step-2 and step-3 predictors of a checkpoint from the first rows of the
 dataset (the final checkpoint returns ``step2`` and ``step3`` themselves).
 
 The learner knows nothing of Drake: trials go through the ``Executor``
-protocol. :class:`IdealExecutor` runs the spring-damper exactly in numpy for
-tasks whose positions are the measured tip (the reaching task).
+protocol, whose ``execute`` returns a :class:`TrialOutcome` (the measurement
+and the executor's diagnostics, handed on in :attr:`Trial.diagnostics`);
+:func:`measurement` is the one layout of what a trial measures.
+:class:`IdealExecutor` runs the spring-damper exactly in numpy for tasks whose
+positions are the measured tip (the reaching task).
 """
 
 import dataclasses
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -39,11 +42,32 @@ from tpdrake.trajectory import (
 )
 
 
+@dataclass(frozen=True, eq=False)
+class TrialOutcome:
+    """What an executor reports of one trial.
+
+    Attributes
+    ----------
+    measured : array, shape (Np,)
+        The achieved task parameters (laid out by :func:`measurement`).
+    diagnostics : object
+        What else the executor observed. The learner does not read it: it
+        hands it on in :attr:`Trial.diagnostics` to ``accept_trial`` and
+        ``on_trial``. :class:`tpdrake.simulation.DrakeExecutor` gives a
+        :class:`tpdrake.simulation.TrialDiagnostics` (contacts, failure, ...);
+        :class:`IdealExecutor`, which observes nothing else, None.
+    """
+
+    measured: np.ndarray
+    diagnostics: Any
+
+
 class Executor(Protocol):
     """Runs one trial of a trajectory model and measures the achieved task parameters."""
 
-    def execute(self, model: TrajectoryModel, task_params: np.ndarray) -> np.ndarray:
-        """Run ``model`` for the query ``task_params`` (Np,); return the measured (Np,)."""
+    def execute(self, model: TrajectoryModel, task_params: np.ndarray) -> TrialOutcome:
+        """Run ``model`` for the query ``task_params`` (Np,); return the measured (Np,)
+        with the trial's diagnostics."""
         ...
 
 
@@ -83,6 +107,23 @@ def start_position(scenario: Scenario, task_params: np.ndarray) -> np.ndarray:
     return np.asarray(scenario.plant.start_posture, dtype=float)
 
 
+def measurement(scenario: Scenario, start_point: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """The measured task parameters (Np,) of a trial, laid out like the query's.
+
+    Parameters
+    ----------
+    start_point : array, shape (3,)
+        Where the measured point started [m]; part of the measurement only
+        when the start is a task parameter (reaching: Np = 6, start then goal).
+    goal : array, shape (n_goal_params,)
+        The measured goal coordinates at the end of the trial [m].
+    """
+    goal = np.asarray(goal, dtype=float)
+    if scenario.start_in_task_params:
+        return np.concatenate([np.asarray(start_point, dtype=float), goal])
+    return goal
+
+
 @dataclass(frozen=True, eq=False)
 class ElitistPredictor:
     """Elitist regression (Eq. 12-13) on a fixed dataset of task vectors."""
@@ -118,6 +159,8 @@ class Trial:
     # Number of goal coordinates at the end of the task parameters (the
     # scenario's n_goal_params).
     n_goal: int = 3
+    # The executor's diagnostics of the trial (TrialOutcome.diagnostics).
+    diagnostics: Any = field(default=None, repr=False)
 
     @property
     def error(self) -> float:
@@ -317,9 +360,10 @@ def learn(
     on_trial : callable, optional
         Called as ``on_trial(index, trial)`` after each exploration trial.
     accept_trial : callable, optional
-        ``accept_trial(trial) -> bool``, called right after the trial ran;
-        a rejected trial (e.g. one that hit the obstacle) is kept in
-        ``trials`` with ``accepted=False`` but not added to the dataset.
+        ``accept_trial(trial) -> bool``, called right after the trial ran
+        (``trial.diagnostics`` holds the executor's diagnostics); a rejected
+        trial (e.g. one that hit the obstacle) is kept in ``trials`` with
+        ``accepted=False`` but not added to the dataset.
     strategy : QueryStrategy, optional
         Chooses the queries: ``propose(rng) -> (Np,)`` before each trial,
         ``observe(query, measured, accepted)`` after it. Default: the
@@ -377,13 +421,20 @@ def learn(
             )
         current = make_elitist(np.asarray(rows), encoded, scenario)
         model = current.predict(query)
-        measured = np.asarray(executor.execute(model, query), dtype=float)
+        outcome = executor.execute(model, query)
+        measured = np.asarray(outcome.measured, dtype=float)
         if measured.shape != query.shape or not np.all(np.isfinite(measured)):
             raise RuntimeError(
                 f"executor returned task parameters of shape {measured.shape} "
                 f"(finite: {np.all(np.isfinite(measured))}); expected {query.shape}"
             )
-        trial = Trial(query, model.to_vector(), measured, n_goal=scenario.n_goal_params)
+        trial = Trial(
+            query,
+            model.to_vector(),
+            measured,
+            n_goal=scenario.n_goal_params,
+            diagnostics=outcome.diagnostics,
+        )
         if accept_trial is not None and not accept_trial(trial):
             trial = dataclasses.replace(trial, accepted=False)
         trials.append(trial)
@@ -416,8 +467,9 @@ class IdealExecutor:
 
     The trial starts at rest at :func:`start_position`, runs for
     ``duration + settle`` seconds at step ``dt``, and measures the start and
-    end point (reaching: Np = 6) or only the end point (Np = 3). Only for
-    tasks whose positions are the tip position (3 DOF).
+    end point (reaching: Np = 6) or only the end point (Np = 3), see
+    :func:`measurement`; it has no diagnostics (None). Only for tasks whose
+    positions are the tip position (3 DOF).
     """
 
     scenario: Scenario
@@ -439,27 +491,33 @@ class IdealExecutor:
         )
         return times, positions
 
-    def execute(self, model: TrajectoryModel, task_params: np.ndarray) -> np.ndarray:
+    def execute(self, model: TrajectoryModel, task_params: np.ndarray) -> TrialOutcome:
         _, positions = self.rollout(model, task_params)
         goal = positions[-1][self.scenario.measurement.dims]
-        if self.scenario.start_in_task_params:
-            return np.concatenate([positions[0], goal])
-        return goal
+        return TrialOutcome(measurement(self.scenario, positions[0], goal), None)
 
 
 def evaluate_predictor(
     predictor: Predictor, queries: np.ndarray, executor: Executor, n_goal: int = 3
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, list[TrialOutcome]]:
     """Execute the predictor's trajectory for each query (T, Np).
 
     ``n_goal`` is the scenario's ``n_goal_params`` (see :func:`final_point_error`).
+    The campaign scores its test queries with this (tpdrake.evaluation).
 
     Returns
     -------
     errors : array, shape (T,)
-        Final-point error of each query [m].
-    measured : array, shape (T, Np)
+        Final-point error of each query [m] (:attr:`Trial.error`'s, query by query).
+    outcomes : list of TrialOutcome
+        The executor's outcome of each query, in order.
     """
-    measured = np.array([executor.execute(predictor.predict(q), q) for q in queries])
-    errors = final_point_error(queries, measured, n_goal)
-    return errors, measured
+    outcomes = [executor.execute(predictor.predict(query), query) for query in queries]
+    errors = np.array(
+        [
+            final_point_error(query, outcome.measured, n_goal)
+            for query, outcome in zip(queries, outcomes, strict=True)
+        ],
+        dtype=float,
+    )
+    return errors, outcomes

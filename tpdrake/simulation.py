@@ -28,7 +28,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import Simulator
 
 from tpdrake.diagrams import TrialDiagram, build_trial_diagram
-from tpdrake.learner import start_position
+from tpdrake.learner import TrialOutcome, measurement, start_position
 from tpdrake.objects import MeasuredPoint
 from tpdrake.robots import (
     ObstacleDistanceBound,
@@ -129,8 +129,11 @@ class TrialDiagnostics:
 
 
 @dataclass(frozen=True, eq=False)
-class TrialResult:
+class TrialResult(TrialOutcome):
     """Measured task parameters, diagnostics and the sampled path of one trial.
+
+    The learner's :class:`~tpdrake.learner.TrialOutcome` with the path:
+    :meth:`DrakeExecutor.execute` returns it.
 
     Attributes
     ----------
@@ -360,8 +363,6 @@ class DrakeExecutor:
             plant, inspector, trial.robot, self._obstacle_ids
         )
         self._speed_bounds = geometry_speed_bounds(plant, inspector, trial.robot)
-        self.last_result: TrialResult | None = None
-        """The result of the latest trial (diagnostics of exploration trials)."""
         self.last_distance_queries = 0
         """Signed-distance queries the latest trial's diagnostics made."""
 
@@ -370,9 +371,9 @@ class DrakeExecutor:
         """Simulated time per trial, motion + settle [s]."""
         return self._duration
 
-    def execute(self, model: TrajectoryModel, task_params: np.ndarray) -> np.ndarray:
-        """The Executor protocol: run one trial, return the measured task parameters."""
-        return self.run(model, task_params).measured
+    def execute(self, model: TrajectoryModel, task_params: np.ndarray) -> TrialResult:
+        """The Executor protocol: run one trial; its measurement, diagnostics and path."""
+        return self.run(model, task_params)
 
     def reset(
         self, model: TrajectoryModel | None, task_params: np.ndarray, start_time: float = 0.0
@@ -431,19 +432,14 @@ class DrakeExecutor:
             goal = self.tip_path(joints[-1:])[0][self._point.dims]
         if diagnostics.obstacle_contact:
             diagnostics = dataclasses.replace(diagnostics, failure="obstacle contact")
-        if self.scenario.start_in_task_params:
-            measured = np.concatenate([self.tip_path(joints[:1])[0], goal])
-        else:
-            measured = goal
-        self.last_result = TrialResult(
-            measured,
+        return TrialResult(
+            measurement(self.scenario, self.tip_path(joints[:1])[0], goal),
             diagnostics,
             times[samples],
             joints,
             self.tip_path,
             self._body_positions(samples, times.size),
         )
-        return self.last_result
 
     def _object_log_context_or_fail(self):
         """The object log's context (only called when the diagram has an object log)."""
