@@ -15,8 +15,9 @@ import platform
 import time
 from pathlib import Path
 
-from tpdrake.evaluation import STEPS, run_campaign
+from tpdrake.evaluation import run_campaign
 from tpdrake.files import write_text_atomic
+from tpdrake.reports import STEPS
 from tpdrake.scenario import load_scenario
 
 STEP_LABELS = {

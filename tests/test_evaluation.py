@@ -1,7 +1,9 @@
-"""The campaign: determinism across worker counts, resuming, refusing, Dask, summaries."""
+"""The campaign: determinism across worker counts, resuming, refusing, Dask, summaries,
+and the learner's own path for its trials and test queries."""
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -10,8 +12,9 @@ import time
 import numpy as np
 import pytest
 
-from tpdrake.evaluation import STEPS, CampaignError, run_campaign, summarise
+from tpdrake.evaluation import CampaignError, run_campaign
 from tpdrake.files import read_npz
+from tpdrake.reports import STEPS
 from tpdrake.scenario import apply_overrides, load_scenario
 
 TINY = dict(runs=2, trials=2, tests=2, seed=5)
@@ -52,46 +55,6 @@ def test_results_schema_and_summary(one_process):
     )
 
 
-def test_summary_statistics_match_numpy(reaching):
-    rng = np.random.default_rng(0)
-    records = [
-        {
-            "mean_error_m": {step: float(rng.uniform()) for step in STEPS},
-            "test_contacts": {step: int(rng.integers(3)) for step in STEPS},
-            "exploration_contacts": 1,
-            "exploration_discarded": 1,
-            "exploration_trial_errors_m": [0.1, 0.2],
-            "learning_curve": {
-                "trials": [0, 1, 2],
-                "exploration": rng.uniform(size=3).tolist(),
-                "task_model": rng.uniform(size=3).tolist(),
-            },
-            "task_model_components": int(rng.integers(1, 4)),
-            "test_candidates_dropped": 2,
-        }
-        for _ in range(7)
-    ]
-    summary = summarise(reaching, records, runs=7, seed=0, trials=2, tests=1)
-    for step in STEPS:
-        values = [r["mean_error_m"][step] for r in records]
-        assert summary["summary"][step]["median_m"] == pytest.approx(np.median(values))
-        assert summary["summary"][step]["q1_m"] == pytest.approx(np.quantile(values, 0.25))
-        assert summary["summary"][step]["q3_m"] == pytest.approx(np.quantile(values, 0.75))
-        assert summary["test_contacts"][step] == sum(r["test_contacts"][step] for r in records)
-    assert summary["exploration_trials"] == 14
-    assert summary["test_candidates_dropped"] == 14
-    assert summary["task_model_components"] == [r["task_model_components"] for r in records]
-    # The learning curve, transposed: one list of R run errors per checkpoint.
-    assert summary["learning_curve"]["trials"] == [0, 1, 2]
-    for step in ("exploration", "task_model"):
-        for k in range(3):
-            values = [r["learning_curve"][step][k] for r in records]
-            assert summary["learning_curve"][step][k] == values
-            stats = summary["learning_curve_summary"][step][k]
-            assert stats["median_m"] == pytest.approx(np.median(values))
-            assert stats["q3_m"] == pytest.approx(np.quantile(values, 0.75))
-
-
 def test_learning_curve_ends_at_the_step_errors_and_starts_at_the_demonstrations(one_process):
     curve = one_process["learning_curve"]
     assert curve["trials"] == [0, 1, 2]
@@ -110,13 +73,44 @@ def test_learning_curve_ends_at_the_step_errors_and_starts_at_the_demonstrations
     assert "errors_inside_m" not in one_process  # only with the extended test region
 
 
-def test_learning_curve_plot_is_written(one_process, tmp_path):
-    from tpdrake.evaluation import plot_learning_curve, plot_learning_curves
+def test_the_campaign_scores_through_the_learners_path(reaching, one_process):
+    """Run 0 of the campaign, redone by hand with learner.learn, evaluate_predictor and a
+    fresh executor on the same seed streams: the same numbers, bit for bit."""
+    from tpdrake.evaluation import contact_filter, draw_test_queries, run_seeds
+    from tpdrake.learner import evaluate_predictor, learn
+    from tpdrake.planning import make_demonstrations
+    from tpdrake.simulation import DrakeExecutor
 
-    plot_learning_curve(one_process, tmp_path / "curve.png")
-    plot_learning_curves({"a": one_process, "b": one_process}, tmp_path / "curves.png")
-    for name in ("curve.png", "curves.png"):
-        assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    record = one_process["per_run"][0]
+    demo_seed, learn_seed, test_seed, _, curve_seed = run_seeds(TINY["seed"], 0)
+    demos = make_demonstrations(reaching, np.random.default_rng(demo_seed))
+    queries = draw_test_queries(
+        reaching, demos.task_params, TINY["tests"], np.random.default_rng(test_seed)
+    ).queries
+    np.testing.assert_array_equal(queries, record["queries"])
+    executor = DrakeExecutor(reaching)
+    result = learn(
+        demos,
+        reaching,
+        executor,
+        np.random.default_rng(learn_seed),
+        n_trials=TINY["trials"],
+        accept_trial=contact_filter(reaching),
+        checkpoints=reaching.evaluation.checkpoints,
+    )
+    assert [trial.error for trial in result.trials] == record["exploration_trial_errors_m"]
+    assert [trial.query.tolist() for trial in result.trials] == record["exploration_queries"]
+    n_goal = reaching.n_goal_params
+    for step, name in enumerate(STEPS, start=1):
+        errors, _ = evaluate_predictor(result.predictor(step), queries, executor, n_goal)
+        assert errors.tolist() == record["errors_m"][name]
+    # The learning curve's refits at the earlier checkpoints, from their own stream.
+    curve_rng = np.random.default_rng(curve_seed)
+    for k, checkpoint in enumerate(result.checkpoints[:-1]):
+        predictors = result.predictors_at(checkpoint, curve_rng)
+        for name, predictor in zip(("exploration", "task_model"), predictors, strict=True):
+            errors, _ = evaluate_predictor(predictor, queries, executor, n_goal)
+            assert float(np.mean(errors)) == record["learning_curve"][name][k]
 
 
 def test_other_arguments_on_an_existing_folder_are_refused(reaching, tmp_path):
@@ -293,7 +287,8 @@ def test_extended_campaign_scores_inside_and_outside(tmp_path):
     (record,) = results["per_run"]
     queries = np.asarray(record["queries"])
     # The reaching task has one cluster: the demonstrated region is the demos' bounding box.
-    from tpdrake.evaluation import make_demonstrations, run_seeds
+    from tpdrake.evaluation import run_seeds
+    from tpdrake.planning import make_demonstrations
 
     demos = make_demonstrations(scenario, np.random.default_rng(run_seeds(2, 0)[0]))
     box = [(demos.task_params.min(axis=0), demos.task_params.max(axis=0))]
@@ -310,79 +305,21 @@ def test_extended_campaign_scores_inside_and_outside(tmp_path):
     assert results["test_candidates_dropped"] == 0  # the point robot reaches the whole box
 
 
-def _fake_results(strategy, finals, curve, contacts):
-    """A results.json for compare_results: per-run step-3 errors, step-3 curve medians."""
-    stats = [{"median_m": m, "q1_m": m, "q3_m": m, "mean_m": m, "max_m": m} for m in curve]
-    return {
-        "scenario": "wam",
-        "strategy": strategy,
-        "runs": len(finals),
-        "errors_m": {"task_model": finals},
-        "summary": {"task_model": {"median_m": float(np.median(finals))}},
-        "learning_curve": {"trials": [5, 10, 20]},
-        "learning_curve_summary": {"exploration": stats, "task_model": stats},
-        "exploration_contacts": contacts,
-        "exploration_discarded": contacts,
-        "exploration_trials": 60,
-        "test_contacts": {"task_model": 0},
-        "task_model_components": [2] * len(finals),
-    }
+def test_progress_shows_runs_rate_and_eta_on_a_terminal_only(capsys):
+    from tpdrake.evaluation import Progress
 
-
-def test_comparison_counts_trials_to_the_papers_median_and_flags_contacts():
-    from tpdrake.evaluation import compare_results, comparison_markdown
-
-    results = {
-        "demonstrated": _fake_results("demonstrated", [0.01, 0.012, 0.008], [0.02, 0.015, 0.01], 2),
-        "max_error": _fake_results("max_error", [0.006, 0.011, 0.004], [0.012, 0.009, 0.006], 5),
-        "uncertainty": _fake_results("uncertainty", [0.020, 0.013, 0.009], [0.03, 0.02, 0.013], 1),
-    }  # fmt: skip
-    comparison = compare_results(results)
-    comparison.update(scenario="wam", runs=3, trials=20, tests=10, test_region="demonstrated")
-    per = comparison["per_strategy"]
-    assert comparison["reference_final_task_model_median_m"] == 0.010
-    assert per["demonstrated"]["trials_to_reference"] == 20
-    assert per["max_error"]["trials_to_reference"] == 10  # 9 mm <= 10 mm at 10 trials
-    assert per["uncertainty"]["trials_to_reference"] is None
-    assert per["max_error"]["more_contacts_than_reference"]
-    assert not per["uncertainty"]["more_contacts_than_reference"]
-    paired = per["max_error"]["paired_task_model_difference_m"]
-    assert paired["runs_better"] == 3 and paired["median_m"] == pytest.approx(-0.004)
-    text = comparison_markdown(comparison)
-    rows = {
-        line.split(" | ")[0].strip("| "): line
-        for line in text.splitlines()
-        if line.startswith("| ")
-    }
-    assert "| 12.0 | 9.0 | 6.0 | 10 | 5 of 60 (5) |" in rows["max_error"]
-    assert "touches the obstacle more often than demonstrated (5 vs 2)" in rows["max_error"]
-    assert "| not reached |" in rows["uncertainty"]
-    assert "more often" not in rows["uncertainty"]
-    # Without the paper's strategy there is no reference.
-    alone = compare_results({"max_error": results["max_error"]})
-    assert alone["reference"] is None
-    assert alone["per_strategy"]["max_error"]["trials_to_reference"] is None
-
-
-def test_comparison_table_of_an_extended_region_has_inside_and_outside():
-    from tpdrake.evaluation import compare_results, comparison_markdown
-
-    results = {}
-    for name, (inside, outside) in {
-        "demonstrated": (0.004, 0.041),
-        "frontier": (0.0045, None),
-    }.items():
-        result = _fake_results(name, [0.01, 0.02], [0.03, 0.02, 0.015], 0)
-        result.update(
-            tests=10,
-            queries_inside=7,
-            test_candidates_dropped=3,
-            summary_inside={"task_model": {"median_m": inside}},
-            summary_outside={"task_model": None if outside is None else {"median_m": outside}},
-        )
-        results[name] = result
-    comparison = compare_results(results)
-    comparison.update(scenario="wam", runs=2, trials=20, tests=10, test_region="extended")
-    text = comparison_markdown(comparison)
-    assert "| demonstrated | 4.0 | 41.0 | 7 of 20 | 3 |" in text
-    assert "| frontier | 4.5 | n/a | 7 of 20 | 3 |" in text  # no run had an outside query
+    bar = Progress(4, 1, trials=3, enabled=True)  # one run resumed
+    bar.trial_done(0)
+    time.sleep(0.05)
+    bar.run_done()
+    bar.close()
+    shown = capsys.readouterr().err
+    assert "runs:" in shown and "2/4" in shown
+    assert re.search(r"\d+(\.\d+)?(run/s|s/run)", shown), shown  # the rate
+    assert re.search(r"\d\d:\d\d<\d\d:\d\d", shown), shown  # elapsed < remaining (the ETA)
+    # stderr captured here is no terminal: nothing is drawn.
+    quiet = Progress(4, 0, trials=3)
+    quiet.trial_done(0)
+    quiet.run_done()
+    quiet.close()
+    assert capsys.readouterr().err == ""

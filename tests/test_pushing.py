@@ -14,7 +14,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from tpdrake.cli import main
 from tpdrake.diagrams import build_trial_diagram
 from tpdrake.evaluation import contact_filter
-from tpdrake.learner import IdealExecutor, final_point_error
+from tpdrake.learner import IdealExecutor, Trial, final_point_error
 from tpdrake.objects import MeasuredPoint, check_body
 from tpdrake.pushing import PushTeacherRunner, generate_push_demonstrations, sample_push_goals
 from tpdrake.scenario import ScenarioError, load_scenario, validate_scenario
@@ -239,14 +239,15 @@ def test_untouched_tipped_and_dropped_pushes_are_flagged(push, runner, tmp_path)
 
 
 def test_failed_trials_are_left_out_of_the_dataset(push, executor):
-    accept = contact_filter(push, executor)
+    accept = contact_filter(push)
     assert accept is not None
-    executor.run(None, np.zeros(2))  # never touched
-    assert not accept(None)
+    outcome = executor.execute(None, np.zeros(2))  # never touched
+    trial = Trial(np.zeros(2), np.zeros(1), outcome.measured, diagnostics=outcome.diagnostics)
+    assert not accept(trial)
     off = push.replace(
         exploration=dataclasses.replace(push.exploration, discard_contact_trials=False)
     )
-    assert contact_filter(off, executor) is None
+    assert contact_filter(off) is None
 
 
 # --- End to end -----------------------------------------------------------------------------

@@ -1,8 +1,11 @@
 """Meshcat recordings: a self-contained HTML file that really draws the robot."""
 
 import base64
+import dataclasses
+import math
 import re
 import shutil
+import struct
 import subprocess
 import sys
 
@@ -14,17 +17,24 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
+from tpdrake import recording, reports
+from tpdrake.demonstrations import generate_reaching
+from tpdrake.planning import make_demonstrations
 from tpdrake.recording import (
+    CAMERA_DIRECTION,
+    CAMERA_FIELD_OF_VIEW_DEG,
+    camera_pose,
     draw_growing_trace,
     draw_paths,
     draw_targets,
     finish_recording,
     is_listening,
     local_meshcat,
+    record_reproductions,
     save_recording_html,
 )
 from tpdrake.robots import add_obstacles, add_robot, tip_frame
-from tpdrake.scenario import BoxObstacle, PlantConfig
+from tpdrake.scenario import BoxObstacle, PlantConfig, Scenario, load_scenario
 
 WAM = PlantConfig(
     model="package://tpdrake/wam4.urdf",
@@ -293,3 +303,111 @@ def test_save_recording_html_creates_folders(tmp_path):
         del meshcat
     assert path.read_text(encoding="utf-8").rstrip().endswith("</html>")
     assert [p.name for p in path.parent.iterdir()] == ["scene.html"]
+
+
+# --- Reproductions recorded: the camera framed on the robot and its targets ---------------
+
+
+def shortened(scenario: Scenario, n_samples: int = 60) -> Scenario:
+    """A copy whose motion lasts ``(n_samples - 1) dt`` (plus the settle)."""
+    return scenario.replace(
+        demonstrations=dataclasses.replace(scenario.demonstrations, n_samples=n_samples)
+    )
+
+
+class Holding:
+    """A predictor without a trajectory: the robot holds its start (a cheap trial)."""
+
+    def predict(self, task_params):
+        return None
+
+
+def in_view(camera, target, points) -> np.ndarray:
+    """Angle [rad] (N,) of each point from the camera's line of sight."""
+    sight = (target - camera) / np.linalg.norm(target - camera)
+    rays = points - camera
+    cosine = rays @ sight / np.linalg.norm(rays, axis=1)
+    return np.arccos(np.clip(cosine, -1.0, 1.0))
+
+
+def test_camera_pose_sees_every_point_and_fills_the_view():
+    rng = np.random.default_rng(0)
+    points = rng.uniform([-0.2, -0.5, 0.0], [0.8, 0.5, 1.0], size=(200, 3))
+    camera, target = camera_pose(points)
+    np.testing.assert_allclose(target, 0.5 * (points.min(axis=0) + points.max(axis=0)))
+    direction = np.asarray(CAMERA_DIRECTION) / np.linalg.norm(CAMERA_DIRECTION)
+    np.testing.assert_allclose((camera - target) / np.linalg.norm(camera - target), direction)
+    half = math.radians(CAMERA_FIELD_OF_VIEW_DEG / 2)
+    angles = in_view(camera, target, points)
+    assert angles.max() < half  # everything inside the vertical field of view
+    assert angles.max() > 0.4 * half  # and not a speck in its middle
+    with pytest.raises(ValueError, match="at least one point"):
+        camera_pose(np.zeros((0, 3)))
+
+
+def three_js(p) -> list[float]:
+    """Drake's z-up world point in Meshcat's three.js (y-up) frame: (x, z, -y)."""
+    return [p[0], p[2], -p[1]]
+
+
+def msgpack_vector(command: bytes, after: bytes) -> list[float]:
+    """The three float64s of the msgpack array that follows ``after`` in a command."""
+    start = command.index(after) + len(after)
+    assert command[start] == 0x93, "a msgpack array of 3"
+    values = []
+    for k in range(3):
+        offset = start + 1 + 9 * k
+        assert command[offset] == 0xCB, "a msgpack float64"
+        values.append(struct.unpack(">d", command[offset + 1 : offset + 9])[0])
+    return values
+
+
+def test_recorded_reproductions_open_framed_on_the_robot_and_its_targets(tmp_path, monkeypatch):
+    scenario = shortened(load_scenario("reaching"))
+    demos = generate_reaching(scenario.demonstrations, np.random.default_rng(1), 4)
+    queries = demos.task_params[:2] + np.array([0.0, 0.0, 0.0, 0.05, -0.05, 0.02])
+    poses = []
+    frame_camera = recording.frame_camera
+
+    def spy(meshcat, points):
+        poses.append(frame_camera(meshcat, points))
+        return poses[-1]
+
+    monkeypatch.setattr(recording, "frame_camera", spy)
+    html_path = tmp_path / "recording.html"
+    results = record_reproductions(scenario, Holding(), demos, queries, html_path=html_path)
+    assert len(results) == 2
+    ((camera, target),) = poses
+    commands = embedded_commands(html_path.read_text(encoding="utf-8"))
+    (set_target,) = [c for c in commands if b"set_target" in c]
+    np.testing.assert_allclose(msgpack_vector(set_target, b"value"), three_js(target))
+    (position,) = [c for c in commands if b"/Cameras/default/rotated/<object>" in c]
+    assert b"position" in position
+    np.testing.assert_allclose(msgpack_vector(position, b"value"), three_js(camera))
+    # What the camera frames: the targets, the demonstrations and the robot at its start.
+    half = math.radians(CAMERA_FIELD_OF_VIEW_DEG / 2)
+    framed = np.vstack([queries[:, 3:], queries[:, :3], *demos.positions])
+    assert in_view(camera, target, framed).max() < half
+    # Close to them: the default camera stood 3.2 m from the origin.
+    assert np.linalg.norm(camera - target) < 2.0
+
+
+def test_wam_paths_plot_has_the_pillar(tmp_path, monkeypatch):
+    scenario = load_scenario("wam")
+    demos = make_demonstrations(scenario, np.random.default_rng(0), 2)
+    figures = []
+
+    def spy(*args, **kwargs):
+        figures.append(reports.plot_paths(*args, **kwargs))
+        return figures[-1]
+
+    monkeypatch.setattr(recording, "plot_paths", spy)
+    plot_path = tmp_path / "paths.png"
+    record_reproductions(
+        scenario, Holding(), demos, demos.task_params[:1], html_path=None, plot_path=plot_path
+    )
+    assert plot_path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    (figure,) = figures
+    pillars = [a for a in figure.findobj() if a.get_gid() == "obstacle_0"]
+    assert len(pillars) == 1 and len(scenario.plant.obstacles) == 1
+    assert len(pillars[0].get_paths()) == 6  # the box's faces

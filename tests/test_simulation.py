@@ -22,7 +22,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from tpdrake.demonstrations import Demonstrations, generate_reaching
-from tpdrake.learner import encode, spring_damper_of
+from tpdrake.evaluation import contact_filter
+from tpdrake.learner import Trial, TrialOutcome, encode, spring_damper_of
 from tpdrake.scenario import BoxObstacle, Scenario, load_scenario
 from tpdrake.simulation import (
     DrakeExecutor,
@@ -202,11 +203,15 @@ def test_reaching_tip_follows_the_desired_state():
     )
 
 
-def test_execute_returns_the_measurement_and_keeps_the_result(reaching_executor, reaching_models):
+def test_execute_returns_the_measurement_with_its_diagnostics(reaching_executor, reaching_models):
     models, task_params = reaching_models
-    measured = reaching_executor.execute(models[1], task_params[1])
-    assert measured.shape == (6,)
-    np.testing.assert_array_equal(reaching_executor.last_result.measured, measured)
+    outcome = reaching_executor.execute(models[1], task_params[1])
+    assert isinstance(outcome, TrialOutcome) and outcome.measured.shape == (6,)
+    assert not hasattr(reaching_executor, "last_result")  # no side channel
+    # Reaching (start in the task parameters): the tip's first and last sample.
+    tips = outcome.tip_positions
+    np.testing.assert_array_equal(outcome.measured, np.concatenate([tips[0], tips[-1]]))
+    assert outcome.diagnostics.failure == "" and not outcome.diagnostics.failed
 
 
 def test_tip_path_is_the_forward_kinematics_of_the_trial(reaching_executor, reaching_models):
@@ -417,6 +422,24 @@ def test_obstacle_in_the_path_is_reported(reaching, reaching_models):
     free = DrakeExecutor(reaching).run(model, query)
     assert free.diagnostics.min_obstacle_distance == np.inf
     assert free.diagnostics.as_dict()["min_obstacle_distance_m"] is None
+
+
+def test_a_contact_comes_back_from_execute_as_a_failed_outcome(reaching, reaching_models):
+    """What ``last_result`` used to carry: execute's diagnostics are those of run, so
+    the campaign's filter rejects the trial that touched the box."""
+    models, task_params = reaching_models
+    model, query = models[0], task_params[0]
+    _, positions, _ = model.rollout(spring_damper_of(reaching), query[:3], reaching.duration, 0.001)
+    blocked = with_box(reaching, positions[positions.shape[0] // 2])
+    outcome = DrakeExecutor(blocked).execute(model, query)
+    assert_same_result(outcome, DrakeExecutor(blocked).run(model, query))
+    assert outcome.diagnostics.obstacle_contact and outcome.diagnostics.failed
+    assert outcome.diagnostics.failure == "obstacle contact"
+    accept = contact_filter(blocked)
+    trial = Trial(query, model.to_vector(), outcome.measured, diagnostics=outcome.diagnostics)
+    assert accept is not None and not accept(trial)
+    free = DrakeExecutor(reaching).execute(model, query)
+    assert accept(Trial(query, model.to_vector(), free.measured, diagnostics=free.diagnostics))
 
 
 def constant_attractor(target) -> TrajectoryModel:

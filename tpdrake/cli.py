@@ -96,7 +96,7 @@ def _positive(name: str, value: int | None, minimum: int = 1) -> None:
 
 
 def cmd_demos(args) -> int:
-    from tpdrake.evaluation import make_demonstrations
+    from tpdrake.planning import make_demonstrations
 
     scenario = _load(args)
     _positive("--count", args.count, 2)
@@ -111,8 +111,9 @@ def cmd_demos(args) -> int:
 
 
 def cmd_learn(args) -> int:
-    from tpdrake.evaluation import LazyReachable, contact_filter, make_demonstrations
+    from tpdrake.evaluation import LazyReachable, contact_filter
     from tpdrake.learner import learn
+    from tpdrake.planning import make_demonstrations
     from tpdrake.simulation import DrakeExecutor
 
     _positive("--trials", args.trials, 0)
@@ -125,7 +126,7 @@ def cmd_learn(args) -> int:
     trials = scenario.exploration.n_trials if args.trials is None else args.trials
 
     def report(index, trial):
-        failure = executor.last_result.diagnostics.failure
+        failure = trial.diagnostics.failure
         note = "" if trial.accepted else f" ({failure}: discarded)"
         print(f"trial {index + 1}/{trials}: final-point error {trial.error * 1000:.1f} mm{note}")
 
@@ -136,7 +137,7 @@ def cmd_learn(args) -> int:
         np.random.default_rng(learn_seed),
         n_trials=trials,
         on_trial=report,
-        accept_trial=contact_filter(scenario, executor),
+        accept_trial=contact_filter(scenario),
         reachable=LazyReachable(scenario),
     )
     result.step3.save(args.output)
@@ -152,8 +153,8 @@ def cmd_learn(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    from tpdrake.learner import final_point_error, spring_damper_of, start_position, timed
-    from tpdrake.task_model import TaskModel
+    from tpdrake.learner import spring_damper_of, start_position, timed
+    from tpdrake.task_model import TaskModel, final_point_error
 
     scenario = _load(args)
     model = TaskModel.load(
@@ -190,7 +191,7 @@ def cmd_reproduce(args) -> int:
         )
         save_npz_atomic(args.save_trajectory, t=times, q_desired=q_d, v_desired=v_d)
     if args.record:
-        from tpdrake.evaluation import record_reproductions
+        from tpdrake.recording import record_reproductions
 
         demos = _load_demos(args, scenario)
         if demos is None:
@@ -217,7 +218,7 @@ def cmd_reproduce(args) -> int:
 
 
 def _demos_for_recording(scenario: Scenario) -> Demonstrations:
-    from tpdrake.evaluation import make_demonstrations
+    from tpdrake.planning import make_demonstrations
 
     return make_demonstrations(scenario, np.random.default_rng(scenario.seed))
 
@@ -244,7 +245,8 @@ def _mm(value: float | None) -> str:
 
 
 def cmd_evaluate(args) -> int:
-    from tpdrake.evaluation import STEPS, run_campaign
+    from tpdrake.evaluation import run_campaign
+    from tpdrake.reports import STEPS
 
     scenario, demos = _scenario_and_demos(args)
     results = run_campaign(
@@ -371,7 +373,7 @@ def _campaign_options(parser: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from tpdrake.evaluation import REFERENCE_STRATEGY
+    from tpdrake.reports import REFERENCE_STRATEGY
 
     parser = argparse.ArgumentParser(
         prog="tpdrake",

@@ -1,4 +1,4 @@
-"""The paper's campaign (section III): runs of the three steps, errors per step, plots.
+"""The paper's campaign (section III): runs of the three steps, errors per step.
 
 For each of R runs, with its own seeds derived from the campaign seed:
 demonstrations (generated, or the user's); T test queries, drawn *before*
@@ -24,6 +24,13 @@ bit-for-bit the same numbers as one process.
 ``DIR/<strategy>/`` with the same seeds, demonstrations and test queries (a
 paired comparison), all (strategy, run) pairs in one pool, and writes
 ``comparison.json``, ``learning_curves.png`` and ``summary.md``.
+
+The campaign runs and stores; what it writes besides the run records comes
+from :mod:`tpdrake.reports` (results.json's summary, the comparison, the
+plots) and :mod:`tpdrake.recording` (recording.html and paths.png of run 0).
+Trials and test queries go through the learner's own path
+(:func:`tpdrake.learner.learn`, :func:`tpdrake.learner.evaluate_predictor`)
+with the Drake executor; the diagnostics come with each outcome.
 """
 
 import hashlib
@@ -39,11 +46,22 @@ from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
-from tpdrake.demonstrations import Demonstrations, generate_reaching
-from tpdrake.files import atomic_path, save_npz_atomic, write_text_atomic
-from tpdrake.learner import final_point_error, fit_query_mixture, learn, timed_like
+from tpdrake.demonstrations import Demonstrations
+from tpdrake.files import save_npz_atomic, write_text_atomic
+from tpdrake.learner import Trial, evaluate_predictor, fit_query_mixture, learn, timed_like
 from tpdrake.regions import RegionError, demonstrated_region
+from tpdrake.reports import (
+    CURVE_STEPS,
+    STEPS,
+    compare_results,
+    comparison_markdown,
+    plot_errors,
+    plot_learning_curve,
+    plot_learning_curves,
+    summarise,
+)
 from tpdrake.scenario import (
     EvaluationConfig,
     ExplorationConfig,
@@ -54,40 +72,11 @@ from tpdrake.scenario import (
 )
 from tpdrake.task_model import TaskModel
 
-STEPS = ("demonstrations", "exploration", "task_model")
-"""Names of the three steps, in order, as used in results.json."""
-
-CURVE_STEPS = ("exploration", "task_model")
-"""Steps measured along the learning curve (step 1 does not change with trials)."""
-
-REFERENCE_STRATEGY = "demonstrated"
-"""The paper's strategy: :func:`run_comparison` measures the others against it."""
-
 RESULTS_FORMAT_VERSION = 2
 
 
 class CampaignError(ValueError):
     """A campaign that cannot run as asked (the message says what to change)."""
-
-
-def make_demonstrations(
-    scenario: Scenario, rng: np.random.Generator, count: int | None = None
-) -> Demonstrations:
-    """Generate the scenario's demonstrations (reaching: minimum jerk; wam: planned;
-    push: the pushing teacher in Drake)."""
-    config = scenario.demonstrations
-    count = config.count if count is None else count
-    if count < 2:
-        raise CampaignError(f"need at least 2 demonstrations, asked for {count}")
-    if config.generator == "reaching":
-        return generate_reaching(config, rng, count)
-    if config.generator == "push":
-        from tpdrake.pushing import generate_push_demonstrations
-
-        return generate_push_demonstrations(scenario, count, rng)
-    from tpdrake.planning import generate_wam_demonstrations
-
-    return generate_wam_demonstrations(scenario, count, rng)
 
 
 # Per worker process: one executor and one reachability check per trial setup,
@@ -152,16 +141,19 @@ def _demonstrations_for(scenario: Scenario, seed: int, run_index: int, stream) -
     if key not in _DEMOS:
         while len(_DEMOS) >= _DEMOS_KEPT:
             _DEMOS.pop(next(iter(_DEMOS)))
+        from tpdrake.planning import make_demonstrations
+
         _DEMOS[key] = make_demonstrations(scenario, np.random.default_rng(stream))
     return _DEMOS[key]
 
 
-def contact_filter(scenario: Scenario, executor) -> Callable | None:
-    """``accept_trial`` for :func:`learn`: reject failed trials (``diagnostics.failure``:
-    the arm touched an obstacle; a measured box never touched, tipped over or dropped)."""
+def contact_filter(scenario: Scenario) -> Callable[[Trial], bool] | None:
+    """``accept_trial`` for :func:`learn`: reject failed trials (``trial.diagnostics.failure``:
+    the arm touched an obstacle; a measured box never touched, tipped over or dropped);
+    None when the scenario keeps them (``exploration.discard_contact_trials``)."""
     if not scenario.exploration.discard_contact_trials:
         return None
-    return lambda trial: not executor.last_result.diagnostics.failed
+    return lambda trial: not trial.diagnostics.failed
 
 
 def run_seeds(seed: int, run_index: int) -> list[np.random.SeedSequence]:
@@ -252,21 +244,20 @@ def _score(
 ) -> tuple[list[float], int, float]:
     """Errors [m] of a predictor's reproductions of ``queries``, contacts, nearest approach.
 
-    Failed reproductions (``diagnostics.failure``) are counted by reason into
-    ``failures`` when it is given.
+    The reproductions are :func:`tpdrake.learner.evaluate_predictor`'s; failed
+    ones (``diagnostics.failure``) are counted by reason into ``failures`` when
+    it is given.
     """
-    n_goal = executor.scenario.n_goal_params
-    errors = []
-    contacts = 0
-    distance = math.inf
-    for query in queries:
-        trial = executor.run(predictor.predict(query), query)
-        errors.append(final_point_error(query, trial.measured, n_goal))
-        contacts += int(trial.diagnostics.obstacle_contact)
-        if failures is not None:
-            _count_failure(failures, trial.diagnostics)
-        distance = min(distance, trial.diagnostics.min_obstacle_distance)
-    return errors, contacts, distance
+    errors, outcomes = evaluate_predictor(
+        predictor, queries, executor, executor.scenario.n_goal_params
+    )
+    diagnostics = [outcome.diagnostics for outcome in outcomes]
+    if failures is not None:
+        for each in diagnostics:
+            _count_failure(failures, each)
+    contacts = sum(int(each.obstacle_contact) for each in diagnostics)
+    distance = min((each.min_obstacle_distance for each in diagnostics), default=math.inf)
+    return errors.tolist(), contacts, distance
 
 
 def split_errors(
@@ -320,10 +311,10 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
     exploration_contacts = 0
     failures: dict[str, int] = {}
 
-    def trial_done(index, trial):
+    def trial_done(index: int, trial: Trial) -> None:
         nonlocal exploration_contacts
-        exploration_contacts += int(executor.last_result.diagnostics.obstacle_contact)
-        _count_failure(failures, executor.last_result.diagnostics)
+        exploration_contacts += int(trial.diagnostics.obstacle_contact)
+        _count_failure(failures, trial.diagnostics)
         if on_trial is not None:
             on_trial(index)
 
@@ -334,7 +325,7 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
         np.random.default_rng(learn_seed),
         n_trials=spec.trials,
         on_trial=trial_done,
-        accept_trial=contact_filter(scenario, executor),
+        accept_trial=contact_filter(scenario),
         reachable=reachable,
         checkpoints=scenario.evaluation.checkpoints,
     )
@@ -439,31 +430,34 @@ def write_json_atomic(path: Path, data) -> None:
 
 
 class Progress:
-    """A one-line progress bar on stderr, silent when stderr is not a terminal."""
+    """The campaign's progress on stderr through tqdm: runs done, rate and ETA,
+    and in one process the current run's trial. Off when stderr is not a
+    terminal, unless ``enabled`` says otherwise."""
 
-    def __init__(self, total_runs: int, trials: int, enabled: bool | None = None):
-        self.total_runs = total_runs
+    def __init__(self, total_runs: int, done_runs: int, trials: int, enabled: bool | None = None):
         self.trials = trials
-        self.done_runs = 0
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self._bar = tqdm(
+            total=total_runs,
+            initial=done_runs,
+            desc="runs",
+            unit="run",
+            file=sys.stderr,
+            dynamic_ncols=True,
+            disable=not (sys.stderr.isatty() if enabled is None else enabled),
+        )
 
-    def show(self, trial: int | None = None) -> None:
-        if not self.enabled:
-            return
-        width = 30
-        filled = int(width * self.done_runs / max(self.total_runs, 1))
-        bar = "#" * filled + "-" * (width - filled)
-        extra = f" trial {trial + 1}/{self.trials}" if trial is not None else ""
-        sys.stderr.write(f"\r[{bar}] run {self.done_runs}/{self.total_runs}{extra}   ")
-        sys.stderr.flush()
+    def trial_done(self, index: int) -> None:
+        """Trial ``index`` (from 0) of the current run is done."""
+        if not self._bar.disable:
+            self._bar.set_postfix_str(f"trial {index + 1}/{self.trials}", refresh=False)
+            self._bar.update(0)  # redraws at most every tqdm's mininterval
 
     def run_done(self) -> None:
-        self.done_runs += 1
-        self.show()
+        self._bar.set_postfix_str("", refresh=False)
+        self._bar.update(1)
 
     def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
+        self._bar.close()
 
 
 def _run_path(out_dir: Path, index: int) -> Path:
@@ -477,7 +471,7 @@ def _model_path(out_dir: Path, index: int) -> Path:
 def _iter_local(specs: list[RunSpec], jobs: int, progress: Progress) -> Iterable[dict]:
     if jobs <= 1:
         for spec in specs:
-            yield execute_run(spec, on_trial=progress.show)
+            yield execute_run(spec, on_trial=progress.trial_done)
         return
     context = get_context("spawn")
     with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
@@ -603,6 +597,8 @@ class _CampaignFolder:
         plot_errors(results, self.out_dir / "errors.png")
         plot_learning_curve(results, self.out_dir / "learning_curve.png")
         if record:
+            from tpdrake.recording import record_reproductions
+
             model = (
                 self.first_run["model"]
                 if self.first_run
@@ -643,14 +639,14 @@ def _execute(
 ) -> None:
     """Run ``specs`` in one pool; store each finished run in its strategy's folder."""
     total = sum(folder.runs for folder in folders.values())
-    bar = Progress(total, trials, progress)
-    bar.done_runs = total - len(specs)
-    bar.show()
+    bar = Progress(total, total - len(specs), trials, progress)
     outputs = _iter_dask(specs, client) if client else _iter_local(specs, jobs, bar)
-    for output in outputs:
-        folders[output["record"]["strategy"]].store(output)
-        bar.run_done()
-    bar.close()
+    try:
+        for output in outputs:
+            folders[output["record"]["strategy"]].store(output)
+            bar.run_done()
+    finally:
+        bar.close()
 
 
 def run_campaign(
@@ -811,433 +807,3 @@ def run_comparison(
     write_text_atomic(out / "summary.md", comparison_markdown(comparison))
     write_json_atomic(out / "comparison.json", comparison)
     return comparison
-
-
-def _statistics(values) -> dict:
-    q1, median, q3 = np.percentile(values, [25, 50, 75])
-    return {
-        "median_m": float(median),
-        "q1_m": float(q1),
-        "q3_m": float(q3),
-        "mean_m": float(np.mean(values)),
-        "max_m": float(np.max(values)),
-    }
-
-
-def summarise(
-    scenario: Scenario, records: list[dict], *, runs: int, seed: int, trials: int, tests: int
-) -> dict:
-    """results.json content from the run records (without wall time and overrides)."""
-    errors = {name: [record["mean_error_m"][name] for record in records] for name in STEPS}
-    summary = {name: _statistics(values) for name, values in errors.items()}
-    contacts = {name: int(sum(r["test_contacts"][name] for r in records)) for name in STEPS}
-    exploration_contacts = int(sum(r["exploration_contacts"] for r in records))
-    exploration_trials = int(sum(len(r["exploration_trial_errors_m"]) for r in records))
-    curves = [record["learning_curve"] for record in records]
-    learning_curve: dict[str, list] = {"trials": curves[0]["trials"]}
-    for name in CURVE_STEPS:
-        learning_curve[name] = [
-            [curve[name][k] for curve in curves] for k in range(len(curves[0]["trials"]))
-        ]
-    results = {
-        "scenario": scenario.name,
-        "strategy": scenario.exploration.strategy,
-        "test_region": scenario.evaluation.test_region,
-        "runs": runs,
-        "seed": seed,
-        "trials": trials,
-        "tests": tests,
-        "errors_m": errors,
-        "summary": summary,
-        "learning_curve": learning_curve,
-        "learning_curve_summary": {
-            name: [_statistics(values) for values in learning_curve[name]] for name in CURVE_STEPS
-        },
-        "task_model_components": [int(r["task_model_components"]) for r in records],
-        "test_contacts": contacts,
-        "test_candidates_dropped": int(sum(r["test_candidates_dropped"] for r in records)),
-        "exploration_contacts": exploration_contacts,
-        "exploration_discarded": int(sum(r["exploration_discarded"] for r in records)),
-        "exploration_trials": exploration_trials,
-        "exploration_failures": _merge_counts(r.get("exploration_failures", {}) for r in records),
-        "test_failures": {
-            name: _merge_counts(r.get("test_failures", {}).get(name, {}) for r in records)
-            for name in STEPS
-        },
-    }
-    if scenario.evaluation.test_region == "extended":
-        # A run with no query on one side has null there; statistics skip it.
-        for side in ("inside", "outside"):
-            per_run = {name: [r[f"errors_{side}_m"][name] for r in records] for name in STEPS}
-            results[f"errors_{side}_m"] = per_run
-            results[f"summary_{side}"] = {
-                name: _statistics([v for v in values if v is not None])
-                if any(v is not None for v in values)
-                else None
-                for name, values in per_run.items()
-            }
-        results["queries_inside"] = int(sum(sum(r["queries_inside"]) for r in records))
-    results["per_run"] = records
-    return results
-
-
-def trials_to_reach(trials: Sequence[int], medians: Sequence[float], target: float) -> int | None:
-    """The first trial count whose median is at or below ``target`` (None: never)."""
-    for count, median in zip(trials, medians, strict=True):
-        if median <= target:
-            return int(count)
-    return None
-
-
-def compare_results(results: dict[str, dict]) -> dict:
-    """comparison.json content from each strategy's results.json (paired by run).
-
-    For every strategy: the step-3 (and step-2) learning-curve medians, the
-    trials it needs to reach the final step-3 median of the paper's strategy
-    (``demonstrated``; None when it does not, or when that strategy is not in
-    the comparison), exploration contacts, and the paired per-run difference
-    of its final step-3 error from the paper strategy's.
-    """
-    reference = results.get(REFERENCE_STRATEGY)
-    target = reference["summary"]["task_model"]["median_m"] if reference else None
-    strategies = {}
-    for name, result in results.items():
-        curve = result["learning_curve_summary"]
-        medians = [stats["median_m"] for stats in curve["task_model"]]
-        entry = {
-            "summary": result["summary"],
-            "trials": result["learning_curve"]["trials"],
-            "learning_curve_median_m": {
-                step: [stats["median_m"] for stats in curve[step]] for step in CURVE_STEPS
-            },
-            "trials_to_reference": (
-                None
-                if target is None
-                else trials_to_reach(result["learning_curve"]["trials"], medians, target)
-            ),
-            "exploration_contacts": result["exploration_contacts"],
-            "exploration_discarded": result["exploration_discarded"],
-            "exploration_trials": result["exploration_trials"],
-            "test_contacts": result["test_contacts"],
-            "task_model_components": result["task_model_components"],
-            "more_contacts_than_reference": (
-                reference is not None
-                and result["exploration_contacts"] > reference["exploration_contacts"]
-            ),
-        }
-        if reference is not None:
-            difference = np.subtract(
-                result["errors_m"]["task_model"], reference["errors_m"]["task_model"]
-            )
-            entry["paired_task_model_difference_m"] = {
-                "median_m": float(np.median(difference)),
-                "runs_better": int(np.sum(difference < 0)),
-                "runs_worse": int(np.sum(difference > 0)),
-            }
-        if "summary_inside" in result:
-            for side in ("inside", "outside"):
-                entry[f"summary_{side}"] = result[f"summary_{side}"]
-            entry["queries_inside"] = result["queries_inside"]
-            entry["test_queries"] = result["runs"] * result["tests"]
-            entry["test_candidates_dropped"] = result["test_candidates_dropped"]
-        strategies[name] = entry
-    return {
-        "strategies": list(results),
-        "reference": REFERENCE_STRATEGY if reference else None,
-        "reference_final_task_model_median_m": target,
-        "per_strategy": strategies,
-    }
-
-
-def _mm(value: float | None) -> str:
-    return "n/a" if value is None else f"{value * 1000:.1f}"
-
-
-def comparison_markdown(comparison: dict) -> str:
-    """summary.md: step-3 medians per checkpoint, trials to the paper's median, contacts."""
-    per = comparison["per_strategy"]
-    first = per[comparison["strategies"][0]]
-    trials = first["trials"]
-    target = comparison["reference_final_task_model_median_m"]
-    lines = [
-        f"# Exploration strategies on {comparison['scenario']}: {comparison['runs']} paired runs, "
-        f"{comparison['trials']} trials, {comparison['tests']} test queries "
-        f"({comparison['test_region']} region)",
-        "",
-        "Step-3 (task model) median over runs of the mean final-point error [mm] at each trial "
-        "count; every strategy with the same seeds, demonstrations and test queries.",
-        "",
-    ]
-    reach_header = (
-        f"trials to {comparison['reference']}'s final median ({_mm(target)} mm)"
-        if target is not None
-        else f"trials to {REFERENCE_STRATEGY}'s final median (not compared)"
-    )
-    header = ["strategy", *[f"{n} trials" for n in trials], reach_header]
-    header += ["exploration contacts (discarded)", "note"]
-    lines.append("| " + " | ".join(header) + " |")
-    lines.append("|---|" + "---:|" * (len(trials) + 2) + "---|")
-    reference = per.get(REFERENCE_STRATEGY)
-    for name in comparison["strategies"]:
-        entry = per[name]
-        medians = [_mm(v) for v in entry["learning_curve_median_m"]["task_model"]]
-        if target is None:
-            reached = "n/a"
-        else:
-            reached = (
-                "not reached"
-                if entry["trials_to_reference"] is None
-                else str(entry["trials_to_reference"])
-            )
-        note = ""
-        if entry["more_contacts_than_reference"] and reference is not None:
-            note = (
-                f"touches the obstacle more often than {REFERENCE_STRATEGY} "
-                f"({entry['exploration_contacts']} vs {reference['exploration_contacts']})"
-            )
-        contacts = (
-            f"{entry['exploration_contacts']} of {entry['exploration_trials']} "
-            f"({entry['exploration_discarded']})"
-        )
-        lines.append("| " + " | ".join([name, *medians, reached, contacts, note]) + " |")
-    if any("summary_inside" in per[name] for name in comparison["strategies"]):
-        lines += [
-            "",
-            "Extended test region, final step-3 median [mm] over the runs' mean errors on the "
-            "queries inside / outside the demonstrated region (runs without a query on a side "
-            "left out there):",
-            "",
-            "| strategy | inside | outside | queries inside | unreachable candidates dropped |",
-            "|---|---:|---:|---:|---:|",
-        ]
-        for name in comparison["strategies"]:
-            entry = per[name]
-            sides = [entry.get(f"summary_{side}") for side in ("inside", "outside")]
-            cells = [
-                _mm(s["task_model"]["median_m"]) if s and s["task_model"] else "n/a" for s in sides
-            ]
-            lines.append(
-                f"| {name} | {cells[0]} | {cells[1]} | {entry.get('queries_inside', 0)} of "
-                f"{entry.get('test_queries', 0)} | {entry.get('test_candidates_dropped', 0)} |"
-            )
-    return "\n".join(lines) + "\n"
-
-
-def _merge_counts(counts: Iterable[dict[str, int]]) -> dict[str, int]:
-    """Sum of failure counts by reason."""
-    total: dict[str, int] = {}
-    for count in counts:
-        for reason, number in count.items():
-            total[reason] = total.get(reason, 0) + number
-    return total
-
-
-def plot_errors(results: dict, path: Path) -> None:
-    """Box plots of the per-run errors of each step (the paper's Figs. 2-3), in mm."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    figure, axes = plt.subplots(figsize=(4.5, 3.5), dpi=120)
-    data = [np.asarray(results["errors_m"][name]) * 1000.0 for name in STEPS]
-    axes.boxplot(data, tick_labels=["1", "2", "3"])
-    axes.set_xlabel("step")
-    axes.set_ylabel("final-point error [mm]")
-    axes.set_title(
-        f"{results['scenario']}: {results['runs']} runs, {results['trials']} trials",
-        fontsize=10,
-    )
-    axes.grid(axis="y", alpha=0.3)
-    figure.tight_layout()
-    _save_figure(figure, path)
-    plt.close(figure)
-
-
-STEP_LABELS = {"exploration": "step 2 (exploration)", "task_model": "step 3 (task model)"}
-
-
-def _band(axes, trials, stats, label, color) -> None:
-    """Median line and interquartile band of per-checkpoint statistics, in mm."""
-    median = [s["median_m"] * 1000.0 for s in stats]
-    axes.fill_between(
-        trials,
-        [s["q1_m"] * 1000.0 for s in stats],
-        [s["q3_m"] * 1000.0 for s in stats],
-        color=color,
-        alpha=0.2,
-        linewidth=0,
-    )
-    axes.plot(trials, median, marker="o", markersize=3, color=color, label=label)
-
-
-def plot_learning_curve(results: dict, path: Path) -> None:
-    """Steps 2 and 3 against the trial count: median and interquartile band over runs."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    figure, axes = plt.subplots(figsize=(5, 3.5), dpi=120)
-    trials = results["learning_curve"]["trials"]
-    for name, color in zip(CURVE_STEPS, ("tab:blue", "tab:red"), strict=True):
-        _band(axes, trials, results["learning_curve_summary"][name], STEP_LABELS[name], color)
-    axes.set_xlabel("exploration trials")
-    axes.set_ylabel("final-point error [mm]")
-    axes.set_title(
-        f"{results['scenario']} ({results['strategy']}): {results['runs']} runs", fontsize=10
-    )
-    axes.grid(alpha=0.3)
-    axes.legend(fontsize=8)
-    figure.tight_layout()
-    _save_figure(figure, path)
-    plt.close(figure)
-
-
-def plot_learning_curves(results: dict[str, dict], path: Path, step: str = "task_model") -> None:
-    """One curve per strategy (median and interquartile band over runs) for ``step``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    figure, axes = plt.subplots(figsize=(5.5, 3.8), dpi=120)
-    colors = plt.get_cmap("tab10")
-    first = next(iter(results.values()))
-    for k, (name, result) in enumerate(results.items()):
-        trials = result["learning_curve"]["trials"]
-        _band(axes, trials, result["learning_curve_summary"][step], name, colors(k % 10))
-    axes.set_xlabel("exploration trials")
-    axes.set_ylabel(f"{STEP_LABELS[step]} error [mm]")
-    axes.set_title(f"{first['scenario']}: {first['runs']} paired runs", fontsize=10)
-    axes.grid(alpha=0.3)
-    axes.legend(fontsize=8)
-    figure.tight_layout()
-    _save_figure(figure, path)
-    plt.close(figure)
-
-
-def _save_figure(figure, path: Path) -> None:
-    with atomic_path(path) as temporary:
-        figure.savefig(temporary, format=path.suffix.lstrip(".") or "png")
-
-
-def record_reproductions(
-    scenario: Scenario,
-    model: TaskModel,
-    demos: Demonstrations,
-    queries: np.ndarray,
-    *,
-    html_path: Path | None,
-    plot_path: Path | None = None,
-) -> list:
-    """Reproduce ``model`` for each query in Drake, one after another, into a recording.
-
-    The Meshcat scene shows the demonstrations' tip paths in grey, the
-    targets (green; for a measured body such as the box, its goal), each
-    reproduction's tip trace in red and the measured body's trace in blue,
-    growing as it plays (the body itself moves in the recording). Returns
-    the trial results.
-    """
-    from tpdrake.recording import (
-        BODY_TRACE_RGBA,
-        draw_growing_trace,
-        draw_paths,
-        draw_targets,
-        finish_recording,
-        local_meshcat,
-    )
-    from tpdrake.simulation import DrakeExecutor
-
-    if html_path is None:
-        executor = DrakeExecutor(scenario)
-        demo_tips = _demo_tip_paths(scenario, demos, executor)
-        targets = executor.goal_points(queries)
-        results = [executor.run(model.predict(query), query) for query in queries]
-    else:
-        results = []
-        with local_meshcat() as meshcat:
-            executor = DrakeExecutor(scenario, meshcat=meshcat)
-            demo_tips = _demo_tip_paths(scenario, demos, executor)
-            targets = executor.goal_points(queries)
-            visualizer = executor.trial_diagram.visualizer
-            assert visualizer is not None  # a Meshcat was given
-            draw_paths(meshcat, demo_tips)
-            draw_targets(meshcat, targets)
-            visualizer.StartRecording()
-            # Trials follow each other in the recording, each from rest.
-            gap = math.ceil(executor.duration + 0.5)
-            for i, query in enumerate(queries):
-                trial = executor.run(model.predict(query), query, start_time=float(i * gap))
-                results.append(trial)
-                draw_growing_trace(meshcat, f"reproduction_{i}", trial.times, trial.tip_positions)
-                if trial.body_positions is not None:
-                    draw_growing_trace(
-                        meshcat, f"body_{i}", trial.times, trial.body_positions, BODY_TRACE_RGBA
-                    )
-            finish_recording(visualizer, meshcat, html_path)
-            # Drop every reference to the Meshcat so its server stops with the block.
-            del visualizer, executor
-    if plot_path is not None:
-        bodies = [r.body_positions for r in results if r.body_positions is not None]
-        plot_paths(demo_tips, [r.tip_positions for r in results], targets, plot_path, bodies)
-    return results
-
-
-def _demo_tip_paths(scenario: Scenario, demos: Demonstrations, executor) -> list[np.ndarray]:
-    """Tip paths of the demonstrations: the positions themselves for the Cartesian
-    point robot, forward kinematics of the joint paths otherwise."""
-    if scenario.start_in_task_params:
-        return [demos.positions[j] for j in range(demos.n_demos)]
-    return [executor.tip_path(demos.positions[j]) for j in range(demos.n_demos)]
-
-
-def plot_paths(demo_tips, reproduced, queries, path: Path, body_paths=()) -> None:
-    """3D plot: demonstrated tip paths (grey), reproductions (red), targets (black).
-
-    With the paths of a measured body (``body_paths``, blue; the push task's
-    box), a view from above instead, ``queries`` being the goal points (N, 3).
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    if len(body_paths):
-        _plot_paths_from_above(plt, demo_tips, reproduced, queries, path, body_paths)
-        return
-    figure = plt.figure(figsize=(5, 4.5), dpi=120)
-    axes = figure.add_subplot(projection="3d")
-    for tips in demo_tips:
-        axes.plot(*np.asarray(tips).T, color="0.6", linewidth=1)
-    for tips in reproduced:
-        axes.plot(*np.asarray(tips).T, color="tab:red", linewidth=2)
-    for positions in body_paths:
-        axes.plot(*np.asarray(positions).T, color="tab:blue", linewidth=2)
-    targets = np.asarray(queries)[:, -3:]
-    axes.scatter(*targets.T, color="k", marker="x")
-    axes.set_xlabel("x [m]")
-    axes.set_ylabel("y [m]")
-    axes.set_zlabel("z [m]")
-    figure.tight_layout()
-    _save_figure(figure, path)
-    plt.close(figure)
-
-
-def _plot_paths_from_above(plt, demo_tips, reproduced, goals, path: Path, body_paths) -> None:
-    """x-y plot of the tip paths (grey, red), the body's paths (blue) and goals (black)."""
-    figure, axes = plt.subplots(figsize=(6, 2.6), dpi=120)
-    for tips in demo_tips:
-        axes.plot(*np.asarray(tips)[:, :2].T, color="0.6", linewidth=1)
-    for tips in reproduced:
-        axes.plot(*np.asarray(tips)[:, :2].T, color="tab:red", linewidth=2)
-    for positions in body_paths:
-        axes.plot(*np.asarray(positions)[:, :2].T, color="tab:blue", linewidth=2)
-    axes.scatter(*np.asarray(goals)[:, :2].T, color="k", marker="x", zorder=3)
-    axes.set_aspect("equal")
-    axes.set_xlabel("x [m]")
-    axes.set_ylabel("y [m]")
-    axes.grid(alpha=0.3)
-    figure.tight_layout()
-    _save_figure(figure, path)
-    plt.close(figure)

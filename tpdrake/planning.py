@@ -36,6 +36,12 @@ versus obstacle.
 :func:`min_obstacle_distance` (robot versus anchored geometry, from a plant
 context inside any diagram with a SceneGraph) is meant for reuse, e.g. to
 check a simulated trial.
+
+:func:`make_demonstrations` is the one entry to every scenario's teacher:
+minimum-jerk reaches (:func:`tpdrake.demonstrations.generate_reaching`,
+numpy), the WAM reaches planned here, the pushing teacher simulated in Drake
+(:func:`tpdrake.pushing.generate_push_demonstrations`). It lives here rather
+than in :mod:`tpdrake.demonstrations`, which is numerics and loads no Drake.
 """
 
 from dataclasses import dataclass
@@ -56,7 +62,13 @@ from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.trajectories import BsplineTrajectory
 
 from tpdrake import robots
-from tpdrake.demonstrations import DemonstrationError, Demonstrations, minimum_jerk
+from tpdrake.demonstrations import (
+    DemonstrationError,
+    Demonstrations,
+    generate_reaching,
+    minimum_jerk,
+)
+from tpdrake.pushing import generate_push_demonstrations
 from tpdrake.scenario import PlantConfig, Scenario, WamDemoConfig, WamPlannerConfig
 
 ELBOW_JOINT = 3
@@ -522,3 +534,28 @@ def _plan_checked(scene, q_start, q_goal, t, target, config, options, reasons):
             f"{np.round(target, 3)} (SNOPT exit {path.snopt_info}): {'; '.join(problems)}"
         )
     return None
+
+
+def make_demonstrations(
+    scenario: Scenario, rng: np.random.Generator, count: int | None = None
+) -> Demonstrations:
+    """Generate the scenario's demonstrations by its ``demonstrations.generator``.
+
+    ``reaching``: minimum-jerk Cartesian reaches; ``wam``: planned here
+    (:func:`generate_wam_demonstrations`); ``push``: the pushing teacher in
+    Drake. ``count`` overrides ``demonstrations.count``.
+
+    Raises
+    ------
+    DemonstrationError
+        Fewer than 2 demonstrations asked for, or a teacher that failed.
+    """
+    config = scenario.demonstrations
+    count = config.count if count is None else count
+    if count < 2:
+        raise DemonstrationError(f"need at least 2 demonstrations, asked for {count}")
+    if config.generator == "reaching":
+        return generate_reaching(config, rng, count)
+    if config.generator == "push":
+        return generate_push_demonstrations(scenario, count, rng)
+    return generate_wam_demonstrations(scenario, count, rng)

@@ -30,10 +30,18 @@ registers them as visual geometry, which the ``MeshcatVisualizer`` shows
 Extras live under their own top-level paths (``/targets``,
 ``/demonstrations``, ``/traces``), apart from the visualizer's
 ``/visualizer``, so redrawing one kind replaces only that kind.
+
+:func:`frame_camera` points Meshcat's camera at a set of points (the viewer
+otherwise opens 3 m from the origin, the arm small in a grey expanse).
+:func:`record_reproductions` reproduces a task model for test queries in
+Drake, one trial after another, into such a recording (framed on the robot,
+its targets, the paths and the obstacles) and the paths plot
+(:func:`tpdrake.reports.plot_paths`).
 """
 
 import gc
 import itertools
+import math
 import os
 import socket
 import weakref
@@ -45,7 +53,12 @@ import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams, MeshcatVisualizer, Rgba, Sphere
 from pydrake.math import RigidTransform
 
+from tpdrake.demonstrations import Demonstrations
 from tpdrake.files import write_text_atomic
+from tpdrake.learner import Predictor, start_position
+from tpdrake.reports import box_faces, plot_paths
+from tpdrake.scenario import Scenario
+from tpdrake.simulation import DrakeExecutor, TrialResult
 
 TARGET_RGBA = Rgba(0.1, 0.65, 0.2, 1.0)
 """Targets: green spheres."""
@@ -55,6 +68,18 @@ TRACE_RGBA = Rgba(0.85, 0.1, 0.1, 1.0)
 """Reproduced tip traces: red lines."""
 BODY_TRACE_RGBA = Rgba(0.1, 0.3, 0.85, 1.0)
 """Traces of a measured body (the push task's box): blue lines."""
+
+CAMERA_DIRECTION = (1.0, -1.3, 0.75)
+"""From the framed points' centre towards the camera, in the world (any length):
+in front of the robot (+x), to its right (-y) and above, so the robot, the
+obstacle in front of it and targets on both sides are all seen."""
+CAMERA_FIELD_OF_VIEW_DEG = 75.0
+"""Vertical field of view of the Meshcat viewer's default perspective camera [deg]
+(the viewer's own value)."""
+CAMERA_MARGIN = 1.1
+"""Camera distance over the least that keeps the points' bounding sphere in view."""
+CAMERA_MIN_RADIUS = 0.1
+"""Smallest framed radius [m] (one point alone is framed as a 0.1 m sphere)."""
 
 ColorLike = Rgba | Sequence[float]
 
@@ -252,3 +277,144 @@ def finish_recording(
     visualizer.StopRecording()
     visualizer.PublishRecording()
     return save_recording_html(meshcat, path)
+
+
+def camera_pose(points) -> tuple[np.ndarray, np.ndarray]:
+    """Where Meshcat's camera goes to show ``points`` (N, 3) whole [m].
+
+    The target is the centre of the points' bounding box; the camera looks at
+    it from :data:`CAMERA_DIRECTION`, at :data:`CAMERA_MARGIN` times the
+    distance at which the box's circumscribed sphere (radius at least
+    :data:`CAMERA_MIN_RADIUS`) just fits the vertical field of view.
+
+    Returns
+    -------
+    camera_in_world, target_in_world : array, shape (3,)
+    """
+    points = _points(points, "points")
+    if len(points) == 0:
+        raise ValueError("camera_pose needs at least one point")
+    low, high = points.min(axis=0), points.max(axis=0)
+    target = 0.5 * (low + high)
+    radius = max(0.5 * float(np.linalg.norm(high - low)), CAMERA_MIN_RADIUS)
+    distance = CAMERA_MARGIN * radius / math.sin(math.radians(0.5 * CAMERA_FIELD_OF_VIEW_DEG))
+    direction = np.asarray(CAMERA_DIRECTION, dtype=float)
+    return target + distance * direction / np.linalg.norm(direction), target
+
+
+def frame_camera(meshcat: Meshcat, points) -> tuple[np.ndarray, np.ndarray]:
+    """Set Meshcat's camera to show ``points`` (N, 3) [m] (:func:`camera_pose`).
+
+    ``Meshcat.SetCameraPose`` takes Drake's z-up world frame; the pose is part
+    of the scene, so a saved recording opens with it. Returns the camera and
+    target positions (3,), (3,).
+    """
+    camera, target = camera_pose(points)
+    meshcat.SetCameraPose(camera_in_world=camera, target_in_world=target)
+    return camera, target
+
+
+def robot_points(executor: DrakeExecutor, task_params: np.ndarray) -> np.ndarray:
+    """Origins (B, 3) of the robot's drawn bodies (with visual geometry) at the
+    start of a trial for ``task_params`` (Np,) [m]."""
+    trial = executor.trial_diagram
+    plant = trial.plant
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(
+        context, trial.robot, start_position(executor.scenario, np.asarray(task_params))
+    )
+    bodies = [plant.get_body(index) for index in plant.GetBodyIndices(trial.robot)]
+    drawn = [body for body in bodies if plant.GetVisualGeometriesForBody(body)]
+    return np.array(
+        [body.EvalPoseInWorld(context).translation() for body in drawn], dtype=float
+    ).reshape(-1, 3)
+
+
+def record_reproductions(
+    scenario: Scenario,
+    model: Predictor,
+    demos: Demonstrations,
+    queries: np.ndarray,
+    *,
+    html_path: Path | None,
+    plot_path: Path | None = None,
+) -> list[TrialResult]:
+    """Reproduce ``model`` for each query (N, Np) in Drake, one after another, into a recording.
+
+    The Meshcat scene shows the demonstrations' tip paths in grey, the
+    targets (green; for a measured body such as the box, its goal), each
+    reproduction's tip trace in red and the measured body's trace in blue,
+    growing as it plays (the body itself moves in the recording); the camera
+    is framed on the robot, the targets, the paths and the obstacles
+    (:func:`frame_camera`). ``html_path`` None records nothing (trials only);
+    ``plot_path`` writes the paths plot (:func:`tpdrake.reports.plot_paths`,
+    with the scenario's obstacles). Returns the trial results.
+    """
+    queries = np.atleast_2d(np.asarray(queries, dtype=float))
+    if html_path is None:
+        executor = DrakeExecutor(scenario)
+        demo_tips = _demo_tip_paths(scenario, demos, executor)
+        targets = executor.goal_points(queries)
+        results = [executor.run(model.predict(query), query) for query in queries]
+    else:
+        results = []
+        with local_meshcat() as meshcat:
+            executor = DrakeExecutor(scenario, meshcat=meshcat)
+            demo_tips = _demo_tip_paths(scenario, demos, executor)
+            targets = executor.goal_points(queries)
+            visualizer = executor.trial_diagram.visualizer
+            assert visualizer is not None  # a Meshcat was given
+            draw_paths(meshcat, demo_tips)
+            draw_targets(meshcat, targets)
+            visualizer.StartRecording()
+            # Trials follow each other in the recording, each from rest.
+            gap = math.ceil(executor.duration + 0.5)
+            for i, query in enumerate(queries):
+                trial = executor.run(model.predict(query), query, start_time=float(i * gap))
+                results.append(trial)
+                draw_growing_trace(meshcat, f"reproduction_{i}", trial.times, trial.tip_positions)
+                if trial.body_positions is not None:
+                    draw_growing_trace(
+                        meshcat, f"body_{i}", trial.times, trial.body_positions, BODY_TRACE_RGBA
+                    )
+            frame_camera(meshcat, _framed_points(scenario, executor, queries, demo_tips, results))
+            finish_recording(visualizer, meshcat, html_path)
+            # Drop every reference to the Meshcat so its server stops with the block.
+            del visualizer, executor
+    if plot_path is not None:
+        bodies = [r.body_positions for r in results if r.body_positions is not None]
+        plot_paths(
+            demo_tips,
+            [r.tip_positions for r in results],
+            targets,
+            plot_path,
+            bodies,
+            scenario.plant.obstacles,
+        )
+    return results
+
+
+def _framed_points(
+    scenario: Scenario,
+    executor: DrakeExecutor,
+    queries: np.ndarray,
+    demo_tips: list[np.ndarray],
+    results: list[TrialResult],
+) -> np.ndarray:
+    """What the recording's camera shows (N, 3) [m]: the robot at the start, the
+    targets, the demonstrated and reproduced paths, the obstacles' corners."""
+    parts = [robot_points(executor, queries[0]), executor.goal_points(queries), *demo_tips]
+    parts += [result.tip_positions for result in results]
+    parts += [result.body_positions for result in results if result.body_positions is not None]
+    parts += [box_faces(obstacle).reshape(-1, 3) for obstacle in scenario.plant.obstacles]
+    return np.vstack(parts)
+
+
+def _demo_tip_paths(
+    scenario: Scenario, demos: Demonstrations, executor: DrakeExecutor
+) -> list[np.ndarray]:
+    """Tip paths of the demonstrations: the positions themselves for the Cartesian
+    point robot, forward kinematics of the joint paths otherwise."""
+    if scenario.start_in_task_params:
+        return [demos.positions[j] for j in range(demos.n_demos)]
+    return [executor.tip_path(demos.positions[j]) for j in range(demos.n_demos)]

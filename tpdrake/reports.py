@@ -1,0 +1,438 @@
+"""Reports of a campaign: results.json summaries, the strategy comparison, plots.
+
+:func:`summarise` turns the run records of :mod:`tpdrake.evaluation` into
+results.json; :func:`compare_results` and :func:`comparison_markdown` turn
+one results.json per strategy into comparison.json and summary.md. The plots
+(errors per step, learning curves, tip paths with the obstacles) are drawn
+with matplotlib's object API on a :class:`~matplotlib.figure.Figure` with its
+own Agg canvas: pyplot and its process-wide backend are never touched, so a
+caller's interactive session or backend stays as it was. Each ``plot_*``
+writes its file atomically and returns the figure.
+
+No Drake here: the tip paths come from the caller (:mod:`tpdrake.recording`).
+"""
+
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from tpdrake.files import atomic_path
+from tpdrake.scenario import BoxObstacle, Scenario
+
+if TYPE_CHECKING:  # matplotlib is imported by the plots only (the CLI starts faster)
+    from matplotlib.figure import Figure
+
+STEPS = ("demonstrations", "exploration", "task_model")
+"""Names of the three steps, in order, as used in results.json."""
+
+CURVE_STEPS = ("exploration", "task_model")
+"""Steps measured along the learning curve (step 1 does not change with trials)."""
+
+REFERENCE_STRATEGY = "demonstrated"
+"""The paper's strategy: the comparison (:func:`tpdrake.evaluation.run_comparison`)
+measures the others against it."""
+
+
+def _statistics(values) -> dict:
+    q1, median, q3 = np.percentile(values, [25, 50, 75])
+    return {
+        "median_m": float(median),
+        "q1_m": float(q1),
+        "q3_m": float(q3),
+        "mean_m": float(np.mean(values)),
+        "max_m": float(np.max(values)),
+    }
+
+
+def summarise(
+    scenario: Scenario, records: list[dict], *, runs: int, seed: int, trials: int, tests: int
+) -> dict:
+    """results.json content from the run records (without wall time and overrides)."""
+    errors = {name: [record["mean_error_m"][name] for record in records] for name in STEPS}
+    summary = {name: _statistics(values) for name, values in errors.items()}
+    contacts = {name: int(sum(r["test_contacts"][name] for r in records)) for name in STEPS}
+    exploration_contacts = int(sum(r["exploration_contacts"] for r in records))
+    exploration_trials = int(sum(len(r["exploration_trial_errors_m"]) for r in records))
+    curves = [record["learning_curve"] for record in records]
+    learning_curve: dict[str, list] = {"trials": curves[0]["trials"]}
+    for name in CURVE_STEPS:
+        learning_curve[name] = [
+            [curve[name][k] for curve in curves] for k in range(len(curves[0]["trials"]))
+        ]
+    results = {
+        "scenario": scenario.name,
+        "strategy": scenario.exploration.strategy,
+        "test_region": scenario.evaluation.test_region,
+        "runs": runs,
+        "seed": seed,
+        "trials": trials,
+        "tests": tests,
+        "errors_m": errors,
+        "summary": summary,
+        "learning_curve": learning_curve,
+        "learning_curve_summary": {
+            name: [_statistics(values) for values in learning_curve[name]] for name in CURVE_STEPS
+        },
+        "task_model_components": [int(r["task_model_components"]) for r in records],
+        "test_contacts": contacts,
+        "test_candidates_dropped": int(sum(r["test_candidates_dropped"] for r in records)),
+        "exploration_contacts": exploration_contacts,
+        "exploration_discarded": int(sum(r["exploration_discarded"] for r in records)),
+        "exploration_trials": exploration_trials,
+        "exploration_failures": _merge_counts(r.get("exploration_failures", {}) for r in records),
+        "test_failures": {
+            name: _merge_counts(r.get("test_failures", {}).get(name, {}) for r in records)
+            for name in STEPS
+        },
+    }
+    if scenario.evaluation.test_region == "extended":
+        # A run with no query on one side has null there; statistics skip it.
+        for side in ("inside", "outside"):
+            per_run = {name: [r[f"errors_{side}_m"][name] for r in records] for name in STEPS}
+            results[f"errors_{side}_m"] = per_run
+            results[f"summary_{side}"] = {
+                name: _statistics([v for v in values if v is not None])
+                if any(v is not None for v in values)
+                else None
+                for name, values in per_run.items()
+            }
+        results["queries_inside"] = int(sum(sum(r["queries_inside"]) for r in records))
+    results["per_run"] = records
+    return results
+
+
+def trials_to_reach(trials: Sequence[int], medians: Sequence[float], target: float) -> int | None:
+    """The first trial count whose median is at or below ``target`` (None: never)."""
+    for count, median in zip(trials, medians, strict=True):
+        if median <= target:
+            return int(count)
+    return None
+
+
+def compare_results(results: dict[str, dict]) -> dict:
+    """comparison.json content from each strategy's results.json (paired by run).
+
+    For every strategy: the step-3 (and step-2) learning-curve medians, the
+    trials it needs to reach the final step-3 median of the paper's strategy
+    (``demonstrated``; None when it does not, or when that strategy is not in
+    the comparison), exploration contacts, and the paired per-run difference
+    of its final step-3 error from the paper strategy's.
+    """
+    reference = results.get(REFERENCE_STRATEGY)
+    target = reference["summary"]["task_model"]["median_m"] if reference else None
+    strategies = {}
+    for name, result in results.items():
+        curve = result["learning_curve_summary"]
+        medians = [stats["median_m"] for stats in curve["task_model"]]
+        entry = {
+            "summary": result["summary"],
+            "trials": result["learning_curve"]["trials"],
+            "learning_curve_median_m": {
+                step: [stats["median_m"] for stats in curve[step]] for step in CURVE_STEPS
+            },
+            "trials_to_reference": (
+                None
+                if target is None
+                else trials_to_reach(result["learning_curve"]["trials"], medians, target)
+            ),
+            "exploration_contacts": result["exploration_contacts"],
+            "exploration_discarded": result["exploration_discarded"],
+            "exploration_trials": result["exploration_trials"],
+            "test_contacts": result["test_contacts"],
+            "task_model_components": result["task_model_components"],
+            "more_contacts_than_reference": (
+                reference is not None
+                and result["exploration_contacts"] > reference["exploration_contacts"]
+            ),
+        }
+        if reference is not None:
+            difference = np.subtract(
+                result["errors_m"]["task_model"], reference["errors_m"]["task_model"]
+            )
+            entry["paired_task_model_difference_m"] = {
+                "median_m": float(np.median(difference)),
+                "runs_better": int(np.sum(difference < 0)),
+                "runs_worse": int(np.sum(difference > 0)),
+            }
+        if "summary_inside" in result:
+            for side in ("inside", "outside"):
+                entry[f"summary_{side}"] = result[f"summary_{side}"]
+            entry["queries_inside"] = result["queries_inside"]
+            entry["test_queries"] = result["runs"] * result["tests"]
+            entry["test_candidates_dropped"] = result["test_candidates_dropped"]
+        strategies[name] = entry
+    return {
+        "strategies": list(results),
+        "reference": REFERENCE_STRATEGY if reference else None,
+        "reference_final_task_model_median_m": target,
+        "per_strategy": strategies,
+    }
+
+
+def _mm(value: float | None) -> str:
+    return "n/a" if value is None else f"{value * 1000:.1f}"
+
+
+def comparison_markdown(comparison: dict) -> str:
+    """summary.md: step-3 medians per checkpoint, trials to the paper's median, contacts."""
+    per = comparison["per_strategy"]
+    first = per[comparison["strategies"][0]]
+    trials = first["trials"]
+    target = comparison["reference_final_task_model_median_m"]
+    lines = [
+        f"# Exploration strategies on {comparison['scenario']}: {comparison['runs']} paired runs, "
+        f"{comparison['trials']} trials, {comparison['tests']} test queries "
+        f"({comparison['test_region']} region)",
+        "",
+        "Step-3 (task model) median over runs of the mean final-point error [mm] at each trial "
+        "count; every strategy with the same seeds, demonstrations and test queries.",
+        "",
+    ]
+    reach_header = (
+        f"trials to {comparison['reference']}'s final median ({_mm(target)} mm)"
+        if target is not None
+        else f"trials to {REFERENCE_STRATEGY}'s final median (not compared)"
+    )
+    header = ["strategy", *[f"{n} trials" for n in trials], reach_header]
+    header += ["exploration contacts (discarded)", "note"]
+    lines.append("| " + " | ".join(header) + " |")
+    lines.append("|---|" + "---:|" * (len(trials) + 2) + "---|")
+    reference = per.get(REFERENCE_STRATEGY)
+    for name in comparison["strategies"]:
+        entry = per[name]
+        medians = [_mm(v) for v in entry["learning_curve_median_m"]["task_model"]]
+        if target is None:
+            reached = "n/a"
+        else:
+            reached = (
+                "not reached"
+                if entry["trials_to_reference"] is None
+                else str(entry["trials_to_reference"])
+            )
+        note = ""
+        if entry["more_contacts_than_reference"] and reference is not None:
+            note = (
+                f"touches the obstacle more often than {REFERENCE_STRATEGY} "
+                f"({entry['exploration_contacts']} vs {reference['exploration_contacts']})"
+            )
+        contacts = (
+            f"{entry['exploration_contacts']} of {entry['exploration_trials']} "
+            f"({entry['exploration_discarded']})"
+        )
+        lines.append("| " + " | ".join([name, *medians, reached, contacts, note]) + " |")
+    if any("summary_inside" in per[name] for name in comparison["strategies"]):
+        lines += [
+            "",
+            "Extended test region, final step-3 median [mm] over the runs' mean errors on the "
+            "queries inside / outside the demonstrated region (runs without a query on a side "
+            "left out there):",
+            "",
+            "| strategy | inside | outside | queries inside | unreachable candidates dropped |",
+            "|---|---:|---:|---:|---:|",
+        ]
+        for name in comparison["strategies"]:
+            entry = per[name]
+            sides = [entry.get(f"summary_{side}") for side in ("inside", "outside")]
+            cells = [
+                _mm(s["task_model"]["median_m"]) if s and s["task_model"] else "n/a" for s in sides
+            ]
+            lines.append(
+                f"| {name} | {cells[0]} | {cells[1]} | {entry.get('queries_inside', 0)} of "
+                f"{entry.get('test_queries', 0)} | {entry.get('test_candidates_dropped', 0)} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def _merge_counts(counts: Iterable[dict[str, int]]) -> dict[str, int]:
+    """Sum of failure counts by reason."""
+    total: dict[str, int] = {}
+    for count in counts:
+        for reason, number in count.items():
+            total[reason] = total.get(reason, 0) + number
+    return total
+
+
+STEP_LABELS = {"exploration": "step 2 (exploration)", "task_model": "step 3 (task model)"}
+
+OBSTACLE_COLOR = "0.55"
+"""Obstacles in the paths plot: grey, like their Meshcat visual geometry."""
+
+
+def new_figure(width: float, height: float) -> "Figure":
+    """A figure of ``width`` x ``height`` inches at 120 dpi with its own Agg canvas."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(width, height), dpi=120)
+    FigureCanvasAgg(figure)
+    return figure
+
+
+def save_figure(figure: "Figure", path: Path) -> "Figure":
+    """Lay out ``figure`` and write it to ``path`` atomically (format from the suffix)."""
+    figure.tight_layout()
+    with atomic_path(path) as temporary:
+        figure.savefig(temporary, format=path.suffix.lstrip(".") or "png")
+    return figure
+
+
+def plot_errors(results: dict, path: Path) -> "Figure":
+    """Box plots of the per-run errors of each step (the paper's Figs. 2-3), in mm."""
+    figure = new_figure(4.5, 3.5)
+    axes = figure.add_subplot()
+    data = [np.asarray(results["errors_m"][name]) * 1000.0 for name in STEPS]
+    axes.boxplot(data, tick_labels=["1", "2", "3"])
+    axes.set_xlabel("step")
+    axes.set_ylabel("final-point error [mm]")
+    axes.set_title(
+        f"{results['scenario']}: {results['runs']} runs, {results['trials']} trials",
+        fontsize=10,
+    )
+    axes.grid(axis="y", alpha=0.3)
+    return save_figure(figure, path)
+
+
+def _band(axes, trials, stats, label, color) -> None:
+    """Median line and interquartile band of per-checkpoint statistics, in mm."""
+    median = [s["median_m"] * 1000.0 for s in stats]
+    axes.fill_between(
+        trials,
+        [s["q1_m"] * 1000.0 for s in stats],
+        [s["q3_m"] * 1000.0 for s in stats],
+        color=color,
+        alpha=0.2,
+        linewidth=0,
+    )
+    axes.plot(trials, median, marker="o", markersize=3, color=color, label=label)
+
+
+def plot_learning_curve(results: dict, path: Path) -> "Figure":
+    """Steps 2 and 3 against the trial count: median and interquartile band over runs."""
+    figure = new_figure(5, 3.5)
+    axes = figure.add_subplot()
+    trials = results["learning_curve"]["trials"]
+    for name, color in zip(CURVE_STEPS, ("tab:blue", "tab:red"), strict=True):
+        _band(axes, trials, results["learning_curve_summary"][name], STEP_LABELS[name], color)
+    axes.set_xlabel("exploration trials")
+    axes.set_ylabel("final-point error [mm]")
+    axes.set_title(
+        f"{results['scenario']} ({results['strategy']}): {results['runs']} runs", fontsize=10
+    )
+    axes.grid(alpha=0.3)
+    axes.legend(fontsize=8)
+    return save_figure(figure, path)
+
+
+def plot_learning_curves(
+    results: dict[str, dict], path: Path, step: str = "task_model"
+) -> "Figure":
+    """One curve per strategy (median and interquartile band over runs) for ``step``."""
+    figure = new_figure(5.5, 3.8)
+    axes = figure.add_subplot()
+    from matplotlib import colormaps
+
+    colors = colormaps["tab10"]
+    first = next(iter(results.values()))
+    for k, (name, result) in enumerate(results.items()):
+        trials = result["learning_curve"]["trials"]
+        _band(axes, trials, result["learning_curve_summary"][step], name, colors(k % 10))
+    axes.set_xlabel("exploration trials")
+    axes.set_ylabel(f"{STEP_LABELS[step]} error [mm]")
+    axes.set_title(f"{first['scenario']}: {first['runs']} paired runs", fontsize=10)
+    axes.grid(alpha=0.3)
+    axes.legend(fontsize=8)
+    return save_figure(figure, path)
+
+
+def box_faces(obstacle: BoxObstacle) -> np.ndarray:
+    """The six faces (6, 4, 3) of an axis-aligned box obstacle, corners in the world [m]."""
+    center = np.asarray(obstacle.center, dtype=float)
+    half = 0.5 * np.asarray(obstacle.size, dtype=float)
+    # Corner k has the sign pattern of its bits along x, y, z.
+    corners = center + half * np.array(
+        [[1 if k & 1 else -1, 1 if k & 2 else -1, 1 if k & 4 else -1] for k in range(8)]
+    )
+    faces = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]]
+    return corners[faces]
+
+
+def plot_paths(
+    demo_tips,
+    reproduced,
+    queries,
+    path: Path,
+    body_paths=(),
+    obstacles: Sequence[BoxObstacle] = (),
+) -> "Figure":
+    """3D plot: demonstrated tip paths (grey), reproductions (red), targets (black),
+    obstacles (grey boxes, each artist's gid ``obstacle_<i>``).
+
+    With the paths of a measured body (``body_paths``, blue; the push task's
+    box), a view from above instead, ``queries`` being the goal points (N, 3).
+
+    Parameters
+    ----------
+    demo_tips, reproduced : list of array, shape (M, 3)
+        Tip paths in the world [m].
+    queries : array, shape (N, Np)
+        Their last three entries are the targets [m] (from above: goal points (N, 3)).
+    body_paths : list of array, shape (M, 3)
+    obstacles : sequence of BoxObstacle
+        The scenario's ``plant.obstacles``.
+    """
+    if len(body_paths):
+        return _plot_paths_from_above(demo_tips, reproduced, queries, path, body_paths, obstacles)
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    figure = new_figure(5, 4.5)
+    axes = figure.add_subplot(projection="3d")
+    for tips in demo_tips:
+        axes.plot(*np.asarray(tips).T, color="0.6", linewidth=1)
+    for tips in reproduced:
+        axes.plot(*np.asarray(tips).T, color="tab:red", linewidth=2)
+    targets = np.asarray(queries)[:, -3:]
+    axes.scatter(*targets.T, color="k", marker="x")
+    for i, obstacle in enumerate(obstacles):
+        faces = box_faces(obstacle)
+        box = Poly3DCollection(
+            faces, facecolor=OBSTACLE_COLOR, edgecolor="0.35", alpha=0.35, linewidth=0.5
+        )
+        box.set_gid(f"obstacle_{i}")
+        axes.add_collection3d(box)
+        axes.auto_scale_xyz(*faces.reshape(-1, 3).T, had_data=True)
+    axes.set_aspect("equal")
+    axes.set_xlabel("x [m]")
+    axes.set_ylabel("y [m]")
+    axes.set_zlabel("z [m]")
+    return save_figure(figure, path)
+
+
+def _plot_paths_from_above(
+    demo_tips, reproduced, goals, path: Path, body_paths, obstacles: Sequence[BoxObstacle]
+) -> "Figure":
+    """x-y plot of the tip paths (grey, red), the body's paths (blue), goals (black)
+    and the obstacles' footprints."""
+    from matplotlib.patches import Rectangle
+
+    figure = new_figure(6, 2.6)
+    axes = figure.add_subplot()
+    for i, obstacle in enumerate(obstacles):
+        (x, y, _), (width, depth, _) = obstacle.center, obstacle.size
+        corner = (x - 0.5 * width, y - 0.5 * depth)
+        footprint = Rectangle(corner, width, depth, facecolor=OBSTACLE_COLOR, alpha=0.5)
+        footprint.set_gid(f"obstacle_{i}")
+        axes.add_patch(footprint)
+    for tips in demo_tips:
+        axes.plot(*np.asarray(tips)[:, :2].T, color="0.6", linewidth=1)
+    for tips in reproduced:
+        axes.plot(*np.asarray(tips)[:, :2].T, color="tab:red", linewidth=2)
+    for positions in body_paths:
+        axes.plot(*np.asarray(positions)[:, :2].T, color="tab:blue", linewidth=2)
+    axes.scatter(*np.asarray(goals)[:, :2].T, color="k", marker="x", zorder=3)
+    axes.set_aspect("equal")
+    axes.set_xlabel("x [m]")
+    axes.set_ylabel("y [m]")
+    axes.grid(alpha=0.3)
+    return save_figure(figure, path)
