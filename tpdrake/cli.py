@@ -30,20 +30,15 @@ import argparse
 import json
 import os
 import sys
+import traceback
 from pathlib import Path
 
 import numpy as np
 
-from tpdrake.demonstrations import DemonstrationError, Demonstrations
+from tpdrake.demonstrations import Demonstrations
+from tpdrake.errors import UsageError, UserError
 from tpdrake.exploration import STRATEGY_NAMES
-from tpdrake.scenario import TEST_REGIONS, Scenario, ScenarioError, load_scenario
-from tpdrake.task_model import ModelFileError
-
-USER_ERRORS = (ScenarioError, DemonstrationError, ModelFileError)
-
-
-class UsageError(ValueError):
-    """Bad command-line input."""
+from tpdrake.scenario import TEST_REGIONS, Scenario, load_scenario
 
 
 def _overrides(args) -> list[str]:
@@ -450,19 +445,36 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``tpdrake`` console script."""
-    from tpdrake.evaluation import CampaignError
+    """Entry point of the ``tpdrake`` console script.
 
+    Exit status 0 on success; 2 for the project's user errors
+    (:class:`tpdrake.errors.UserError`: one line ``tpdrake CMD: error: ...``
+    on stderr, no traceback); 1 for any other exception, which is a bug in
+    tpdrake: its full traceback on stderr, then one ``internal error`` line;
+    130 when interrupted.
+    """
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (*USER_ERRORS, CampaignError, UsageError, ValueError) as error:
+    except UserError as error:
         message = " ".join(str(error).split())
         print(f"tpdrake {args.command}: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("tpdrake: interrupted", file=sys.stderr)
         return 130
+    except Exception as error:
+        # Not the user's input: a bug. The traceback goes to stderr (not to a log file):
+        # it reaches the terminal, CI logs and Dask worker logs alike, and nothing is
+        # left behind to clean up. The last line says what it is and what to do.
+        traceback.print_exc(file=sys.stderr)
+        summary = " ".join(f"{type(error).__name__}: {error}".split())
+        print(
+            f"tpdrake {args.command}: internal error (a bug in tpdrake, not in your input): "
+            f"{summary}; please report it with the traceback above",
+            file=sys.stderr,
+        )
+        return 1
 
 
 if __name__ == "__main__":

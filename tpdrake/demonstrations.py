@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from tpdrake.errors import UserError
 from tpdrake.files import read_npz, save_npz_atomic
 
 if TYPE_CHECKING:
@@ -23,7 +24,7 @@ if TYPE_CHECKING:
 REQUIRED_ARRAYS = ("t", "positions", "task_params")
 
 
-class DemonstrationError(ValueError):
+class DemonstrationError(UserError, ValueError):
     """Demonstrations that cannot be used (the message says why and what to do)."""
 
 

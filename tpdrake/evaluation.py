@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from tpdrake.demonstrations import Demonstrations, generate_reaching
+from tpdrake.errors import UserError
 from tpdrake.files import atomic_path, save_npz_atomic, write_text_atomic
 from tpdrake.learner import final_point_error, fit_query_mixture, learn, timed_like
 from tpdrake.regions import RegionError, demonstrated_region
@@ -66,7 +67,7 @@ REFERENCE_STRATEGY = "demonstrated"
 RESULTS_FORMAT_VERSION = 2
 
 
-class CampaignError(ValueError):
+class CampaignError(UserError, ValueError):
     """A campaign that cannot run as asked (the message says what to change)."""
 
 

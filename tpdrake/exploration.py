@@ -53,13 +53,14 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from scipy.stats import chi2
 
+from tpdrake.errors import UserError
 from tpdrake.gmm import GaussianMixture
 from tpdrake.regions import Reachable, Region, demonstrated_region
 from tpdrake.scenario import Scenario, StrategyConfig
 from tpdrake.task_model import elite_count, final_point_error
 
 
-class ExplorationError(ValueError):
+class ExplorationError(UserError, ValueError):
     """A strategy that cannot propose a query (the message says what to change)."""
 
 

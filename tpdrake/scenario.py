@@ -18,6 +18,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from tpdrake.errors import UserError
+
 DIAGRAMS_DIR = Path(__file__).resolve().parent.parent / "diagrams"
 """Folder of the built-in scenario files (``reaching.yaml``, ``wam.yaml``)."""
 
@@ -26,7 +28,7 @@ TEST_REGIONS = ("demonstrated", "extended")
 """Values of ``evaluation.test_region``."""
 
 
-class ScenarioError(ValueError):
+class ScenarioError(UserError, ValueError):
     """A scenario file or name that cannot be used (the message says why)."""
 
 

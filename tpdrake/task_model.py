@@ -28,6 +28,7 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve, solve_triangular
 from scipy.stats import chi2
 
+from tpdrake.errors import UserError
 from tpdrake.files import read_npz, save_npz_atomic
 from tpdrake.gmm import ConvergenceWarning, GaussianMixture, fit_gmm
 from tpdrake.trajectory import TrajectoryModel
@@ -57,7 +58,7 @@ threshold, and the warning there is true (no training data lie there).
 """
 
 
-class ModelFileError(ValueError):
+class ModelFileError(UserError, ValueError):
     """A model file that cannot be loaded (the message says why)."""
 
 
