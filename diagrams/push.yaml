@@ -24,6 +24,9 @@ plant:
   # measures where the box goes and learns to push further.
   kp: [100.0, 100.0, 100.0]
   kd: [20.0, 20.0, 20.0]
+  # Largest acceleration of an exported trajectory (`reproduce --save-trajectory`)
+  # [m/s^2]: about 1 g, 3x the peak of this scenario's reproductions (3.2 m/s^2).
+  acceleration_limits: [10.0, 10.0, 10.0]
   gravity: true
   gravity_compensation: true
   # The PD law computed at the start of each step and held over it (Drake's

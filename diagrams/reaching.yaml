@@ -10,6 +10,9 @@ plant:
   time_step: 0.002
   kp: [2500.0, 2500.0, 2500.0]
   kd: [100.0, 100.0, 100.0]
+  # Largest acceleration of an exported trajectory (`reproduce --save-trajectory`)
+  # [m/s^2]: about 1 g, 3x the peak of this scenario's reproductions (3.2 m/s^2).
+  acceleration_limits: [10.0, 10.0, 10.0]
   gravity: true
   gravity_compensation: true
   # Explicit PD at the 2 ms step (see README, "Where this departs from the paper").

@@ -12,6 +12,12 @@ plant:
   # libbarrett's own joint PD gains (its PID without the integral term).
   kp: [900.0, 2500.0, 600.0, 500.0]
   kd: [10.0, 20.0, 10.0, 2.5]
+  # Largest joint acceleration `tpdrake reproduce --save-trajectory` lets leave for the
+  # real arm [rad/s^2]. Barrett publishes none (URDF has no acceleration limits);
+  # 10 rad/s^2 is 2.3x the peak of this scenario's reproductions (4.4 rad/s^2, joint 2,
+  # over 200 queries of a learnt model), and reaches the 1.7 rad/s that libbarrett's
+  # 1.5 m/s tool-speed limit allows at the 0.9 m reach in 0.17 s.
+  acceleration_limits: [10.0, 10.0, 10.0, 10.0]
   gravity: true
   gravity_compensation: true
   # Explicit PD at the 2 ms step, as libbarrett runs it (see README, "Where this

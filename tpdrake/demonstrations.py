@@ -28,6 +28,14 @@ class DemonstrationError(UserError, ValueError):
     """Demonstrations that cannot be used (the message says why and what to do)."""
 
 
+def _real_array(name: str, value) -> np.ndarray:
+    """``value`` as a new float array, or a DemonstrationError naming the array."""
+    array = np.asarray(value)
+    if array.dtype.kind not in "biuf":  # bool, integer, unsigned, float
+        raise DemonstrationError(f"{name} holds values of type {array.dtype}; give real numbers")
+    return np.array(array, dtype=float)
+
+
 @dataclass(frozen=True, eq=False)
 class Demonstrations:
     """A validated set of demonstrations.
@@ -47,9 +55,9 @@ class Demonstrations:
     task_params: np.ndarray
 
     def __post_init__(self) -> None:
-        t = np.array(self.t, dtype=float)
-        positions = np.array(self.positions, dtype=float)
-        task_params = np.array(self.task_params, dtype=float)
+        t = _real_array("t", self.t)
+        positions = _real_array("positions", self.positions)
+        task_params = _real_array("task_params", self.task_params)
         if t.ndim != 1 or t.size < 3:
             raise DemonstrationError(
                 f"t must be a 1-D array of at least 3 sample times, got shape {t.shape}"
@@ -170,6 +178,63 @@ class Demonstrations:
                 f"{source}: task_params have {self.n_task_params} columns but the scenario "
                 f"expects {n_task_params}"
             )
+
+    def check_within_limits(
+        self,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        names: "tuple[str, ...] | list[str]",
+        revolute: np.ndarray,
+        source: str = "demonstrations",
+    ) -> None:
+        """Raise if a demonstrated position lies outside its joint's position limits.
+
+        Parameters
+        ----------
+        lower, upper : array, shape (n_dof,)
+            Position limits of each joint [rad or m] (``-inf`` / ``inf``: none),
+            e.g. from :func:`tpdrake.robots.joint_limits`.
+        names : sequence of str, length n_dof
+            Joint names, for the message.
+        revolute : array of bool, shape (n_dof,)
+            Which joints are revolute (their positions are angles in radians).
+        source : str
+            What the demonstrations are (a file name), for the message.
+
+        Raises
+        ------
+        DemonstrationError
+            Naming the first joint (in joint order) with a position outside its
+            limits, the limits, the farthest value, its demonstration and sample.
+            Angles beyond ``2 pi`` in magnitude are said to look like degrees.
+        """
+        lower = np.asarray(lower, dtype=float)
+        upper = np.asarray(upper, dtype=float)
+        revolute = np.asarray(revolute, dtype=bool)
+        if not lower.shape == upper.shape == revolute.shape == (self.n_dof,):
+            raise ValueError(f"limits must have shape ({self.n_dof},), one per joint")
+        # How far each sample lies beyond its joint's limits (0 within them).
+        beyond = np.maximum(lower - self.positions, self.positions - upper)  # (P, M, n_dof)
+        outside = (beyond > 0).any(axis=(0, 1))
+        if not outside.any():
+            return
+        joint = int(np.argmax(outside))
+        demo, sample = np.unravel_index(np.argmax(beyond[:, :, joint]), beyond.shape[:2])
+        value = float(self.positions[demo, sample, joint])
+        unit = "rad" if revolute[joint] else "m"
+        message = (
+            f"{source}: positions[{demo}, {sample}, {joint}] = {value:.4g} {unit} lies outside "
+            f"joint {names[joint]!r}'s limits [{lower[joint]:.4g}, {upper[joint]:.4g}] {unit}"
+        )
+        largest = float(np.abs(self.positions[:, :, revolute]).max(initial=0.0))
+        if revolute[joint] and largest > 2.0 * np.pi:
+            message += (
+                f"; angles up to {largest:.4g} look like degrees: give joint positions in "
+                "radians (np.deg2rad)"
+            )
+        else:
+            message += "; give positions in the robot's joint order and units, within its limits"
+        raise DemonstrationError(message)
 
 
 def minimum_jerk(s: np.ndarray) -> np.ndarray:

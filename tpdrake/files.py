@@ -3,6 +3,7 @@ final name) and strict ``.npz`` reading (arrays only, never pickles)."""
 
 import os
 import tempfile
+import zipfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -61,7 +62,8 @@ def read_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
     FileNotFoundError
         No such file.
     ValueError
-        Not an ``.npz`` archive (a ``.npy``, text, a corrupt file, pickled objects).
+        Not an ``.npz`` archive (a ``.npy``, text, an empty, truncated or corrupt file,
+        pickled objects).
     """
     path = Path(path)
     if not path.is_file():
@@ -72,5 +74,6 @@ def read_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
             raise ValueError("it holds a single .npy array, not an .npz archive")
         with loaded as data:
             return {name: data[name] for name in data.files}
-    except (OSError, ValueError) as error:
+    # (EOFError: an empty file; BadZipFile: a truncated or corrupt archive)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
         raise ValueError(f"not a readable .npz file ({error})") from None

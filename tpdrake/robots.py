@@ -15,6 +15,7 @@ plant alike; PD-controlled actuators, however, need a discrete one.
 """
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple, cast
 
@@ -36,7 +37,7 @@ from pydrake.multibody.parsing import PackageMap, Parser
 from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import Frame, ModelInstanceIndex
 
-from tpdrake.scenario import PlantConfig
+from tpdrake.scenario import PlantConfig, Scenario, ScenarioError
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 """Folder of the robot models, registered as the package ``tpdrake``."""
@@ -74,15 +75,22 @@ def add_robot(plant: MultibodyPlant, plant_config: PlantConfig) -> ModelInstance
     parser = Parser(plant)
     add_tpdrake_package(parser.package_map())
     model = plant_config.model
-    if "://" in model:
-        instances = parser.AddModelsFromUrl(model)
-    else:
-        path = Path(model)
-        if not path.is_file():
-            raise FileNotFoundError(f"robot model {model!r} is not a file or a package:// URL")
-        instances = parser.AddModels(str(path))
+    if "://" not in model and not Path(model).is_file():
+        raise ScenarioError(
+            f"plant.model {model!r} is not a file or a package:// URL: give the path of a "
+            "URDF or SDFormat file, or package://tpdrake/<file> for a model in models/"
+        )
+    try:
+        if "://" in model:
+            instances = parser.AddModelsFromUrl(model)
+        else:
+            instances = parser.AddModels(str(Path(model)))
+    except RuntimeError as error:  # Drake's parser: a missing package file, malformed XML, ...
+        raise ScenarioError(f"plant.model {model!r} cannot be read: {_first_line(error)}") from None
     if len(instances) != 1:
-        raise ValueError(f"{model} defines {len(instances)} models; tpdrake needs exactly one")
+        raise ScenarioError(
+            f"plant.model {model!r} defines {len(instances)} models; give a file with exactly one"
+        )
     (robot,) = instances
     base = plant.get_body(_root_body_index(plant, robot))
     plant.WeldFrames(plant.world_frame(), base.body_frame(), RigidTransform())
@@ -95,8 +103,17 @@ def _root_body_index(plant: MultibodyPlant, robot: ModelInstanceIndex):
     roots = [b for b in plant.GetBodyIndices(robot) if b not in children]
     if len(roots) != 1:
         names = [plant.get_body(b).name() for b in roots]
-        raise ValueError(f"robot model has {len(roots)} root bodies {names}; expected one base")
+        raise ScenarioError(
+            f"plant.model {plant.GetModelInstanceName(robot)!r} has {len(roots)} root bodies "
+            f"{names}; give a robot with one base link"
+        )
     return roots[0]
+
+
+def _first_line(error: BaseException) -> str:
+    """The first non-empty line of an exception's message (Drake's can run to pages)."""
+    lines = [line.strip() for line in str(error).splitlines() if line.strip()]
+    return lines[0] if lines else type(error).__name__
 
 
 def add_obstacles(plant: MultibodyPlant, plant_config: PlantConfig) -> list[str]:
@@ -545,3 +562,191 @@ class ObstacleDistanceBound:
         axis_O = axis_W if R_OW is None else axis_W @ R_OW.T
         support = np.abs(axis_O) @ half_size
         return np.maximum(np.abs(offset) - support - half_thickness, 0.0)
+
+
+# The robot's joint limits, and a scenario's models checked where the scenario enters.
+
+JOINT_UNITS = {
+    # kind: (position, velocity, acceleration, effort)
+    "revolute": ("rad", "rad/s", "rad/s^2", "N·m"),
+    "prismatic": ("m", "m/s", "m/s^2", "N"),
+}
+"""Units of a joint's position, velocity, acceleration and effort, by joint type."""
+
+
+@dataclass(frozen=True, eq=False)
+class JointLimits:
+    """The limits a robot's model file (URDF ``<limit>``) gives its joints.
+
+    Every array is in the order of the robot's positions (= its velocities:
+    one-DOF joints only).
+
+    Attributes
+    ----------
+    names : tuple of str, length n_dof
+        Joint names.
+    kinds : tuple of str, length n_dof
+        ``"revolute"`` or ``"prismatic"``.
+    position_lower, position_upper : array, shape (n_dof,)
+        Position limits [rad or m] (``-inf`` / ``inf`` when the file gives none).
+    velocity : array, shape (n_dof,)
+        Largest speed [rad/s or m/s]: the smaller magnitude of Drake's lower and
+        upper velocity limits (``inf`` when none).
+    effort : array, shape (n_dof,)
+        Actuator effort limit [N·m or N] (``inf`` for a joint without an actuator).
+    """
+
+    names: tuple[str, ...]
+    kinds: tuple[str, ...]
+    position_lower: np.ndarray
+    position_upper: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+    @property
+    def n_dof(self) -> int:
+        """Number of joints."""
+        return len(self.names)
+
+    def unit(self, index: int, quantity: str) -> str:
+        """Unit of ``quantity`` (position, velocity, acceleration, effort) of joint ``index``."""
+        order = ("position", "velocity", "acceleration", "effort")
+        return JOINT_UNITS[self.kinds[index]][order.index(quantity)]
+
+
+def robot_plant(plant_config: PlantConfig) -> tuple[MultibodyPlant, ModelInstanceIndex]:
+    """A finalised continuous plant holding only the robot, with gravity on.
+
+    For computations on the robot alone (its limits, the inverse dynamics of a
+    trajectory for the real arm, which always lives in gravity whatever
+    ``plant_config.gravity`` says for the simulation).
+
+    Raises
+    ------
+    ScenarioError
+        The model file cannot be read, or holds other than one robot.
+    """
+    plant = MultibodyPlant(time_step=0.0)
+    robot = add_robot(plant, plant_config)
+    plant.Finalize()
+    return plant, robot
+
+
+def read_joint_limits(plant: MultibodyPlant, robot: ModelInstanceIndex) -> JointLimits:
+    """The :class:`JointLimits` of ``robot`` in a finalised ``plant``.
+
+    Raises
+    ------
+    ScenarioError
+        A joint with more than one degree of freedom, or of another type
+        than revolute and prismatic.
+    """
+    # The plant-wide index of each of the robot's positions, in the robot's order.
+    order = plant.GetPositionsFromArray(robot, np.arange(plant.num_positions(), dtype=float))
+    joint_at: dict[int, Any] = {}
+    for index in plant.GetJointIndices(robot):
+        joint = plant.get_joint(index)
+        if joint.num_positions() == 0:
+            continue
+        if joint.num_positions() != 1 or joint.type_name() not in JOINT_UNITS:
+            raise ScenarioError(
+                f"plant.model: joint {joint.name()!r} is a {joint.type_name()} joint; tpdrake "
+                "supports revolute and prismatic joints"
+            )
+        joint_at[joint.position_start()] = joint
+    names = tuple(joint_at[int(i)].name() for i in order)
+    kinds = tuple(joint_at[int(i)].type_name() for i in order)
+    lower = plant.GetPositionsFromArray(robot, plant.GetPositionLowerLimits())
+    upper = plant.GetPositionsFromArray(robot, plant.GetPositionUpperLimits())
+    velocity = np.minimum(
+        np.abs(plant.GetVelocitiesFromArray(robot, plant.GetVelocityLowerLimits())),
+        np.abs(plant.GetVelocitiesFromArray(robot, plant.GetVelocityUpperLimits())),
+    )
+    effort = np.full(plant.num_velocities(), np.inf)
+    for actuator_index in plant.GetJointActuatorIndices(robot):
+        actuator = plant.get_joint_actuator(actuator_index)
+        effort[actuator.joint().velocity_start()] = actuator.effort_limit()
+    effort = plant.GetVelocitiesFromArray(robot, effort)
+    return JointLimits(names, kinds, lower, upper, velocity, effort)
+
+
+def joint_limits(plant_config: PlantConfig) -> JointLimits:
+    """The joint limits of the scenario's robot, read from ``plant_config.model``."""
+    return read_joint_limits(*robot_plant(plant_config))
+
+
+def check_scenario_models(scenario: Scenario, source: str = "scenario") -> JointLimits:
+    """Check a scenario against its model files; return the robot's joint limits.
+
+    What the scenario file alone cannot tell (:func:`tpdrake.scenario.validate_scenario`
+    checks the rest): the robot model reads as one robot of revolute and
+    prismatic joints, has the tip frame, one actuator per PD gain and the
+    WAM planner's elbow when ``demonstrations.generator`` is ``wam``; the
+    start posture lies within the joint limits; every ``plant.objects`` model
+    reads as one model; ``measurement.body`` is a body of the plant.
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``source``, the field and what to change.
+    """
+
+    def fail(message: str) -> ScenarioError:
+        return ScenarioError(f"{source}: {message}")
+
+    config = scenario.plant
+    plant = MultibodyPlant(time_step=0.0)
+    try:
+        robot = add_robot(plant, config)
+    except ScenarioError as error:
+        raise fail(str(error)) from None
+    from tpdrake.objects import add_scene_objects
+
+    try:
+        add_scene_objects(plant, config)
+    except (FileNotFoundError, ValueError, RuntimeError) as error:
+        raise fail(f"{_first_line(error)} (plant.objects)") from None
+    plant.Finalize()
+    if not plant.HasFrameNamed(config.tip_frame, robot):
+        frames = [
+            plant.get_frame(f).name()
+            for f in plant.GetFrameIndices(robot)
+            if not plant.get_frame(f).name().startswith("_")
+        ]
+        raise fail(
+            f"plant.tip_frame {config.tip_frame!r} is no frame of {config.model}; "
+            f"name one of {', '.join(frames)}"
+        )
+    try:
+        limits = read_joint_limits(plant, robot)
+    except ScenarioError as error:
+        raise fail(str(error)) from None
+    actuators = plant.GetJointActuatorIndices(robot)
+    if len(actuators) != len(config.kp) or limits.n_dof != len(config.kp):
+        raise fail(
+            f"plant.kp has {len(config.kp)} gains but {config.model} has {limits.n_dof} joints "
+            f"and {len(actuators)} actuators; give one PD gain per actuated joint"
+        )
+    if scenario.demonstrations.generator == "wam":
+        from tpdrake.planning import ELBOW_JOINT
+
+        if limits.n_dof <= ELBOW_JOINT:
+            raise fail(
+                f"demonstrations.generator wam plans for an arm with an elbow (joint "
+                f"{ELBOW_JOINT + 1}); {config.model} has {limits.n_dof} joints"
+            )
+    for j, value in enumerate(config.start_posture):
+        if not limits.position_lower[j] <= value <= limits.position_upper[j]:
+            unit = limits.unit(j, "position")
+            raise fail(
+                f"plant.start_posture[{j}] = {value:g} {unit} lies outside joint "
+                f"{limits.names[j]!r}'s limits [{limits.position_lower[j]:g}, "
+                f"{limits.position_upper[j]:g}] {unit}"
+            )
+    body = scenario.measurement.body
+    if body and not plant.HasBodyNamed(body):
+        raise fail(
+            f"measurement.body {body!r} is no body of the plant; name a body of one of "
+            "plant.objects"
+        )
+    return limits

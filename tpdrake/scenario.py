@@ -70,6 +70,12 @@ class PlantConfig:
     kp: list[float] = field(default_factory=lambda: [400.0, 400.0, 400.0])
     # Derivative gain of each joint's PD controller [N·s/m or N·m·s/rad].
     kd: list[float] = field(default_factory=lambda: [40.0, 40.0, 40.0])
+    # Largest acceleration of each joint in a trajectory sent to the real robot
+    # (`tpdrake reproduce --save-trajectory` refuses one beyond it unless slowed
+    # down; URDF has no acceleration limits) [m/s^2 for a prismatic joint, rad/s^2
+    # for a revolute one]. 10 m/s^2 (about 1 g) for the point robot, 3x the peak
+    # of the reaching reproductions; diagrams/wam.yaml gives the WAM 10 rad/s^2.
+    acceleration_limits: list[float] = field(default_factory=lambda: [10.0, 10.0, 10.0])
     # Gravity on (True) or off.
     gravity: bool = True
     # Feed the plant's gravity torques forward to the actuators (Drake's
@@ -460,14 +466,23 @@ class Scenario:
 
 
 def scenario_path(name_or_path: str | Path) -> Path:
-    """Resolve a scenario name (``reaching``, ``wam``) or a file path."""
+    """Resolve a scenario name (``reaching``, ``wam``) or a file path.
+
+    A file of that name wins over a built-in scenario; a folder does not (the
+    ``-o push`` folder of an earlier ``tpdrake evaluate push``).
+    """
     text = str(name_or_path)
     candidate = Path(text)
-    if candidate.suffix in (".yaml", ".yml") or candidate.exists():
+    if candidate.suffix in (".yaml", ".yml") or candidate.is_file():
         if not candidate.is_file():
             raise ScenarioError(f"scenario file {text!r} does not exist")
         return candidate
     builtin = DIAGRAMS_DIR / f"{text}.yaml"
+    if not builtin.is_file() and candidate.exists():
+        raise ScenarioError(
+            f"scenario file {text!r} does not exist (that is a folder); give a .yaml file or "
+            "the name of a built-in scenario"
+        )
     if not builtin.is_file():
         names = ", ".join(sorted(p.stem for p in DIAGRAMS_DIR.glob("*.yaml")))
         raise ScenarioError(
@@ -503,7 +518,23 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
     def fail(key: str, what: str) -> None:
         raise ScenarioError(f"{source}: {key} {what}")
 
+    not_finite = _non_finite_field(scenario)
+    if not_finite is not None:
+        fail(not_finite, "is not a finite number (NaN or inf); give a number")
+    if not scenario.name:
+        fail("name", "is empty; name the scenario (a model file records it)")
+    if scenario.seed < 0:
+        fail("seed", f"is {scenario.seed}; give an integer >= 0")
     plant = scenario.plant
+    if not plant.model or not plant.tip_frame:
+        fail("plant", "needs a model (a URDF or SDFormat file) and its tip_frame")
+    if not plant.kp or min(plant.kp) <= 0 or min(plant.kd, default=0.0) < 0:
+        fail("plant.kp", "needs one gain > 0 per joint, and plant.kd one gain >= 0 per joint")
+    if len(plant.acceleration_limits) != len(plant.kp) or min(plant.acceleration_limits) <= 0:
+        fail(
+            "plant.acceleration_limits",
+            f"needs {len(plant.kp)} entries > 0, one per joint [rad/s^2 or m/s^2]",
+        )
     if len(plant.kd) != len(plant.kp):
         fail("plant.kd", f"has {len(plant.kd)} entries but plant.kp has {len(plant.kp)}")
     if plant.time_step <= 0:
@@ -527,11 +558,20 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
             "demonstrations.generator",
             f"is {demos.generator!r}; use 'reaching', 'wam' or 'push'",
         )
+    _validate_generators(scenario, fail)
     traj = scenario.trajectory
     if traj.n_components < 1 or traj.stiffness <= 0 or traj.damping < 0:
         fail("trajectory", "needs n_components >= 1, stiffness > 0 and damping >= 0")
     if traj.reg_covar < 0 or traj.reconstruction_covar <= 0:
         fail("trajectory", "needs reg_covar >= 0 and reconstruction_covar > 0")
+    if traj.max_iter < 0 or traj.tol < 0:
+        fail("trajectory", "needs max_iter >= 0 and tol >= 0")
+    if traj.n_components > demos.n_samples:
+        fail(
+            "trajectory.n_components",
+            f"is {traj.n_components}, more than the {demos.n_samples} samples of a "
+            "demonstration (demonstrations.n_samples)",
+        )
     explo = scenario.exploration
     if explo.n_trials < 0:
         fail("exploration.n_trials", "must be >= 0")
@@ -539,6 +579,14 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
         fail("exploration.elite_fraction", "must be in (0, 1]")
     if explo.query_components < 1:
         fail("exploration.query_components", "must be >= 1")
+    if explo.query_components > demos.count:
+        fail(
+            "exploration.query_components",
+            f"is {explo.query_components}, more than the {demos.count} demonstrations "
+            "(demonstrations.count)",
+        )
+    if not explo.elite_regularization > 0 or explo.query_reg_covar < 0:
+        fail("exploration", "needs elite_regularization > 0 and query_reg_covar >= 0")
     strat = explo.strategies
     if strat.candidates < 1:
         fail("exploration.strategies.candidates", "must be >= 1")
@@ -582,6 +630,14 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
         fail("task_model.selection", f"is {task.selection!r}; use cv or bic")
     if task.selection_folds < 2:
         fail("task_model.selection_folds", f"is {task.selection_folds}; use 2 or more")
+    if isinstance(task.n_components, int) and task.n_components > demos.count + explo.n_trials:
+        fail(
+            "task_model.n_components",
+            f"is {task.n_components}, more than the {demos.count + explo.n_trials} task "
+            "vectors (demonstrations.count + exploration.n_trials)",
+        )
+    if task.reg_covar < 0 or task.max_iter < 0 or task.tol < 0:
+        fail("task_model", "needs reg_covar >= 0, max_iter >= 0 and tol >= 0")
     if scenario.simulation.settle < 0 or scenario.simulation.ds_period < 0:
         fail("simulation", "needs settle >= 0 and ds_period >= 0")
     from tpdrake.exploration import STRATEGY_NAMES
@@ -591,8 +647,8 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
             "exploration.strategy", f"is {explo.strategy!r}; use one of {', '.join(STRATEGY_NAMES)}"
         )
     evaluation = scenario.evaluation
-    if evaluation.runs < 1 or evaluation.tests < 1:
-        fail("evaluation", "needs runs >= 1 and tests >= 1")
+    if evaluation.runs < 1 or evaluation.tests < 1 or evaluation.recorded_reproductions < 0:
+        fail("evaluation", "needs runs >= 1, tests >= 1 and recorded_reproductions >= 0")
     if any(n < 0 for n in evaluation.checkpoints):
         fail("evaluation.checkpoints", f"are {evaluation.checkpoints}; trial counts must be >= 0")
     if evaluation.test_region not in TEST_REGIONS:
@@ -605,6 +661,93 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
     if evaluation.max_candidates_per_test < 1:
         fail("evaluation.max_candidates_per_test", "must be >= 1")
     _validate_objects_and_measurement(scenario, fail)
+
+
+def _non_finite_field(node, path: str = "") -> str | None:
+    """The dotted path of the first NaN or infinite number in a scenario, or None."""
+    if dataclasses.is_dataclass(node):
+        for item in dataclasses.fields(node):
+            found = _non_finite_field(getattr(node, item.name), f"{path}.{item.name}".lstrip("."))
+            if found is not None:
+                return found
+    elif isinstance(node, list):
+        for index, value in enumerate(node):
+            found = _non_finite_field(value, f"{path}[{index}]")
+            if found is not None:
+                return found
+    elif isinstance(node, float) and not math.isfinite(node):
+        return path
+    return None
+
+
+def _check_range(fail, key: str, values: list[float], minimum: float | None = None) -> None:
+    """``values`` must be ``[low, high]`` with ``low <= high`` (and ``low >= minimum``)."""
+    if len(values) != 2 or values[0] > values[1]:
+        fail(key, f"is {values}; give [low, high] with low <= high")
+    if minimum is not None and values[0] < minimum:
+        fail(key, f"is {values}; its low end must be >= {minimum}")
+
+
+def _validate_generators(scenario: Scenario, fail) -> None:
+    """The demonstration generator's settings, and that it fits the task parameters."""
+    demos = scenario.demonstrations
+    dims = list(scenario.measurement.dims)
+    if demos.generator == "reaching":
+        if not scenario.start_in_task_params or scenario.measurement.body or dims != [0, 1, 2]:
+            fail(
+                "demonstrations.generator",
+                "reaching makes task parameters [start (3), end (3)]: it needs an empty "
+                "plant.start_posture, no measurement.body and measurement.dims [0, 1, 2]",
+            )
+        ranges = demos.reaching
+        corners = (ranges.start_low, ranges.start_high, ranges.end_low, ranges.end_high)
+        if any(len(c) != 3 for c in corners) or any(
+            low > high
+            for pair in ((ranges.start_low, ranges.start_high), (ranges.end_low, ranges.end_high))
+            for low, high in zip(*pair, strict=True)
+        ):
+            fail(
+                "demonstrations.reaching",
+                "needs 3-vector start_low <= start_high and end_low <= end_high",
+            )
+    if demos.generator == "wam":
+        if scenario.start_in_task_params or scenario.measurement.body or dims != [0, 1, 2]:
+            fail(
+                "demonstrations.generator",
+                "wam makes task parameters [target (3)]: it needs a plant.start_posture, no "
+                "measurement.body and measurement.dims [0, 1, 2]",
+            )
+        wam = demos.wam
+        _check_range(fail, "demonstrations.wam.target_x", wam.target_x)
+        _check_range(fail, "demonstrations.wam.target_abs_y", wam.target_abs_y, minimum=0.0)
+        _check_range(fail, "demonstrations.wam.target_z", wam.target_z)
+        if wam.clearance < 0 or not wam.target_tolerance > 0:
+            fail("demonstrations.wam", "needs clearance >= 0 and target_tolerance > 0 [m]")
+        planner = wam.planner
+        margins = (planner.elbow_side_margin, planner.planning_margin, planner.posture_margin)
+        if min(margins) < 0 or not planner.influence_distance > 0:
+            fail(
+                "demonstrations.wam.planner",
+                "needs elbow_side_margin, planning_margin, posture_margin >= 0 and "
+                "influence_distance > 0 [m]",
+            )
+        counts = {
+            "ik_initial_guesses": (planner.ik_initial_guesses, 1),
+            "control_points": (planner.control_points, 4),  # a cubic B-spline needs 4
+            "collision_samples": (planner.collision_samples, 1),
+            "arc_length_samples": (planner.arc_length_samples, 2),
+            "max_attempts": (planner.max_attempts, 1),
+            "major_iterations": (planner.major_iterations, 1),
+        }
+        for name, (value, minimum) in counts.items():
+            if value < minimum:
+                fail(f"demonstrations.wam.planner.{name}", f"is {value}; use {minimum} or more")
+        if not planner.optimality_tolerance > 0:
+            fail("demonstrations.wam.planner.optimality_tolerance", "must be > 0")
+    if demos.generator == "push":
+        push = demos.push
+        if push.approach_gap < 0 or push.feedback_gain < 0:
+            fail("demonstrations.push", "needs approach_gap >= 0 [m] and feedback_gain >= 0 [1/s]")
 
 
 def _validate_objects_and_measurement(scenario: Scenario, fail) -> None:

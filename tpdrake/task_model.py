@@ -581,6 +581,7 @@ class TaskModel:
                 f"{path}: not a tpdrake model (missing {', '.join(missing)}); "
                 "write one with `tpdrake learn`"
             )
+        _check_model_arrays(path, arrays)
         version = int(arrays["format_version"])
         if version != MODEL_FORMAT_VERSION:
             raise ModelFileError(
@@ -590,13 +591,14 @@ class TaskModel:
         stored_scenario = str(arrays["scenario"])
         if scenario is not None and stored_scenario != scenario:
             raise ModelFileError(
-                f"{path}: model was learnt in scenario {stored_scenario!r}, not {scenario!r}"
+                f"{path}: model was learnt in scenario {stored_scenario!r}, not {scenario!r}; "
+                f"use it with scenario {stored_scenario!r} or learn one for {scenario!r}"
             )
         for name, expected in (("n_dof", n_dof), ("n_params", n_params)):
             if expected is not None and int(arrays[name]) != expected:
                 raise ModelFileError(
                     f"{path}: model has {name} = {int(arrays[name])} but the scenario needs "
-                    f"{expected}"
+                    f"{expected}; learn the model again for this scenario"
                 )
         try:
             mixture = GaussianMixture(arrays["priors"], arrays["means"], arrays["covariances"])
@@ -614,6 +616,45 @@ class TaskModel:
         if model.n_params != int(arrays["n_params"]) or model.n_dof != int(arrays["n_dof"]):
             raise ModelFileError(f"{path}: stored dimensions do not match the arrays")
         return model
+
+
+def _check_model_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """Raise a ModelFileError unless the model file's arrays have the written kinds and values.
+
+    Scalars: ``format_version``, ``n_traj``, ``n_params``, ``n_dof``,
+    ``motion_samples`` integers; ``reconstruction_covar``, ``motion_dt`` positive
+    finite numbers; ``scenario`` a string. Arrays: real numbers (their shapes
+    are checked by :class:`GaussianMixture` and :class:`TaskModel`);
+    ``trajectory_priors`` (K,) finite and non-negative.
+    """
+
+    def fail(what: str) -> ModelFileError:
+        return ModelFileError(
+            f"{path}: {what}; the file is damaged or not a tpdrake model: learn it again "
+            "with `tpdrake learn`"
+        )
+
+    for name in ("format_version", "n_traj", "n_params", "n_dof", "motion_samples"):
+        if arrays[name].shape != () or arrays[name].dtype.kind not in "iu":
+            raise fail(f"{name} is not one integer")
+    for name in ("reconstruction_covar", "motion_dt"):
+        value = arrays[name]
+        if value.shape != () or value.dtype.kind not in "iuf" or not float(value) > 0:
+            raise fail(f"{name} is not one positive number")
+        if not np.isfinite(value):
+            raise fail(f"{name} is not finite")
+    if arrays["scenario"].shape != () or arrays["scenario"].dtype.kind != "U":
+        raise fail("scenario is not one name")
+    for name in ("priors", "means", "covariances", "trajectory_priors"):
+        if arrays[name].dtype.kind not in "iuf":
+            raise fail(f"{name} holds values of type {arrays[name].dtype}, not real numbers")
+    priors = arrays["trajectory_priors"]
+    if priors.ndim != 1 or priors.size < 1:
+        raise fail(f"trajectory_priors has shape {priors.shape}, not (K,)")
+    if not (np.all(np.isfinite(priors)) and np.all(priors >= 0)):
+        raise fail("trajectory_priors are not finite and non-negative")
+    if int(arrays["motion_samples"]) < 3:
+        raise fail("motion_samples is below 3")
 
 
 def fit_task_model(
