@@ -28,6 +28,7 @@ traceback), and nothing is written to ``-o`` then.
 
 import argparse
 import json
+import math
 import os
 import sys
 import traceback
@@ -60,20 +61,110 @@ def _overrides(args) -> list[str]:
     return overrides
 
 
+OUTPUTS = {
+    "demos": (("-o", "output", "file"),),
+    "learn": (("-o", "output", "file"),),
+    "reproduce": (("--record", "record", "file"), ("--save-trajectory", "save_trajectory", "file")),
+    "evaluate": (("-o", "output", "folder"),),
+    "compare": (("-o", "output", "folder"),),
+    "diagram": (("-o", "output", "file"),),
+}
+"""Each command's outputs: (option, argparse attribute, "file" or "folder")."""
+
+INPUTS = (("--demos", "demos"), ("--model", "model"))
+"""Files a command reads, which no output may overwrite: (option, argparse attribute)."""
+
+
+def _check_output_paths(args) -> None:
+    """Refuse, before any work, outputs that cannot be written or would overwrite an input.
+
+    A file output must not be a folder; a folder output must not be a file;
+    the nearest existing folder above either must be a folder we may write in
+    (missing folders are created). No output may be one of the inputs, nor
+    two outputs the same file.
+    """
+    inputs = {
+        Path(value).resolve(): option
+        for option, attribute in INPUTS
+        if (value := getattr(args, attribute, None))
+    }
+    seen: dict[Path, str] = {}
+    for option, attribute, kind in OUTPUTS.get(args.command, ()):
+        value = getattr(args, attribute, None)
+        if not value:
+            continue
+        path = Path(value)
+        if kind == "file" and path.is_dir():
+            raise UsageError(f"{option} {value} is a folder; give a file name")
+        if kind == "folder" and path.exists() and not path.is_dir():
+            raise UsageError(f"{option} {value} exists and is not a folder; give another {option}")
+        resolved = path.resolve()
+        if resolved in inputs:
+            raise UsageError(
+                f"{option} {value} is also the {inputs[resolved]} file it reads; write elsewhere"
+            )
+        if resolved in seen:
+            raise UsageError(f"{option} and {seen[resolved]} are the same file {value}")
+        seen[resolved] = option
+        folder = resolved if kind == "folder" else resolved.parent
+        while not folder.exists():
+            folder = folder.parent
+        if not folder.is_dir():
+            raise UsageError(
+                f"{option} {value}: {folder} is a file, not a folder; give another path"
+            )
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise UsageError(
+                f"{option} {value}: no permission to write in {folder}; give another path"
+            )
+
+
 def _load(args) -> Scenario:
+    """The scenario with the command line's overrides, checked against its model files."""
+    from tpdrake.robots import check_scenario_models
     from tpdrake.scenario import apply_overrides
 
     scenario = load_scenario(args.scenario)
     overrides = _overrides(args)
-    return apply_overrides(scenario, overrides) if overrides else scenario
+    if overrides:
+        scenario = apply_overrides(scenario, overrides)
+    check_scenario_models(scenario, source=str(args.scenario))
+    return scenario
 
 
 def _load_demos(args, scenario: Scenario) -> Demonstrations | None:
+    """The ``--demos`` file, checked against the scenario's robot and task (None if not given)."""
+    from tpdrake.robots import joint_limits
+
     if not getattr(args, "demos", None):
         return None
+    source = str(args.demos)
     demos = Demonstrations.load(args.demos)
-    demos.check_fits(scenario.n_dof, scenario.n_task_params, source=str(args.demos))
+    demos.check_fits(scenario.n_dof, scenario.n_task_params, source=source)
+    limits = joint_limits(scenario.plant)
+    revolute = np.array([kind == "revolute" for kind in limits.kinds])
+    demos.check_within_limits(
+        limits.position_lower, limits.position_upper, limits.names, revolute, source=source
+    )
     return demos
+
+
+def _check_sizes(scenario: Scenario, n_demos: int, trials: int) -> None:
+    """Refuse settings that need more data than ``n_demos`` demonstrations and ``trials`` give."""
+    from tpdrake.scenario import ScenarioError
+
+    components = scenario.exploration.query_components
+    if components > n_demos:
+        raise ScenarioError(
+            f"exploration.query_components is {components}, more than the {n_demos} "
+            "demonstrations: lower it or give more demonstrations"
+        )
+    k_star = scenario.task_model.n_components
+    if isinstance(k_star, int) and k_star > n_demos + trials:
+        raise ScenarioError(
+            f"task_model.n_components is {k_star}, more than the {n_demos + trials} task "
+            "vectors of the demonstrations and trials: lower it or run more trials"
+        )
 
 
 def _scenario_and_demos(args) -> tuple[Scenario, Demonstrations | None]:
@@ -93,8 +184,9 @@ def _positive(name: str, value: int | None, minimum: int = 1) -> None:
 def cmd_demos(args) -> int:
     from tpdrake.evaluation import make_demonstrations
 
-    scenario = _load(args)
     _positive("--count", args.count, 2)
+    _positive("--seed", args.seed, 0)
+    scenario = _load(args)
     seed = scenario.seed if args.seed is None else args.seed
     demos = make_demonstrations(scenario, np.random.default_rng(seed), args.count)
     demos.save(args.output)
@@ -111,13 +203,16 @@ def cmd_learn(args) -> int:
     from tpdrake.simulation import DrakeExecutor
 
     _positive("--trials", args.trials, 0)
+    _positive("--seed", args.seed, 0)
     scenario, demos = _scenario_and_demos(args)
     seed = scenario.seed if args.seed is None else args.seed
+    trials = scenario.exploration.n_trials if args.trials is None else args.trials
+    n_demos = scenario.demonstrations.count if demos is None else demos.n_demos
+    _check_sizes(scenario, n_demos, trials)
     demo_seed, learn_seed = np.random.SeedSequence(seed).spawn(2)
     if demos is None:
         demos = make_demonstrations(scenario, np.random.default_rng(demo_seed))
     executor = DrakeExecutor(scenario)
-    trials = scenario.exploration.n_trials if args.trials is None else args.trials
 
     def report(index, trial):
         failure = executor.last_result.diagnostics.failure
@@ -150,6 +245,13 @@ def cmd_reproduce(args) -> int:
     from tpdrake.learner import final_point_error, spring_damper_of, start_position, timed
     from tpdrake.task_model import TaskModel
 
+    if not (math.isfinite(args.time_scale) and args.time_scale >= 1.0):
+        raise UsageError(
+            f"--time-scale must be a number >= 1 (it slows the trajectory down), "
+            f"got {args.time_scale}"
+        )
+    if not args.save_trajectory and (args.time_scale != 1.0 or args.ignore_limits):
+        raise UsageError("--time-scale and --ignore-limits apply to --save-trajectory; give it")
     scenario = _load(args)
     model = TaskModel.load(
         args.model,
@@ -172,18 +274,16 @@ def cmd_reproduce(args) -> int:
     if warning is not None:
         print(f"tpdrake reproduce: {warning}", file=sys.stderr)
     trajectory = model.predict(params)
+    saved: dict = {}
     if args.save_trajectory:
-        from tpdrake.files import save_npz_atomic
-
-        dt = scenario.plant.time_step
         times, q_d, v_d = trajectory.rollout(
             spring_damper_of(scenario),
             start_position(scenario, params),
             scenario.duration,
-            dt,
+            scenario.plant.time_step,
             hold_after=scenario.duration,
         )
-        save_npz_atomic(args.save_trajectory, t=times, q_desired=q_d, v_desired=v_d)
+        saved = _save_checked_trajectory(args, scenario, times, q_d, v_d)
     if args.record:
         from tpdrake.evaluation import record_reproductions
 
@@ -205,10 +305,44 @@ def cmd_reproduce(args) -> int:
                 "final_point_error_m": error,
                 "final_joint_positions": trial.joint_positions[-1].tolist(),
                 **trial.diagnostics.as_dict(),
+                **saved,
             }
         )
     )
     return 0
+
+
+def _save_checked_trajectory(args, scenario: Scenario, times, q_d, v_d) -> dict:
+    """Check the reference against the robot's limits, slowed down by ``--time-scale``;
+    write it unless it exceeds them (then refuse, or warn with ``--ignore-limits``).
+
+    Returns the ``saved_trajectory`` entry of ``reproduce``'s report.
+    """
+    from tpdrake.export import JointTrajectory, LimitError, prepare_export
+    from tpdrake.files import save_npz_atomic
+
+    export = prepare_export(JointTrajectory(times, q_d, v_d), scenario, time_scale=args.time_scale)
+    if not export.passes:
+        if not args.ignore_limits:
+            raise LimitError(
+                f"--save-trajectory {args.save_trajectory}: {export.summary()}; nothing written"
+            )
+        print(
+            f"tpdrake reproduce: warning: {export.problem()}; written anyway (--ignore-limits): "
+            "the real arm would not follow it",
+            file=sys.stderr,
+        )
+    result = export.trajectory
+    save_npz_atomic(args.save_trajectory, t=result.t, q_desired=result.q, v_desired=result.v)
+    return {
+        "saved_trajectory": {
+            "path": str(args.save_trajectory),
+            "time_scale": export.time_scale,
+            "duration_s": float(result.t[-1] - result.t[0]),
+            "peak_fraction_of_limits": export.peak_fraction,
+            "limits_exceeded": [violation.describe() for violation in export.violations],
+        }
+    }
 
 
 def _demos_for_recording(scenario: Scenario) -> Demonstrations:
@@ -221,10 +355,15 @@ def _campaign_arguments(args, scenario: Scenario, demos, pairs: int) -> dict:
     for name in ("runs", "tests", "jobs"):
         _positive(f"--{name}", getattr(args, name))
     _positive("--trials", args.trials, 0)
+    _positive("--seed", args.seed, 0)
     runs = scenario.evaluation.runs if args.runs is None else args.runs
+    trials = scenario.exploration.n_trials if args.trials is None else args.trials
+    _check_sizes(
+        scenario, scenario.demonstrations.count if demos is None else demos.n_demos, trials
+    )
     return {
         "runs": runs,
-        "trials": scenario.exploration.n_trials if args.trials is None else args.trials,
+        "trials": trials,
         "tests": scenario.evaluation.tests if args.tests is None else args.tests,
         "seed": scenario.seed if args.seed is None else args.seed,
         "jobs": args.jobs or min(os.cpu_count() or 1, runs * pairs),
@@ -403,7 +542,22 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--demos", help="demonstrations drawn in grey in the recording")
     reproduce.add_argument(
         "--save-trajectory",
-        help="write the desired joint trajectory (t, q_desired, v_desired) to this .npz",
+        help="write the desired joint trajectory (t, q_desired, v_desired) to this .npz, "
+        "refused when it exceeds the robot's position, velocity, effort (URDF) or "
+        "acceleration (plant.acceleration_limits) limits",
+    )
+    reproduce.add_argument(
+        "--time-scale",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="slow the saved trajectory down S >= 1 times (velocities / S, accelerations "
+        "/ S^2), resampled at the plant's period",
+    )
+    reproduce.add_argument(
+        "--ignore-limits",
+        action="store_true",
+        help="write the saved trajectory even when it exceeds the robot's limits (a warning)",
     )
     _set_option(reproduce)
     reproduce.set_defaults(func=cmd_reproduce)
@@ -455,6 +609,7 @@ def main(argv: list[str] | None = None) -> int:
     """
     args = build_parser().parse_args(argv)
     try:
+        _check_output_paths(args)
         return args.func(args)
     except UserError as error:
         message = " ".join(str(error).split())

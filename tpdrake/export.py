@@ -202,8 +202,10 @@ def limit_violations(
             k = int(np.argmax(excess[quantity][:, j]))
             if quantity == "position":
                 value = float(q[k, j])
-                limit = joints.position_upper[j] if value > joints.position_upper[j] else (
-                    joints.position_lower[j]
+                limit = (
+                    joints.position_upper[j]
+                    if value > joints.position_upper[j]
+                    else (joints.position_lower[j])
                 )
             else:
                 value, limit = float(signed[quantity][k, j]), bounds[quantity][j]
@@ -324,12 +326,16 @@ class Export:
         """True when no limit is exceeded."""
         return not self.violations
 
-    def summary(self) -> str:
-        """One line: the first violation, how many more, and what to do."""
+    def problem(self) -> str:
+        """What is wrong, in one line: the first violation and how many more."""
         first = self.violations[0]
         more = len(self.violations) - 1
         others = f" (and {more} more joint limit{'s' if more > 1 else ''} exceeded)" if more else ""
-        scaled = f" slowed down {self.time_scale:g}x," if self.time_scale != 1.0 else ""
+        scaled = f" slowed down {self.time_scale:g}x" if self.time_scale != 1.0 else ""
+        return f"the trajectory{scaled} exceeds {first.describe()}{others}"
+
+    def summary(self) -> str:
+        """One line: :meth:`problem` and what to do."""
         if self.suggested_time_scale is None:
             remedy = (
                 "no slower timing fixes this (a position or the effort against gravity); "
@@ -340,7 +346,7 @@ class Export:
                 f"slow it down with --time-scale {self.suggested_time_scale:.2f} (the smallest "
                 "that passes), or pass --ignore-limits to write it anyway"
             )
-        return f"the trajectory{scaled} exceeds {first.describe()}{others}; {remedy}"
+        return f"{self.problem()}; {remedy}"
 
 
 def _peak_fractions(
@@ -400,4 +406,6 @@ def prepare_export(
             suggestion *= 1.01
         else:
             suggestion = None
-    return Export(scaled, time_scale, violations, suggestion, _peak_fractions(scaled, efforts, limits))
+    return Export(
+        scaled, time_scale, violations, suggestion, _peak_fractions(scaled, efforts, limits)
+    )
