@@ -18,9 +18,9 @@ a second base, so ``except ValueError`` in older callers still catches them:
   or demonstrations that cannot be planned (``PlanningError``);
 - :class:`tpdrake.task_model.ModelFileError`: a model file;
 - :class:`tpdrake.evaluation.CampaignError`: a campaign that cannot run as asked;
-- :class:`tpdrake.exploration.ExplorationError`,
-  :class:`tpdrake.regions.RegionError`: settings under which a strategy or a
-  test region cannot propose a query;
+- :class:`tpdrake.exploration.ExplorationError`: settings under which a
+  strategy cannot propose a query (an extended test region that cannot be
+  sampled becomes a ``CampaignError``);
 - :class:`UsageError`: a command-line option or an output path;
 - :class:`tpdrake.export.LimitError`: a trajectory for the real arm over the
   robot's limits.

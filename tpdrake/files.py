@@ -68,6 +68,11 @@ def read_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such file")
+    with open(path, "rb") as stream:
+        signature = stream.read(4)
+    if signature and signature != b"PK\x03\x04" and not signature.startswith(b"\x93NUM"):
+        # (numpy would call text "pickled data" and suggest loading it unsafely)
+        raise ValueError("not a readable .npz file (no zip signature: text or another format)")
     try:
         loaded = np.load(path, allow_pickle=False)
         if not isinstance(loaded, np.lib.npyio.NpzFile):  # a .npy: one bare array

@@ -20,14 +20,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tpdrake.errors import UserError
 from tpdrake.gmm import GaussianMixture
 
 Reachable = Callable[[np.ndarray], np.ndarray]
 """``reachable(task_params (N, Np)) -> bool (N,)``: which task parameters the robot can reach."""
 
 
-class RegionError(UserError, ValueError):
+class RegionError(ValueError):
     """A region that cannot be built or sampled (the message says what to change)."""
 
 

@@ -704,19 +704,11 @@ def check_scenario_models(scenario: Scenario, source: str = "scenario") -> Joint
 
     try:
         add_scene_objects(plant, config)
-    except (FileNotFoundError, ValueError, RuntimeError) as error:
-        raise fail(f"{_first_line(error)} (plant.objects)") from None
+    except (FileNotFoundError, ValueError) as error:  # their messages name plant.objects[i]
+        raise fail(_first_line(error)) from None
+    except RuntimeError as error:  # Drake's parser: a missing package file, malformed XML, ...
+        raise fail(f"plant.objects: {_first_line(error)}") from None
     plant.Finalize()
-    if not plant.HasFrameNamed(config.tip_frame, robot):
-        frames = [
-            plant.get_frame(f).name()
-            for f in plant.GetFrameIndices(robot)
-            if not plant.get_frame(f).name().startswith("_")
-        ]
-        raise fail(
-            f"plant.tip_frame {config.tip_frame!r} is no frame of {config.model}; "
-            f"name one of {', '.join(frames)}"
-        )
     try:
         limits = read_joint_limits(plant, robot)
     except ScenarioError as error:
@@ -726,6 +718,12 @@ def check_scenario_models(scenario: Scenario, source: str = "scenario") -> Joint
         raise fail(
             f"plant.kp has {len(config.kp)} gains but {config.model} has {limits.n_dof} joints "
             f"and {len(actuators)} actuators; give one PD gain per actuated joint"
+        )
+    if not plant.HasFrameNamed(config.tip_frame, robot):
+        bodies = [plant.get_body(b).name() for b in plant.GetBodyIndices(robot)]
+        raise fail(
+            f"plant.tip_frame {config.tip_frame!r} is no frame of {config.model}; name one "
+            f"of its frames, e.g. a body: {', '.join(bodies)}"
         )
     if scenario.demonstrations.generator == "wam":
         from tpdrake.planning import ELBOW_JOINT
