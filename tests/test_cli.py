@@ -1,6 +1,7 @@
 """End-to-end runs of every `tpdrake` verb at a tiny size, and its bad-input contract."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -430,3 +431,63 @@ def test_compare_resumes_to_identical_results(capsys, comparison):
         assert again["errors_m"] == results["errors_m"]
         assert again["learning_curve"] == results["learning_curve"]
     assert "| least_explored |" in out
+
+
+# reproduce --save-trajectory: the robot's limits, --time-scale, --ignore-limits.
+
+PARAMS = [0.0, 0.0, 0.05, 0.4, 0.0, 0.1]
+
+
+def _reproduce(capsys, model, path, *extra):
+    return run_cli(capsys, "reproduce", "reaching", "--model", model, "--params", *PARAMS,
+                   "--save-trajectory", path, *extra)  # fmt: skip
+
+
+def test_save_trajectory_refuses_one_over_a_limit_and_passes_slowed_down(
+    capsys, reaching_model, tmp_path
+):
+    slow_arm = ["--set", "plant.acceleration_limits=[0.5, 0.5, 0.5]"]  # [m/s^2]
+    refused, record = tmp_path / "refused.npz", tmp_path / "rec.html"
+    code, out, err = _reproduce(capsys, reaching_model, refused, *slow_arm, "--record", record)
+    lines = err.strip().splitlines()
+    assert code == 2 and out == "" and len(lines) == 1, err
+    assert lines[0].startswith(f"tpdrake reproduce: error: --save-trajectory {refused}: ")
+    match = re.search(
+        r"exceeds joint 'point_[xyz]': acceleration (\S+) m/s\^2 at t = (\S+) s, beyond its "
+        r"limit 0.5 m/s\^2 \(scenario plant.acceleration_limits\).*--time-scale (\S+) \(the "
+        r"smallest that passes\)",
+        lines[0],
+    )
+    assert match is not None, lines[0]
+    value, scale = abs(float(match[1])), float(match[3])
+    assert value > 0.5 and scale == pytest.approx(np.sqrt(value / 0.5), abs=0.02)
+    assert not refused.exists() and not record.exists()
+    # With the suggested time scale it passes and is written.
+    passed = tmp_path / "passed.npz"
+    code, out, err = _reproduce(capsys, reaching_model, passed, *slow_arm, "--time-scale", scale)
+    assert code == 0, err
+    saved = json.loads(out)["saved_trajectory"]
+    assert saved["time_scale"] == scale and saved["limits_exceeded"] == []
+    assert 0.9 < saved["peak_fraction_of_limits"]["acceleration"] <= 1.0
+    # --ignore-limits writes it anyway, with a warning.
+    ignored = tmp_path / "ignored.npz"
+    code, out, err = _reproduce(capsys, reaching_model, ignored, *slow_arm, "--ignore-limits")
+    assert code == 0 and ignored.is_file()
+    (warning,) = err.strip().splitlines()
+    assert warning.startswith("tpdrake reproduce: warning: the trajectory exceeds joint 'point_")
+    assert "written anyway (--ignore-limits)" in warning
+    assert json.loads(out)["saved_trajectory"]["limits_exceeded"]
+
+
+def test_time_scaled_trajectory_file_in_closed_form(capsys, reaching_model, tmp_path):
+    """Slowed down 3x: three times as long, every third sample the original's position and
+    its velocity / 3."""
+    original, slow = tmp_path / "original.npz", tmp_path / "slow.npz"
+    assert _reproduce(capsys, reaching_model, original)[0] == 0
+    assert _reproduce(capsys, reaching_model, slow, "--time-scale", 3)[0] == 0
+    with np.load(original) as a, np.load(slow) as b:
+        dt = a["t"][1] - a["t"][0]
+        assert b["t"].size == 3 * (a["t"].size - 1) + 1
+        np.testing.assert_allclose(b["t"], dt * np.arange(b["t"].size), atol=1e-12)
+        np.testing.assert_allclose(b["q_desired"][::3], a["q_desired"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(b["v_desired"][::3], a["v_desired"] / 3, rtol=0, atol=1e-12)

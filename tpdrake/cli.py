@@ -6,7 +6,8 @@ Subcommands::
     tpdrake learn     SCENARIO [--demos DEMOS.npz] [--trials N] [--seed S]
                       [--strategy NAME] [--set KEY=VALUE ...] -o MODEL.npz
     tpdrake reproduce SCENARIO --model MODEL.npz --params V [V ...] [--record OUT.html]
-                      [--save-trajectory OUT.npz] [--set KEY=VALUE ...]
+                      [--save-trajectory OUT.npz [--time-scale S] [--ignore-limits]]
+                      [--demos DEMOS.npz] [--set KEY=VALUE ...]
     tpdrake evaluate  SCENARIO [--runs R] [--trials N] [--tests T] [--jobs J]
                       [--demos DEMOS.npz] [--seed S] [--scheduler ADDRESS] [--no-record]
                       [--strategy NAME] [--checkpoints N,N,...]
@@ -22,8 +23,10 @@ exactly like the same value in the YAML file; ``--strategy``,
 ``--checkpoints`` and ``--test-region`` are shorthands for
 ``exploration.strategy``, ``evaluation.checkpoints`` and
 ``evaluation.test_region`` (applied after the ``--set`` list).
-Exit status: 0 on success, 2 with a one-line message for bad input (no
-traceback), and nothing is written to ``-o`` then.
+Exit status: 0 on success; 2 with a one-line message for bad input (the
+project's :class:`tpdrake.errors.UserError`; no traceback), and nothing is
+written to ``-o`` then; 1 for any other exception, a bug in tpdrake: its
+traceback and an ``internal error`` line on stderr.
 """
 
 import argparse
