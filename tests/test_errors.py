@@ -102,6 +102,7 @@ def _scenario_file(tmp_path, name, old, new):
     [
         ("reaching", "time_step: 0.002", "time_step: .nan", "plant.time_step is not a finite"),
         ("reaching", "seed: 0", "seed: -3", "seed is -3"),
+        ("reaching", "time_step: 0.002", "time_step: 0.003", "give one that divides 0.01 s"),
         ("reaching", "kp: [2500.0, 2500.0, 2500.0]", "kp: [2500.0, 0.0, 2500.0]", "plant.kp"),
         (
             "wam",

@@ -24,6 +24,10 @@ DIAGRAMS_DIR = Path(__file__).resolve().parent.parent / "diagrams"
 """Folder of the built-in scenario files (``reaching.yaml``, ``wam.yaml``)."""
 
 
+DIAGNOSTICS_PERIOD = 0.01
+"""Period of a trial's diagnostic samples [s], ``DrakeExecutor``'s default
+``sample_period``: ``plant.time_step`` must divide it."""
+
 TEST_REGIONS = ("demonstrated", "extended")
 """Values of ``evaluation.test_region``."""
 
@@ -539,6 +543,13 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
         fail("plant.kd", f"has {len(plant.kd)} entries but plant.kp has {len(plant.kp)}")
     if plant.time_step <= 0:
         fail("plant.time_step", "must be > 0 (PD-controlled actuators need a discrete plant)")
+    steps = round(DIAGNOSTICS_PERIOD / plant.time_step)
+    if steps < 1 or not math.isclose(steps * plant.time_step, DIAGNOSTICS_PERIOD):
+        fail(
+            "plant.time_step",
+            f"is {plant.time_step} s; give one that divides {DIAGNOSTICS_PERIOD} s "
+            "(the period of the trials' diagnostics), e.g. 0.002 or 0.005",
+        )
     if plant.control not in ("explicit", "implicit"):
         fail("plant.control", f"is {plant.control!r}; use 'explicit' or 'implicit'")
     if plant.start_posture and len(plant.start_posture) != len(plant.kp):
