@@ -136,10 +136,13 @@ def _load(args) -> Scenario:
 
 
 def _load_demos(args, scenario: Scenario) -> Demonstrations | None:
-    """The ``--demos`` file, checked against the scenario's robot and task (None if not given)."""
+    """The ``--demos`` file, checked against the scenario's robot and task; None if not
+    given (then the scenario's generator must fit its task parameters)."""
     from tpdrake.robots import joint_limits
+    from tpdrake.scenario import check_generator
 
     if not getattr(args, "demos", None):
+        check_generator(scenario, source=str(args.scenario))
         return None
     source = str(args.demos)
     demos = Demonstrations.load(args.demos)
@@ -186,10 +189,12 @@ def _positive(name: str, value: int | None, minimum: int = 1) -> None:
 
 def cmd_demos(args) -> int:
     from tpdrake.evaluation import make_demonstrations
+    from tpdrake.scenario import check_generator
 
     _positive("--count", args.count, 2)
     _positive("--seed", args.seed, 0)
     scenario = _load(args)
+    check_generator(scenario, source=str(args.scenario))
     seed = scenario.seed if args.seed is None else args.seed
     demos = make_demonstrations(scenario, np.random.default_rng(seed), args.count)
     demos.save(args.output)
@@ -276,6 +281,8 @@ def cmd_reproduce(args) -> int:
     warning = model.out_of_distribution_warning(params)
     if warning is not None:
         print(f"tpdrake reproduce: {warning}", file=sys.stderr)
+    # The demonstrations drawn in the recording, checked before anything is written.
+    demos = _load_demos(args, scenario) if args.record else None
     trajectory = model.predict(params)
     saved: dict = {}
     if args.save_trajectory:
@@ -290,7 +297,6 @@ def cmd_reproduce(args) -> int:
     if args.record:
         from tpdrake.evaluation import record_reproductions
 
-        demos = _load_demos(args, scenario)
         if demos is None:
             demos = _demos_for_recording(scenario)
         (trial,) = record_reproductions(

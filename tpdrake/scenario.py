@@ -702,14 +702,7 @@ def _check_range(fail, key: str, values: list[float], minimum: float | None = No
 def _validate_generators(scenario: Scenario, fail) -> None:
     """The demonstration generator's settings, and that it fits the task parameters."""
     demos = scenario.demonstrations
-    dims = list(scenario.measurement.dims)
     if demos.generator == "reaching":
-        if not scenario.start_in_task_params or scenario.measurement.body or dims != [0, 1, 2]:
-            fail(
-                "demonstrations.generator",
-                "reaching makes task parameters [start (3), end (3)]: it needs an empty "
-                "plant.start_posture, no measurement.body and measurement.dims [0, 1, 2]",
-            )
         ranges = demos.reaching
         corners = (ranges.start_low, ranges.start_high, ranges.end_low, ranges.end_high)
         if any(len(c) != 3 for c in corners) or any(
@@ -722,12 +715,6 @@ def _validate_generators(scenario: Scenario, fail) -> None:
                 "needs 3-vector start_low <= start_high and end_low <= end_high",
             )
     if demos.generator == "wam":
-        if scenario.start_in_task_params or scenario.measurement.body or dims != [0, 1, 2]:
-            fail(
-                "demonstrations.generator",
-                "wam makes task parameters [target (3)]: it needs a plant.start_posture, no "
-                "measurement.body and measurement.dims [0, 1, 2]",
-            )
         wam = demos.wam
         _check_range(fail, "demonstrations.wam.target_x", wam.target_x)
         _check_range(fail, "demonstrations.wam.target_abs_y", wam.target_abs_y, minimum=0.0)
@@ -759,6 +746,33 @@ def _validate_generators(scenario: Scenario, fail) -> None:
         push = demos.push
         if push.approach_gap < 0 or push.feedback_gain < 0:
             fail("demonstrations.push", "needs approach_gap >= 0 [m] and feedback_gain >= 0 [1/s]")
+
+
+def check_generator(scenario: Scenario, source: str = "scenario") -> None:
+    """Raise unless ``demonstrations.generator`` makes the scenario's task parameters.
+
+    Checked only where demonstrations are generated: a scenario whose user
+    brings recorded demonstrations may leave the generator at any value.
+    (The push generator's needs are checked by :func:`validate_scenario`.)
+
+    Raises
+    ------
+    ScenarioError
+    """
+    generator = scenario.demonstrations.generator
+    tip_xyz = not scenario.measurement.body and list(scenario.measurement.dims) == [0, 1, 2]
+    if generator == "reaching" and not (scenario.start_in_task_params and tip_xyz):
+        raise ScenarioError(
+            f"{source}: demonstrations.generator reaching makes task parameters [start (3), "
+            "end (3)]: it needs an empty plant.start_posture, no measurement.body and "
+            "measurement.dims [0, 1, 2] (or bring demonstrations with --demos)"
+        )
+    if generator == "wam" and (scenario.start_in_task_params or not tip_xyz):
+        raise ScenarioError(
+            f"{source}: demonstrations.generator wam makes task parameters [target (3)]: it "
+            "needs a plant.start_posture, no measurement.body and measurement.dims [0, 1, 2] "
+            "(or bring demonstrations with --demos)"
+        )
 
 
 def _validate_objects_and_measurement(scenario: Scenario, fail) -> None:
