@@ -25,7 +25,7 @@ from tpdrake.robots import (
     obstacle_geometry_ids,
     tip_frame,
 )
-from tpdrake.scenario import BoxObstacle, PlantConfig
+from tpdrake.scenario import BoxObstacle, PlantConfig, ScenarioError
 
 # Standard (Spong) DH rows (alpha, a, d) of joints 1-4 and the tool; theta_i = q_i.
 WAM_DH = [
@@ -220,7 +220,7 @@ def test_robot_from_filesystem_path():
 
 def test_missing_model_file_is_a_clear_error(tmp_path):
     config = PlantConfig(model=str(tmp_path / "nope.urdf"))
-    with pytest.raises(FileNotFoundError, match=r"nope\.urdf"):
+    with pytest.raises(ScenarioError, match=r"plant\.model '.*nope\.urdf' is not a file"):
         build_plant(config)
 
 
