@@ -49,6 +49,7 @@ import numpy as np
 from tqdm import tqdm
 
 from tpdrake.demonstrations import Demonstrations
+from tpdrake.errors import UserError
 from tpdrake.files import save_npz_atomic, write_text_atomic
 from tpdrake.learner import Trial, evaluate_predictor, fit_query_mixture, learn, timed_like
 from tpdrake.regions import RegionError, demonstrated_region
@@ -75,7 +76,7 @@ from tpdrake.task_model import TaskModel
 RESULTS_FORMAT_VERSION = 2
 
 
-class CampaignError(ValueError):
+class CampaignError(UserError, ValueError):
     """A campaign that cannot run as asked (the message says what to change)."""
 
 
