@@ -2,7 +2,8 @@
 
 The robots live in ``models/`` (``wam4.urdf``, ``point3.urdf``), which is the
 ROS-style package ``tpdrake`` (``models/package.xml``), so a scenario names
-them ``package://tpdrake/wam4.urdf``. Typical use, before ``Finalize()``::
+them ``package://tpdrake/wam4.urdf``; an installed wheel carries the folder
+inside the package (:mod:`tpdrake.resources` finds it). Typical use, before ``Finalize()``::
 
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=config.time_step)
     robot = add_robot(plant, config)
@@ -36,10 +37,12 @@ from pydrake.multibody.parsing import PackageMap, Parser
 from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import Frame, ModelInstanceIndex
 
+from tpdrake.resources import models_dir
 from tpdrake.scenario import PlantConfig
 
-MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
-"""Folder of the robot models, registered as the package ``tpdrake``."""
+MODELS_DIR = models_dir()
+"""Folder of the robot models, registered as the package ``tpdrake``: the
+checkout's ``models/``, or its copy inside an installed wheel."""
 
 PACKAGE_NAME = "tpdrake"
 

@@ -18,8 +18,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-DIAGRAMS_DIR = Path(__file__).resolve().parent.parent / "diagrams"
-"""Folder of the built-in scenario files (``reaching.yaml``, ``wam.yaml``)."""
+from tpdrake.resources import builtin_scenarios, diagrams_dir
+
+DIAGRAMS_DIR = diagrams_dir()
+"""Folder of the built-in scenario files (``reaching.yaml``, ``wam.yaml``): the
+checkout's ``diagrams/``, or its copy inside an installed wheel."""
 
 
 TEST_REGIONS = ("demonstrated", "extended")
@@ -467,7 +470,7 @@ def scenario_path(name_or_path: str | Path) -> Path:
         return candidate
     builtin = DIAGRAMS_DIR / f"{text}.yaml"
     if not builtin.is_file():
-        names = ", ".join(sorted(p.stem for p in DIAGRAMS_DIR.glob("*.yaml")))
+        names = ", ".join(builtin_scenarios())
         raise ScenarioError(
             f"unknown scenario {text!r}: give one of {names} or a path to a .yaml file"
         )
