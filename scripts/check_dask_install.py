@@ -7,7 +7,7 @@ checks that
 
 - the Dask campaign wrote ``results.json`` with the requested runs, equal to
   the local campaign's errors (the runs are seeded: same numbers wherever
-  they run);
+  they run; ``--no-compare`` skips the local campaign);
 - the workers ran tpdrake (``tpdrake.evaluation`` is loaded in them) from the
   same files as this process, and, with ``--expect-under DIR``, from under
   ``DIR`` (``.ci/run`` passes the site-packages of the venv where it
@@ -104,12 +104,14 @@ def check(args: argparse.Namespace) -> None:
             f"FAIL: results.json has runs={dask.get('runs')} and {len(per_run)} run records, "
             f"expected {args.runs}"
         )
-    local = run_campaign(tpdrake_cli, out / "local", args, "--jobs", "1")
-    if dask["errors_m"] != local["errors_m"]:
-        raise SystemExit(
-            f"FAIL: Dask and local campaigns differ: {dask['errors_m']} vs {local['errors_m']}"
-        )
-    print(f"results.json: {args.runs} runs, errors equal to a local --jobs 1 campaign")
+    print(f"results.json: {args.runs} runs")
+    if args.compare:
+        local = run_campaign(tpdrake_cli, out / "local", args, "--jobs", "1")
+        if dask["errors_m"] != local["errors_m"]:
+            raise SystemExit(
+                f"FAIL: Dask and local campaigns differ: {dask['errors_m']} vs {local['errors_m']}"
+            )
+        print("errors equal to a local --jobs 1 campaign")
     print("OK")
 
 
@@ -127,6 +129,12 @@ def main(argv: list[str] | None = None) -> None:
         type=Path,
         default=None,
         help="folder the workers' tpdrake must be imported from (e.g. a venv's site-packages)",
+    )
+    parser.add_argument(
+        "--no-compare",
+        dest="compare",
+        action="store_false",
+        help="skip the local --jobs 1 campaign and the comparison with it",
     )
     parser.add_argument("--out", type=Path, default=Path("dask_check"), help="output folder")
     check(parser.parse_args(argv))

@@ -147,9 +147,10 @@ def test_installed_wheel_reads_its_own_models_and_scenarios(wheel, tmp_path):
 
 
 def test_dask_check_script_runs_a_local_cluster(tmp_path):
-    # .ci/run runs it on the installed wheel; here on this checkout, one worker, tiny.
+    # .ci/run runs it on the installed wheel; here on this checkout, one worker, tiny, and
+    # without the local campaign (test_evaluation compares Dask with one process).
     script = REPO / "scripts" / "check_dask_install.py"
-    size = ["--runs", "2", "--trials", "1", "--tests", "1", "--workers", "1"]
+    size = ["--runs", "2", "--trials", "1", "--tests", "1", "--workers", "1", "--no-compare"]
     result = subprocess.run(
         [sys.executable, str(script), *size, "--expect-under", str(REPO), "--out", "check"],
         cwd=tmp_path, capture_output=True, text=True, timeout=300,
