@@ -19,9 +19,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from tpdrake.errors import UserError
+from tpdrake.resources import builtin_scenarios, diagrams_dir
 
-DIAGRAMS_DIR = Path(__file__).resolve().parent.parent / "diagrams"
-"""Folder of the built-in scenario files (``reaching.yaml``, ``wam.yaml``)."""
+DIAGRAMS_DIR = diagrams_dir()
+"""Folder of the built-in scenario files (``reaching.yaml``, ``wam.yaml``): the
+checkout's ``diagrams/``, or its copy inside an installed wheel."""
 
 
 DIAGNOSTICS_PERIOD = 0.01
@@ -488,7 +490,7 @@ def scenario_path(name_or_path: str | Path) -> Path:
             "the name of a built-in scenario"
         )
     if not builtin.is_file():
-        names = ", ".join(sorted(p.stem for p in DIAGRAMS_DIR.glob("*.yaml")))
+        names = ", ".join(builtin_scenarios())
         raise ScenarioError(
             f"unknown scenario {text!r}: give one of {names} or a path to a .yaml file"
         )
