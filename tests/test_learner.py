@@ -7,6 +7,7 @@ from tpdrake.demonstrations import generate_reaching
 from tpdrake.learner import IdealExecutor, evaluate_predictor, learn
 from tpdrake.scenario import load_scenario
 from tpdrake.task_model import elitist_regression
+from tpdrake.trajectory import TrajectoryModel
 
 N_TRAJ = 32  # K = 4 components over [t, x, y, z]: 2 K D = 32
 
@@ -332,3 +333,69 @@ def test_auto_task_model_size_passes_through(reaching_scenario, reaching_demos):
     selection = result.step3.selection
     assert selection is not None and list(selection.candidates) == [1, 2, 3]
     assert result.step3.mixture.n_components == selection.n_components
+
+
+def _measured(scenario):
+    import dataclasses
+
+    explo = dataclasses.replace(scenario.exploration, demonstration_outcomes="measured")
+    return scenario.replace(exploration=explo)
+
+
+def test_measured_demonstration_outcomes_replay_each_demonstrations_own_model(
+    reaching_scenario, reaching_demos
+):
+    scenario = _measured(reaching_scenario)
+    executor = OffsetExecutor(OFFSET)
+    result = learn(reaching_demos, scenario, executor, np.random.default_rng(0), n_trials=3)
+    n_demos = reaching_demos.n_demos
+    # The first P executions are the demonstrations' own models for their own task
+    # parameters, then the exploration trials.
+    assert len(executor.calls) == n_demos + 3 and len(result.replays) == n_demos
+    encoded = result.encoded
+    for k, (vector, query) in enumerate(executor.calls[:n_demos]):
+        np.testing.assert_allclose(vector, encoded.vectors[k], rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(query, encoded.task_params[k])
+    # Their rows store what was achieved (query + offset), not what was recorded.
+    np.testing.assert_array_equal(result.dataset[:n_demos, :N_TRAJ], encoded.vectors)
+    np.testing.assert_allclose(
+        result.dataset[:n_demos, N_TRAJ:], encoded.task_params + OFFSET, rtol=0, atol=1e-15
+    )
+    np.testing.assert_array_equal(result.step1.task_vectors, result.dataset[:n_demos])
+    assert len(result.trials) == 3
+
+
+def test_a_rejected_replay_keeps_the_recorded_task_parameters(reaching_scenario, reaching_demos):
+    scenario = _measured(reaching_scenario)
+    first = reaching_demos.task_params[0]
+    result = learn(
+        reaching_demos,
+        scenario,
+        OffsetExecutor(OFFSET),
+        np.random.default_rng(0),
+        n_trials=2,
+        accept_trial=lambda trial: not np.array_equal(trial.query, first),
+    )
+    assert [replay.accepted for replay in result.replays] == [False] + [True] * (
+        reaching_demos.n_demos - 1
+    )
+    np.testing.assert_array_equal(result.dataset[0], result.encoded.task_vectors[0])
+    np.testing.assert_allclose(result.dataset[1, N_TRAJ:], result.encoded.task_params[1] + OFFSET)
+
+
+def test_measured_outcomes_with_the_ideal_executor_store_the_rollouts_end(reaching_scenario):
+    scenario = _measured(reaching_scenario)
+    demos = reaching_demos_for(scenario, 3)
+    executor = IdealExecutor(scenario, dt=0.01)
+    result = learn(demos, scenario, executor, np.random.default_rng(3), n_trials=0)
+    for k, replay in enumerate(result.replays):
+        np.testing.assert_array_equal(replay.vector, result.encoded.vectors[k])
+        model = TrajectoryModel.from_vector(
+            replay.vector, result.encoded.priors, result.encoded.reconstruction_covar
+        )
+        _, positions = executor.rollout(model, demos.task_params[k])
+        np.testing.assert_allclose(result.dataset[k, -3:], positions[-1], rtol=0, atol=1e-12)
+    # The demonstrations' own models miss their recorded targets by millimetres: that
+    # is the inconsistency the measured outcomes remove from the dataset.
+    misses = np.linalg.norm(result.dataset[:, -3:] - demos.task_params[:, -3:], axis=1)
+    assert np.median(misses) > 1e-3

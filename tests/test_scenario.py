@@ -240,6 +240,10 @@ def test_overrides_change_exactly_the_named_fields():
         ("evaluation.extension=-0.1", r"evaluation.extension is -0.1"),
         ("task_model.n_components=many", r"task_model.n_components is 'many'"),
         ("task_model.selection=aic", r"task_model.selection is 'aic'"),
+        (
+            "exploration.demonstration_outcomes=replayed",
+            r"exploration.demonstration_outcomes is 'replayed'; use one of recorded, measured",
+        ),
     ],
 )
 def test_bad_overrides_are_one_line_errors_naming_the_key(override, match):
@@ -257,6 +261,7 @@ def test_builtin_scenarios_keep_the_papers_method(name):
     # The README's paper table is the paper's: its sampler, a fixed K*, its test queries.
     scenario = load_scenario(name)
     assert scenario.exploration.strategy == "demonstrated"
+    assert scenario.exploration.demonstration_outcomes == "recorded"
     assert isinstance(scenario.task_model.n_components, int)
     assert scenario.evaluation.test_region == "demonstrated"
     assert scenario.evaluation.checkpoints == []

@@ -168,6 +168,7 @@ class LearningResult:
     dataset: np.ndarray = field(repr=False)
     checkpoints: tuple[Checkpoint, ...] = ()
     scenario: Scenario | None = field(default=None, repr=False)
+    replays: list[Trial] = field(default_factory=list)
 
     def predictor(self, step: int) -> Predictor:
         """The predictor of step 1, 2 or 3."""
@@ -348,6 +349,14 @@ def learn(
 
     # Step 2: exploration. The measured x*[p] is stored, never the query.
     rows = [row for row in encoded.task_vectors]
+    replays: list[Trial] = []
+    if scenario.exploration.demonstration_outcomes == "measured":
+        replays = replay_demonstrations(encoded, scenario, executor, accept_trial)
+        rows = [
+            np.concatenate([replay.vector, replay.measured]) if replay.accepted else row
+            for replay, row in zip(replays, rows, strict=True)
+        ]
+        step1 = make_elitist(np.asarray(rows), encoded, scenario)
     if strategy is None:
         context = ExplorationContext(
             demo_task_params=encoded.task_params,
@@ -407,7 +416,32 @@ def learn(
         dataset=dataset,
         checkpoints=tuple(marks),
         scenario=scenario,
+        replays=replays,
     )
+
+
+def replay_demonstrations(
+    encoded: EncodedDemonstrations,
+    scenario: Scenario,
+    executor: Executor,
+    accept_trial: Callable[[Trial], bool] | None = None,
+) -> list[Trial]:
+    """Run each demonstration's own DS-GMR model for its recorded task parameters.
+
+    Returns one :class:`Trial` per demonstration (query = the recorded task
+    parameters, measured = what its model achieved); a replay that
+    ``accept_trial`` rejects is marked ``accepted=False`` and its
+    demonstration keeps its recorded task parameters.
+    """
+    replays = []
+    for vector, query in zip(encoded.vectors, encoded.task_params, strict=True):
+        model = TrajectoryModel.from_vector(vector, encoded.priors, encoded.reconstruction_covar)
+        measured = np.asarray(executor.execute(model, query), dtype=float)
+        trial = Trial(query, np.asarray(vector), measured, n_goal=scenario.n_goal_params)
+        if accept_trial is not None and not accept_trial(trial):
+            trial = dataclasses.replace(trial, accepted=False)
+        replays.append(trial)
+    return replays
 
 
 @dataclass

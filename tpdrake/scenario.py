@@ -18,6 +18,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+DEMONSTRATION_OUTCOMES = ("recorded", "measured")
 DIAGRAMS_DIR = Path(__file__).resolve().parent.parent / "diagrams"
 """Folder of the built-in scenario files (``reaching.yaml``, ``wam.yaml``)."""
 
@@ -314,6 +315,11 @@ class ExplorationConfig:
     # "least_explored", "max_error", "uncertainty", "learning_progress",
     # "frontier".
     strategy: str = "demonstrated"
+    # What the demonstrations' rows of the dataset store as achieved task
+    # parameters: "recorded" (the paper's: the task parameters they were
+    # recorded for) or "measured" (each demonstration's own DS-GMR model is
+    # run once, like an exploration trial, and what it achieved is stored).
+    demonstration_outcomes: str = "recorded"
     # Settings of the strategies (each used only by the strategies that say so).
     strategies: StrategyConfig = field(default_factory=StrategyConfig)
 
@@ -587,6 +593,11 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
     if explo.strategy not in STRATEGY_NAMES:
         fail(
             "exploration.strategy", f"is {explo.strategy!r}; use one of {', '.join(STRATEGY_NAMES)}"
+        )
+    if explo.demonstration_outcomes not in DEMONSTRATION_OUTCOMES:
+        fail(
+            "exploration.demonstration_outcomes",
+            f"is {explo.demonstration_outcomes!r}; use one of {', '.join(DEMONSTRATION_OUTCOMES)}",
         )
     evaluation = scenario.evaluation
     if evaluation.runs < 1 or evaluation.tests < 1:
