@@ -357,6 +357,43 @@ def test_cv_scores_are_held_out_log_likelihoods_for_one_gaussian():
     np.testing.assert_allclose(selection.scores, [total / 23], rtol=1e-10)
 
 
+def test_cv_regression_scores_are_held_out_least_squares_errors_for_one_gaussian():
+    # K = 1: GMR is the linear regression of x[t] on x[p] fitted on the training folds
+    # (reg_covar = 0 here, so it is exactly ordinary least squares with an intercept).
+    rng = np.random.default_rng(5)
+    data = local_linear_mixture(rng, 1, n_points=30, n_traj=5, n_params=2, noise=0.05)
+    selection = select_n_components(
+        data, 1, rng=np.random.default_rng(9), n_folds=3, criterion="cv_regression", n_traj=5,
+        reg_covar=0.0,
+    )
+    folds = np.array_split(np.random.default_rng(9).permutation(30), 3)
+    total = 0.0
+    for fold in folds:
+        training = np.delete(data, fold, axis=0)
+        design = np.hstack([training[:, 5:], np.ones((len(training), 1))])
+        coefficients, *_ = np.linalg.lstsq(design, training[:, :5], rcond=None)
+        held_out = np.hstack([data[fold, 5:], np.ones((len(fold), 1))])
+        total += np.sum((held_out @ coefficients - data[fold, :5]) ** 2)
+    assert selection.criterion == "cv_regression"
+    np.testing.assert_allclose(selection.scores, [-total / 30], rtol=1e-8)
+
+
+@pytest.mark.parametrize("true_k", [1, 2, 3])
+def test_cv_regression_finds_the_number_of_local_linear_maps(true_k):
+    for seed in range(3):
+        data = local_linear_mixture(np.random.default_rng(seed), true_k, n_points=60)
+        selection = select_n_components(
+            data, 4, rng=np.random.default_rng(seed), criterion="cv_regression", n_traj=32
+        )
+        assert selection.n_components == true_k, selection.scores
+
+
+def test_cv_regression_needs_the_trajectory_columns():
+    data = local_linear_mixture(np.random.default_rng(0), 1, n_points=20, n_traj=4, n_params=2)
+    with pytest.raises(ValueError, match="cv_regression needs 0 < n_traj < 6"):
+        select_n_components(data, 2, rng=np.random.default_rng(0), criterion="cv_regression")
+
+
 def test_candidates_are_capped_by_the_training_folds():
     data = separated_mixture(np.random.default_rng(0), 1, n_per_component=6)
     selection = select_n_components(data, 10, rng=np.random.default_rng(0), n_folds=3)
@@ -394,7 +431,7 @@ def test_selection_rejects_bad_settings():
     data = separated_mixture(np.random.default_rng(0), 1)
     with pytest.raises(ValueError, match="n_components is 'five'; use an integer >= 1 or auto"):
         fit_task_model(data, 2, np.array([1.0]), scenario="t", n_components="five", rng=None)
-    with pytest.raises(ValueError, match="criterion is 'aic'; use one of cv, bic"):
+    with pytest.raises(ValueError, match="criterion is 'aic'; use one of cv, cv_regression, bic"):
         select_n_components(data, 2, rng=np.random.default_rng(0), criterion="aic")
     with pytest.raises(ValueError, match="max_components is 0"):
         select_n_components(data, 0, rng=np.random.default_rng(0))

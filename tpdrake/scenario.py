@@ -582,8 +582,8 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
         fail("task_model.n_components", f"is {task.n_components}; use an integer >= 1 or auto")
     if task.max_components < 1 or task.n_init < 1:
         fail("task_model", "needs max_components >= 1 and n_init >= 1")
-    if task.selection not in ("cv", "bic"):
-        fail("task_model.selection", f"is {task.selection!r}; use cv or bic")
+    if task.selection not in ("cv", "cv_regression", "bic"):
+        fail("task_model.selection", f"is {task.selection!r}; use cv, cv_regression or bic")
     if task.selection_folds < 2:
         fail("task_model.selection_folds", f"is {task.selection_folds}; use 2 or more")
     if scenario.simulation.settle < 0 or scenario.simulation.ds_period < 0:

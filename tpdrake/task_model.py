@@ -160,8 +160,9 @@ def elitist_regression(
     return mean[:n_traj] + sigma_tp @ cho_solve(factor, query - mean[n_traj:])
 
 
-SELECTION_CRITERIA = ("cv", "bic")
-"""Criteria of :func:`select_n_components`: cross-validated likelihood, or BIC."""
+SELECTION_CRITERIA = ("cv", "cv_regression", "bic")
+"""Criteria of :func:`select_n_components`: cross-validated likelihood, cross-validated
+GMR error of the trajectory vector given the task parameters, or BIC."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -172,12 +173,14 @@ class ComponentSelection:
     ----------
     criterion : str
         ``"cv"``: mean held-out log-likelihood per task vector over
-        ``n_folds`` folds (higher is better); ``"bic"``: the Bayesian
+        ``n_folds`` folds (higher is better); ``"cv_regression"``: minus the
+        mean held-out squared GMR error of the trajectory vector (higher is
+        better); ``"bic"``: the Bayesian
         information criterion of a fit on all task vectors (lower is better).
     candidates : array of int, shape (C,)
         The K tried, ``1, ..., C``.
     scores : array, shape (C,)
-        The criterion for each candidate (``-inf`` for ``cv``, ``+inf`` for
+        The criterion for each candidate (``-inf`` for the ``cv`` criteria, ``+inf`` for
         ``bic`` where a fit with that K degenerated).
     n_components : int
         The chosen K*: the best score, the smallest K on a tie.
@@ -220,6 +223,7 @@ def select_n_components(
     rng: np.random.Generator,
     criterion: str = "cv",
     n_folds: int = 5,
+    n_traj: int | None = None,
     reg_covar: float = 1e-6,
     n_init: int = 5,
     max_iter: int = 200,
@@ -236,7 +240,17 @@ def select_n_components(
         \mathrm{CV}(K) = \frac{1}{P} \sum_{f} \sum_{n \in f}
             \log p_{K, -f}(x_n),
 
-    and the K of the largest CV(K) is chosen. ``"bic"``: a GMM fitted on all
+    and the K of the largest CV(K) is chosen. ``"cv_regression"``: the same
+    folds, but each held-out task vector is scored by what the task model is
+    used for, the GMR prediction of its trajectory part (the first ``n_traj``
+    columns) from its task parameters (the rest),
+
+    .. math::
+        \mathrm{CV_{reg}}(K) = -\frac{1}{P} \sum_{f} \sum_{n \in f}
+            \lVert \hat{x}_{K,-f}[t](x_n[p]) - x_n[t] \rVert^2
+
+    (in the units of the trajectory vector), the K of the largest (smallest
+    error) chosen. ``"bic"``: a GMM fitted on all
     task vectors, :math:`\mathrm{BIC}(K) = -2 \sum_n \log p_K(x_n) + m_K \log P`
     with :math:`m_K` from :func:`n_gmm_parameters`, the smallest BIC wins.
     Ties go to the smaller K. Candidates are capped by the data: at most as
@@ -251,9 +265,11 @@ def select_n_components(
     rng : numpy.random.Generator
         Folds and EM initialisations; the same generator state gives the same
         choice.
-    criterion : {"cv", "bic"}
+    criterion : {"cv", "cv_regression", "bic"}
     n_folds : int
-        Folds of ``"cv"`` (>= 2, at most P).
+        Folds of ``"cv"`` and ``"cv_regression"`` (>= 2, at most P).
+    n_traj : int, optional
+        Columns of the trajectory part (needed by ``"cv_regression"``).
     reg_covar, n_init, max_iter, tol
         EM settings of every fit (see :func:`tpdrake.gmm.fit_gmm`).
 
@@ -284,6 +300,10 @@ def select_n_components(
     if int(max_components) != max_components or max_components < 1:
         raise ValueError(f"task_model.max_components is {max_components!r}; use an integer >= 1")
     n_points, n_features = task_vectors.shape
+    if criterion == "cv_regression" and (n_traj is None or not 0 < n_traj < n_features):
+        raise ValueError(
+            f"criterion cv_regression needs 0 < n_traj < {n_features} (got {n_traj!r})"
+        )
     fit_options = {"n_init": n_init, "max_iter": max_iter, "tol": tol, "reg_covar": reg_covar}
     if criterion == "bic":
         candidates = np.arange(1, min(int(max_components), n_points) + 1)
@@ -314,10 +334,17 @@ def select_n_components(
             if mixture is None:
                 scores[index] = -np.inf
                 break
-            scores[index] += float(mixture.log_pdf(task_vectors[fold]).sum())
+            held_out = task_vectors[fold]
+            if criterion == "cv":
+                scores[index] += float(mixture.log_pdf(held_out).sum())
+            else:
+                assert n_traj is not None
+                inputs = list(range(n_traj, n_features))
+                predicted = mixture.predict(inputs, held_out[:, n_traj:])
+                scores[index] -= float(np.sum((predicted - held_out[:, :n_traj]) ** 2))
     scores /= n_points
     return ComponentSelection(
-        "cv", candidates, scores, int(candidates[np.argmax(scores)]), n_folds=int(n_folds)
+        criterion, candidates, scores, int(candidates[np.argmax(scores)]), n_folds=int(n_folds)
     )
 
 
@@ -668,6 +695,7 @@ def fit_task_model(
             rng=rng,
             criterion=selection,
             n_folds=min(selection_folds, task_vectors.shape[0]),
+            n_traj=n_traj,
             **fit_options,
         )
         n_components = chosen.n_components
