@@ -363,7 +363,12 @@ def test_cv_regression_scores_are_held_out_least_squares_errors_for_one_gaussian
     rng = np.random.default_rng(5)
     data = local_linear_mixture(rng, 1, n_points=30, n_traj=5, n_params=2, noise=0.05)
     selection = select_n_components(
-        data, 1, rng=np.random.default_rng(9), n_folds=3, criterion="cv_regression", n_traj=5,
+        data,
+        1,
+        rng=np.random.default_rng(9),
+        n_folds=3,
+        criterion="cv_regression",
+        n_traj=5,
         reg_covar=0.0,
     )
     folds = np.array_split(np.random.default_rng(9).permutation(30), 3)
