@@ -6,7 +6,8 @@ Subcommands::
     tpdrake learn     SCENARIO [--demos DEMOS.npz] [--trials N] [--seed S]
                       [--strategy NAME] [--set KEY=VALUE ...] -o MODEL.npz
     tpdrake reproduce SCENARIO --model MODEL.npz --params V [V ...] [--record OUT.html]
-                      [--save-trajectory OUT.npz] [--set KEY=VALUE ...]
+                      [--save-trajectory OUT.npz [--time-scale S] [--ignore-limits]]
+                      [--demos DEMOS.npz] [--set KEY=VALUE ...]
     tpdrake evaluate  SCENARIO [--runs R] [--trials N] [--tests T] [--jobs J]
                       [--demos DEMOS.npz] [--seed S] [--scheduler ADDRESS] [--no-record]
                       [--strategy NAME] [--checkpoints N,N,...]
@@ -22,28 +23,26 @@ exactly like the same value in the YAML file; ``--strategy``,
 ``--checkpoints`` and ``--test-region`` are shorthands for
 ``exploration.strategy``, ``evaluation.checkpoints`` and
 ``evaluation.test_region`` (applied after the ``--set`` list).
-Exit status: 0 on success, 2 with a one-line message for bad input (no
-traceback), and nothing is written to ``-o`` then.
+Exit status: 0 on success; 2 with a one-line message for bad input (the
+project's :class:`tpdrake.errors.UserError`; no traceback), and nothing is
+written to ``-o`` then; 1 for any other exception, a bug in tpdrake: its
+traceback and an ``internal error`` line on stderr.
 """
 
 import argparse
 import json
+import math
 import os
 import sys
+import traceback
 from pathlib import Path
 
 import numpy as np
 
-from tpdrake.demonstrations import DemonstrationError, Demonstrations
+from tpdrake.demonstrations import Demonstrations
+from tpdrake.errors import UsageError, UserError
 from tpdrake.exploration import STRATEGY_NAMES
-from tpdrake.scenario import TEST_REGIONS, Scenario, ScenarioError, load_scenario
-from tpdrake.task_model import ModelFileError
-
-USER_ERRORS = (ScenarioError, DemonstrationError, ModelFileError)
-
-
-class UsageError(ValueError):
-    """Bad command-line input."""
+from tpdrake.scenario import TEST_REGIONS, Scenario, load_scenario
 
 
 def _overrides(args) -> list[str]:
@@ -65,20 +64,113 @@ def _overrides(args) -> list[str]:
     return overrides
 
 
+OUTPUTS = {
+    "demos": (("-o", "output", "file"),),
+    "learn": (("-o", "output", "file"),),
+    "reproduce": (("--record", "record", "file"), ("--save-trajectory", "save_trajectory", "file")),
+    "evaluate": (("-o", "output", "folder"),),
+    "compare": (("-o", "output", "folder"),),
+    "diagram": (("-o", "output", "file"),),
+}
+"""Each command's outputs: (option, argparse attribute, "file" or "folder")."""
+
+INPUTS = (("--demos", "demos"), ("--model", "model"))
+"""Files a command reads, which no output may overwrite: (option, argparse attribute)."""
+
+
+def _check_output_paths(args) -> None:
+    """Refuse, before any work, outputs that cannot be written or would overwrite an input.
+
+    A file output must not be a folder; a folder output must not be a file;
+    the nearest existing folder above either must be a folder we may write in
+    (missing folders are created). No output may be one of the inputs, nor
+    two outputs the same file.
+    """
+    inputs = {
+        Path(value).resolve(): option
+        for option, attribute in INPUTS
+        if (value := getattr(args, attribute, None))
+    }
+    seen: dict[Path, str] = {}
+    for option, attribute, kind in OUTPUTS.get(args.command, ()):
+        value = getattr(args, attribute, None)
+        if not value:
+            continue
+        path = Path(value)
+        if kind == "file" and path.is_dir():
+            raise UsageError(f"{option} {value} is a folder; give a file name")
+        if kind == "folder" and path.exists() and not path.is_dir():
+            raise UsageError(f"{option} {value} exists and is not a folder; give another {option}")
+        resolved = path.resolve()
+        if resolved in inputs:
+            raise UsageError(
+                f"{option} {value} is also the {inputs[resolved]} file it reads; write elsewhere"
+            )
+        if resolved in seen:
+            raise UsageError(f"{option} and {seen[resolved]} are the same file {value}")
+        seen[resolved] = option
+        folder = resolved if kind == "folder" else resolved.parent
+        while not folder.exists():
+            folder = folder.parent
+        if not folder.is_dir():
+            raise UsageError(
+                f"{option} {value}: {folder} is a file, not a folder; give another path"
+            )
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise UsageError(
+                f"{option} {value}: no permission to write in {folder}; give another path"
+            )
+
+
 def _load(args) -> Scenario:
+    """The scenario with the command line's overrides, checked against its model files."""
+    from tpdrake.robots import check_scenario_models
     from tpdrake.scenario import apply_overrides
 
     scenario = load_scenario(args.scenario)
     overrides = _overrides(args)
-    return apply_overrides(scenario, overrides) if overrides else scenario
+    if overrides:
+        scenario = apply_overrides(scenario, overrides)
+    check_scenario_models(scenario, source=str(args.scenario))
+    return scenario
 
 
 def _load_demos(args, scenario: Scenario) -> Demonstrations | None:
+    """The ``--demos`` file, checked against the scenario's robot and task; None if not
+    given (then the scenario's generator must fit its task parameters)."""
+    from tpdrake.robots import joint_limits
+    from tpdrake.scenario import check_generator
+
     if not getattr(args, "demos", None):
+        check_generator(scenario, source=str(args.scenario))
         return None
+    source = str(args.demos)
     demos = Demonstrations.load(args.demos)
-    demos.check_fits(scenario.n_dof, scenario.n_task_params, source=str(args.demos))
+    demos.check_fits(scenario.n_dof, scenario.n_task_params, source=source)
+    limits = joint_limits(scenario.plant)
+    revolute = np.array([kind == "revolute" for kind in limits.kinds])
+    demos.check_within_limits(
+        limits.position_lower, limits.position_upper, limits.names, revolute, source=source
+    )
     return demos
+
+
+def _check_sizes(scenario: Scenario, n_demos: int, trials: int) -> None:
+    """Refuse settings that need more data than ``n_demos`` demonstrations and ``trials`` give."""
+    from tpdrake.scenario import ScenarioError
+
+    components = scenario.exploration.query_components
+    if components > n_demos:
+        raise ScenarioError(
+            f"exploration.query_components is {components}, more than the {n_demos} "
+            "demonstrations: lower it or give more demonstrations"
+        )
+    k_star = scenario.task_model.n_components
+    if isinstance(k_star, int) and k_star > n_demos + trials:
+        raise ScenarioError(
+            f"task_model.n_components is {k_star}, more than the {n_demos + trials} task "
+            "vectors of the demonstrations and trials: lower it or run more trials"
+        )
 
 
 def _scenario_and_demos(args) -> tuple[Scenario, Demonstrations | None]:
@@ -96,10 +188,13 @@ def _positive(name: str, value: int | None, minimum: int = 1) -> None:
 
 
 def cmd_demos(args) -> int:
-    from tpdrake.evaluation import make_demonstrations
+    from tpdrake.planning import make_demonstrations
+    from tpdrake.scenario import check_generator
 
-    scenario = _load(args)
     _positive("--count", args.count, 2)
+    _positive("--seed", args.seed, 0)
+    scenario = _load(args)
+    check_generator(scenario, source=str(args.scenario))
     seed = scenario.seed if args.seed is None else args.seed
     demos = make_demonstrations(scenario, np.random.default_rng(seed), args.count)
     demos.save(args.output)
@@ -111,21 +206,25 @@ def cmd_demos(args) -> int:
 
 
 def cmd_learn(args) -> int:
-    from tpdrake.evaluation import LazyReachable, contact_filter, make_demonstrations
+    from tpdrake.evaluation import LazyReachable, contact_filter
     from tpdrake.learner import learn
+    from tpdrake.planning import make_demonstrations
     from tpdrake.simulation import DrakeExecutor
 
     _positive("--trials", args.trials, 0)
+    _positive("--seed", args.seed, 0)
     scenario, demos = _scenario_and_demos(args)
     seed = scenario.seed if args.seed is None else args.seed
+    trials = scenario.exploration.n_trials if args.trials is None else args.trials
+    n_demos = scenario.demonstrations.count if demos is None else demos.n_demos
+    _check_sizes(scenario, n_demos, trials)
     demo_seed, learn_seed = np.random.SeedSequence(seed).spawn(2)
     if demos is None:
         demos = make_demonstrations(scenario, np.random.default_rng(demo_seed))
     executor = DrakeExecutor(scenario)
-    trials = scenario.exploration.n_trials if args.trials is None else args.trials
 
     def report(index, trial):
-        failure = executor.last_result.diagnostics.failure
+        failure = trial.diagnostics.failure
         note = "" if trial.accepted else f" ({failure}: discarded)"
         print(f"trial {index + 1}/{trials}: final-point error {trial.error * 1000:.1f} mm{note}")
 
@@ -136,7 +235,7 @@ def cmd_learn(args) -> int:
         np.random.default_rng(learn_seed),
         n_trials=trials,
         on_trial=report,
-        accept_trial=contact_filter(scenario, executor),
+        accept_trial=contact_filter(scenario),
         reachable=LazyReachable(scenario),
     )
     result.step3.save(args.output)
@@ -152,9 +251,16 @@ def cmd_learn(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    from tpdrake.learner import final_point_error, spring_damper_of, start_position, timed
-    from tpdrake.task_model import TaskModel
+    from tpdrake.learner import spring_damper_of, start_position, timed
+    from tpdrake.task_model import TaskModel, final_point_error
 
+    if not (math.isfinite(args.time_scale) and args.time_scale >= 1.0):
+        raise UsageError(
+            f"--time-scale must be a number >= 1 (it slows the trajectory down), "
+            f"got {args.time_scale}"
+        )
+    if not args.save_trajectory and (args.time_scale != 1.0 or args.ignore_limits):
+        raise UsageError("--time-scale and --ignore-limits apply to --save-trajectory; give it")
     scenario = _load(args)
     model = TaskModel.load(
         args.model,
@@ -176,23 +282,22 @@ def cmd_reproduce(args) -> int:
     warning = model.out_of_distribution_warning(params)
     if warning is not None:
         print(f"tpdrake reproduce: {warning}", file=sys.stderr)
+    # The demonstrations drawn in the recording, checked before anything is written.
+    demos = _load_demos(args, scenario) if args.record else None
     trajectory = model.predict(params)
+    saved: dict = {}
     if args.save_trajectory:
-        from tpdrake.files import save_npz_atomic
-
-        dt = scenario.plant.time_step
         times, q_d, v_d = trajectory.rollout(
             spring_damper_of(scenario),
             start_position(scenario, params),
             scenario.duration,
-            dt,
+            scenario.plant.time_step,
             hold_after=scenario.duration,
         )
-        save_npz_atomic(args.save_trajectory, t=times, q_desired=q_d, v_desired=v_d)
+        saved = _save_checked_trajectory(args, scenario, times, q_d, v_d)
     if args.record:
-        from tpdrake.evaluation import record_reproductions
+        from tpdrake.recording import record_reproductions
 
-        demos = _load_demos(args, scenario)
         if demos is None:
             demos = _demos_for_recording(scenario)
         (trial,) = record_reproductions(
@@ -210,14 +315,48 @@ def cmd_reproduce(args) -> int:
                 "final_point_error_m": error,
                 "final_joint_positions": trial.joint_positions[-1].tolist(),
                 **trial.diagnostics.as_dict(),
+                **saved,
             }
         )
     )
     return 0
 
 
+def _save_checked_trajectory(args, scenario: Scenario, times, q_d, v_d) -> dict:
+    """Check the reference against the robot's limits, slowed down by ``--time-scale``;
+    write it unless it exceeds them (then refuse, or warn with ``--ignore-limits``).
+
+    Returns the ``saved_trajectory`` entry of ``reproduce``'s report.
+    """
+    from tpdrake.export import JointTrajectory, LimitError, prepare_export
+    from tpdrake.files import save_npz_atomic
+
+    export = prepare_export(JointTrajectory(times, q_d, v_d), scenario, time_scale=args.time_scale)
+    if not export.passes:
+        if not args.ignore_limits:
+            raise LimitError(
+                f"--save-trajectory {args.save_trajectory}: {export.summary()}; nothing written"
+            )
+        print(
+            f"tpdrake reproduce: warning: {export.problem()}; written anyway (--ignore-limits): "
+            "the real arm would not follow it",
+            file=sys.stderr,
+        )
+    result = export.trajectory
+    save_npz_atomic(args.save_trajectory, t=result.t, q_desired=result.q, v_desired=result.v)
+    return {
+        "saved_trajectory": {
+            "path": str(args.save_trajectory),
+            "time_scale": export.time_scale,
+            "duration_s": float(result.t[-1] - result.t[0]),
+            "peak_fraction_of_limits": export.peak_fraction,
+            "limits_exceeded": [violation.describe() for violation in export.violations],
+        }
+    }
+
+
 def _demos_for_recording(scenario: Scenario) -> Demonstrations:
-    from tpdrake.evaluation import make_demonstrations
+    from tpdrake.planning import make_demonstrations
 
     return make_demonstrations(scenario, np.random.default_rng(scenario.seed))
 
@@ -226,10 +365,15 @@ def _campaign_arguments(args, scenario: Scenario, demos, pairs: int) -> dict:
     for name in ("runs", "tests", "jobs"):
         _positive(f"--{name}", getattr(args, name))
     _positive("--trials", args.trials, 0)
+    _positive("--seed", args.seed, 0)
     runs = scenario.evaluation.runs if args.runs is None else args.runs
+    trials = scenario.exploration.n_trials if args.trials is None else args.trials
+    _check_sizes(
+        scenario, scenario.demonstrations.count if demos is None else demos.n_demos, trials
+    )
     return {
         "runs": runs,
-        "trials": scenario.exploration.n_trials if args.trials is None else args.trials,
+        "trials": trials,
         "tests": scenario.evaluation.tests if args.tests is None else args.tests,
         "seed": scenario.seed if args.seed is None else args.seed,
         "jobs": args.jobs or min(os.cpu_count() or 1, runs * pairs),
@@ -244,7 +388,8 @@ def _mm(value: float | None) -> str:
 
 
 def cmd_evaluate(args) -> int:
-    from tpdrake.evaluation import STEPS, run_campaign
+    from tpdrake.evaluation import run_campaign
+    from tpdrake.reports import STEPS
 
     scenario, demos = _scenario_and_demos(args)
     results = run_campaign(
@@ -371,7 +516,7 @@ def _campaign_options(parser: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from tpdrake.evaluation import REFERENCE_STRATEGY
+    from tpdrake.reports import REFERENCE_STRATEGY
 
     parser = argparse.ArgumentParser(
         prog="tpdrake",
@@ -408,7 +553,22 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--demos", help="demonstrations drawn in grey in the recording")
     reproduce.add_argument(
         "--save-trajectory",
-        help="write the desired joint trajectory (t, q_desired, v_desired) to this .npz",
+        help="write the desired joint trajectory (t, q_desired, v_desired) to this .npz, "
+        "refused when it exceeds the robot's position, velocity, effort (URDF) or "
+        "acceleration (plant.acceleration_limits) limits",
+    )
+    reproduce.add_argument(
+        "--time-scale",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="slow the saved trajectory down S >= 1 times (velocities / S, accelerations "
+        "/ S^2), resampled at the plant's period",
+    )
+    reproduce.add_argument(
+        "--ignore-limits",
+        action="store_true",
+        help="write the saved trajectory even when it exceeds the robot's limits (a warning)",
     )
     _set_option(reproduce)
     reproduce.set_defaults(func=cmd_reproduce)
@@ -450,19 +610,37 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``tpdrake`` console script."""
-    from tpdrake.evaluation import CampaignError
+    """Entry point of the ``tpdrake`` console script.
 
+    Exit status 0 on success; 2 for the project's user errors
+    (:class:`tpdrake.errors.UserError`: one line ``tpdrake CMD: error: ...``
+    on stderr, no traceback); 1 for any other exception, which is a bug in
+    tpdrake: its full traceback on stderr, then one ``internal error`` line;
+    130 when interrupted.
+    """
     args = build_parser().parse_args(argv)
     try:
+        _check_output_paths(args)
         return args.func(args)
-    except (*USER_ERRORS, CampaignError, UsageError, ValueError) as error:
+    except UserError as error:
         message = " ".join(str(error).split())
         print(f"tpdrake {args.command}: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("tpdrake: interrupted", file=sys.stderr)
         return 130
+    except Exception as error:
+        # Not the user's input: a bug. The traceback goes to stderr (not to a log file):
+        # it reaches the terminal, CI logs and Dask worker logs alike, and nothing is
+        # left behind to clean up. The last line says what it is and what to do.
+        traceback.print_exc(file=sys.stderr)
+        summary = " ".join(f"{type(error).__name__}: {error}".split())
+        print(
+            f"tpdrake {args.command}: internal error (a bug in tpdrake, not in your input): "
+            f"{summary}; please report it with the traceback above",
+            file=sys.stderr,
+        )
+        return 1
 
 
 if __name__ == "__main__":

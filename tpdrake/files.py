@@ -3,6 +3,7 @@ final name) and strict ``.npz`` reading (arrays only, never pickles)."""
 
 import os
 import tempfile
+import zipfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -61,16 +62,23 @@ def read_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
     FileNotFoundError
         No such file.
     ValueError
-        Not an ``.npz`` archive (a ``.npy``, text, a corrupt file, pickled objects).
+        Not an ``.npz`` archive (a ``.npy``, text, an empty, truncated or corrupt file,
+        pickled objects).
     """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such file")
+    with open(path, "rb") as stream:
+        signature = stream.read(4)
+    if signature and signature != b"PK\x03\x04" and not signature.startswith(b"\x93NUM"):
+        # (numpy would call text "pickled data" and suggest loading it unsafely)
+        raise ValueError("not a readable .npz file (no zip signature: text or another format)")
     try:
         loaded = np.load(path, allow_pickle=False)
         if not isinstance(loaded, np.lib.npyio.NpzFile):  # a .npy: one bare array
             raise ValueError("it holds a single .npy array, not an .npz archive")
         with loaded as data:
             return {name: data[name] for name in data.files}
-    except (OSError, ValueError) as error:
+    # (EOFError: an empty file; BadZipFile: a truncated or corrupt archive)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
         raise ValueError(f"not a readable .npz file ({error})") from None
