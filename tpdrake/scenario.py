@@ -21,6 +21,9 @@ from pathlib import Path
 from tpdrake.errors import UserError
 from tpdrake.resources import builtin_scenarios, diagrams_dir
 
+DEMONSTRATION_OUTCOMES = ("recorded", "measured")
+"""Values of ``exploration.demonstration_outcomes``."""
+
 DIAGRAMS_DIR = diagrams_dir()
 """Folder of the built-in scenario files (``reaching.yaml``, ``wam.yaml``): the
 checkout's ``diagrams/``, or its copy inside an installed wheel."""
@@ -328,6 +331,11 @@ class ExplorationConfig:
     # "least_explored", "max_error", "uncertainty", "learning_progress",
     # "frontier".
     strategy: str = "demonstrated"
+    # What the demonstrations' rows of the dataset store as achieved task
+    # parameters: "recorded" (the paper's: the task parameters they were
+    # recorded for) or "measured" (each demonstration's own DS-GMR model is
+    # run once, like an exploration trial, and what it achieved is stored).
+    demonstration_outcomes: str = "recorded"
     # Settings of the strategies (each used only by the strategies that say so).
     strategies: StrategyConfig = field(default_factory=StrategyConfig)
 
@@ -639,8 +647,8 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
         fail("task_model.n_components", f"is {task.n_components}; use an integer >= 1 or auto")
     if task.max_components < 1 or task.n_init < 1:
         fail("task_model", "needs max_components >= 1 and n_init >= 1")
-    if task.selection not in ("cv", "bic"):
-        fail("task_model.selection", f"is {task.selection!r}; use cv or bic")
+    if task.selection not in ("cv", "cv_regression", "bic"):
+        fail("task_model.selection", f"is {task.selection!r}; use cv, cv_regression or bic")
     if task.selection_folds < 2:
         fail("task_model.selection_folds", f"is {task.selection_folds}; use 2 or more")
     if isinstance(task.n_components, int) and task.n_components > demos.count + explo.n_trials:
@@ -658,6 +666,11 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
     if explo.strategy not in STRATEGY_NAMES:
         fail(
             "exploration.strategy", f"is {explo.strategy!r}; use one of {', '.join(STRATEGY_NAMES)}"
+        )
+    if explo.demonstration_outcomes not in DEMONSTRATION_OUTCOMES:
+        fail(
+            "exploration.demonstration_outcomes",
+            f"is {explo.demonstration_outcomes!r}; use one of {', '.join(DEMONSTRATION_OUTCOMES)}",
         )
     evaluation = scenario.evaluation
     if evaluation.runs < 1 or evaluation.tests < 1 or evaluation.recorded_reproductions < 0:
