@@ -433,6 +433,54 @@ def test_compare_resumes_to_identical_results(capsys, comparison):
     assert "| least_explored |" in out
 
 
+def test_a_reference_campaign_gives_what_the_comparisons_own_reference_gives(
+    capsys, comparison, tmp_path
+):
+    own = json.loads((comparison / "comparison.json").read_text())
+    code, _, err = run_cli(capsys, "compare", "reaching", "--strategies", "least_explored",
+                           *COMPARED, "--jobs", 1, "--reference", comparison / "demonstrated",
+                           "-o", tmp_path / "against")  # fmt: skip
+    assert code == 0, err
+    against = json.loads((tmp_path / "against" / "comparison.json").read_text())
+    assert against["reference"].startswith("demonstrated")
+    assert (
+        against["reference_final_task_model_median_m"]
+        == (own["reference_final_task_model_median_m"])
+    )
+    ours, theirs = against["per_strategy"]["least_explored"], own["per_strategy"]["least_explored"]
+    for key in ("trials_to_reference", "paired_task_model_difference_m", "learning_curve_median_m"):
+        assert ours[key] == theirs[key], key
+
+
+def test_measured_outcomes_compared_with_the_papers_settings(capsys, comparison, tmp_path):
+    code, out, err = run_cli(capsys, "compare", "reaching", "--strategies", "demonstrated",
+                             *COMPARED, "--jobs", 1, "--reference", comparison / "demonstrated",
+                             "--set", "exploration.demonstration_outcomes=measured",
+                             "-o", tmp_path / "measured")  # fmt: skip
+    assert code == 0, err
+    results = json.loads((tmp_path / "measured" / "demonstrated" / "results.json").read_text())
+    paper = json.loads((comparison / "demonstrated" / "results.json").read_text())
+    for ours, theirs in zip(results["per_run"], paper["per_run"], strict=True):
+        assert ours["queries"] == theirs["queries"]  # paired: the same test queries
+        assert ours["demonstration_replays"] == ours["n_demos"] == theirs["n_demos"]
+        assert theirs["demonstration_replays"] == 0
+    assert results["demonstration_replays"] == 2 * paper["per_run"][0]["n_demos"]
+    assert "replays its 12 demonstrations' own models" in out
+
+
+def test_an_unpaired_reference_is_refused_before_any_run(capsys, comparison, tmp_path):
+    arguments = [a if a != 2 else 3 for a in COMPARED]  # other --runs and --tests
+    code, _, err = run_cli(capsys, "compare", "reaching", "--strategies", "demonstrated",
+                           *arguments, "--reference", comparison / "demonstrated",
+                           "-o", tmp_path / "unpaired")  # fmt: skip
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "not paired with this comparison: its runs is 2, here 3" in err
+    assert not (tmp_path / "unpaired").exists()
+    code, _, err = run_cli(capsys, "compare", "reaching", "--strategies", "demonstrated",
+                           *COMPARED, "--reference", tmp_path, "-o", tmp_path / "x")  # fmt: skip
+    assert code == 2 and "no results.json there" in err
+
+
 # reproduce --save-trajectory: the robot's limits, --time-scale, --ignore-limits.
 
 PARAMS = [0.0, 0.0, 0.05, 0.4, 0.0, 0.1]

@@ -445,6 +445,7 @@ def cmd_compare(args) -> int:
         args.output,
         strategies=names,
         record=args.record,
+        reference=args.reference,
         **_campaign_arguments(args, scenario, demos, len(names)),
     )
     print((Path(args.output) / "summary.md").read_text(), end="")
@@ -598,6 +599,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     recording.add_argument(
         "--no-record", action="store_true", help="skip the recordings (the default for compare)"
+    )
+    compare.add_argument(
+        "--reference",
+        metavar="DIR",
+        help="a finished campaign (folder or results.json) run with the same --seed, --runs "
+        "and --tests, e.g. the paper's settings: the reference of summary.md instead of the "
+        "comparison's own 'demonstrated'",
     )
     compare.add_argument("-o", "--output", required=True, help="output folder DIR")
     compare.set_defaults(func=cmd_compare)

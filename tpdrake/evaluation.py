@@ -381,6 +381,16 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
         "queries": queries.tolist(),
         "n_demos": demos.n_demos,
         "tensor_gmm_iterations": int(result.encoded.fit.n_iter),
+        "demonstration_outcomes": scenario.exploration.demonstration_outcomes,
+        # Executions spent replaying the demonstrations' own models before
+        # exploration (exploration.demonstration_outcomes: measured), with what
+        # they touched; a discarded replay keeps its recorded task parameters.
+        "demonstration_replays": len(result.replays),
+        "demonstration_replay_errors_m": [replay.error for replay in result.replays],
+        "demonstration_replay_contacts": sum(
+            int(replay.diagnostics.obstacle_contact) for replay in result.replays
+        ),
+        "demonstration_replays_discarded": sum(not replay.accepted for replay in result.replays),
     }
     if tests.inside is not None:
         record["queries_inside"] = tests.inside.tolist()
@@ -715,6 +725,26 @@ def _with_strategy(scenario: Scenario, name: str) -> Scenario:
     return changed
 
 
+def _load_reference(path: Path) -> tuple[str, dict]:
+    """``(label, results.json)`` of a reference campaign (its folder or the file)."""
+    file = path / "results.json" if path.is_dir() else path
+    try:
+        data = json.loads(file.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise CampaignError(
+            f"--reference {path}: no results.json there; give a finished campaign's folder"
+        ) from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise CampaignError(f"--reference {path}: not a readable results.json ({error})") from None
+    if not isinstance(data, dict) or "per_run" not in data or "summary" not in data:
+        raise CampaignError(f"--reference {file}: not a campaign's results.json (no per_run)")
+    overrides = " ".join(data.get("overrides", []))
+    label = (
+        f"{data.get('strategy', '?')}{' ' + overrides if overrides else ''} ({file.parent.name})"
+    )
+    return label, data
+
+
 def run_comparison(
     scenario: Scenario,
     out_dir: str | os.PathLike,
@@ -730,6 +760,7 @@ def run_comparison(
     progress: bool | None = None,
     record: bool = False,
     overrides: Sequence[str] = (),
+    reference: str | os.PathLike | None = None,
 ) -> dict:
     """Run (or resume) one campaign per strategy, paired, and compare them.
 
@@ -742,7 +773,12 @@ def run_comparison(
     Writes ``comparison.json``, ``learning_curves.png`` (step 3, median and
     interquartile band per strategy) and ``summary.md``. ``record`` writes
     each strategy's Meshcat recording and paths plot (off by default: one
-    recording per strategy costs time and says little more).
+    recording per strategy costs time and says little more). ``reference``
+    (a campaign folder or its results.json, e.g. the paper's settings run by
+    ``tpdrake evaluate`` with the same seed, runs and tests) replaces the
+    comparison's own ``demonstrated`` as the reference of the "trials to
+    reach" column and the paired differences; it must be paired (same
+    seed, runs, tests and test queries run by run).
 
     Returns
     -------
@@ -777,6 +813,22 @@ def run_comparison(
     }
     for folder in folders.values():
         folder.check()
+    reference_result = None if reference is None else _load_reference(Path(reference))
+    if reference_result is not None:  # what can be checked before the runs
+        _, data = reference_result
+        asked = {
+            "scenario": scenario.name,
+            "seed": seed,
+            "runs": runs,
+            "tests": tests,
+            "test_region": scenario.evaluation.test_region,
+        }
+        for key, value in asked.items():
+            if data.get(key) != value:
+                raise CampaignError(
+                    f"--reference {reference}: not paired with this comparison: its {key} is "
+                    f"{data.get(key)!r}, here {value!r}"
+                )
     client = _connect_dask(scheduler) if scheduler else None
     started = time.perf_counter()
     pending = {
@@ -789,7 +841,10 @@ def run_comparison(
         name: folder.finish(started=started, jobs=jobs, record=record)
         for name, folder in folders.items()
     }
-    comparison = compare_results(results)
+    try:
+        comparison = compare_results(results, reference_result)
+    except ValueError as error:
+        raise CampaignError(str(error)) from None
     comparison.update(
         {
             "scenario": scenario.name,

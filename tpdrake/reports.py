@@ -81,6 +81,11 @@ def summarise(
         "exploration_contacts": exploration_contacts,
         "exploration_discarded": int(sum(r["exploration_discarded"] for r in records)),
         "exploration_trials": exploration_trials,
+        "demonstration_outcomes": scenario.exploration.demonstration_outcomes,
+        "demonstration_replays": int(sum(r.get("demonstration_replays", 0) for r in records)),
+        "demonstration_replay_contacts": int(
+            sum(r.get("demonstration_replay_contacts", 0) for r in records)
+        ),
         "exploration_failures": _merge_counts(r.get("exploration_failures", {}) for r in records),
         "test_failures": {
             name: _merge_counts(r.get("test_failures", {}).get(name, {}) for r in records)
@@ -111,17 +116,48 @@ def trials_to_reach(trials: Sequence[int], medians: Sequence[float], target: flo
     return None
 
 
-def compare_results(results: dict[str, dict]) -> dict:
+def check_paired(results: dict, reference: dict, label: str) -> None:
+    """Refuse a reference campaign that is not paired with ``results``.
+
+    Paired: the same scenario, seed, number of runs and test queries, run by
+    run (hence the same demonstrations and test queries whatever the other
+    settings). Raises ValueError naming what differs.
+    """
+    for key in ("scenario", "seed", "runs", "tests", "test_region"):
+        if results.get(key) != reference.get(key):
+            raise ValueError(
+                f"{label} is not paired with this comparison: its {key} is "
+                f"{reference.get(key)!r}, here {results.get(key)!r}"
+            )
+    ours = [record["queries"] for record in results["per_run"]]
+    theirs = [record["queries"] for record in reference["per_run"]]
+    if not np.array_equal(np.asarray(ours), np.asarray(theirs)):
+        raise ValueError(
+            f"{label} is not paired with this comparison: its runs' test queries differ "
+            "(other demonstrations?); run it with the same --seed, --runs, --tests and --demos"
+        )
+
+
+def compare_results(results: dict[str, dict], reference: tuple[str, dict] | None = None) -> dict:
     """comparison.json content from each strategy's results.json (paired by run).
 
     For every strategy: the step-3 (and step-2) learning-curve medians, the
-    trials it needs to reach the final step-3 median of the paper's strategy
-    (``demonstrated``; None when it does not, or when that strategy is not in
-    the comparison), exploration contacts, and the paired per-run difference
-    of its final step-3 error from the paper strategy's.
+    trials it needs to reach the final step-3 median of the reference, exploration
+    contacts, and the paired per-run difference of its final step-3 error from
+    the reference's. The reference is the paper's strategy (``demonstrated``)
+    of the comparison, or ``reference = (label, results.json of another
+    campaign)``, e.g. the paper's settings when the comparison runs with other
+    ones; it must be paired (:func:`check_paired`). No reference: those
+    entries are None.
     """
-    reference = results.get(REFERENCE_STRATEGY)
-    target = reference["summary"]["task_model"]["median_m"] if reference else None
+    ref: dict | None
+    if reference is not None:
+        reference_name, ref = reference
+        for result in results.values():
+            check_paired(result, ref, reference_name)
+    else:
+        reference_name, ref = REFERENCE_STRATEGY, results.get(REFERENCE_STRATEGY)
+    target = ref["summary"]["task_model"]["median_m"] if ref else None
     strategies = {}
     for name, result in results.items():
         curve = result["learning_curve_summary"]
@@ -142,14 +178,15 @@ def compare_results(results: dict[str, dict]) -> dict:
             "exploration_trials": result["exploration_trials"],
             "test_contacts": result["test_contacts"],
             "task_model_components": result["task_model_components"],
+            "demonstration_replays": result.get("demonstration_replays", 0),
+            "demonstration_replay_contacts": result.get("demonstration_replay_contacts", 0),
             "more_contacts_than_reference": (
-                reference is not None
-                and result["exploration_contacts"] > reference["exploration_contacts"]
+                ref is not None and result["exploration_contacts"] > ref["exploration_contacts"]
             ),
         }
-        if reference is not None:
+        if ref is not None:
             difference = np.subtract(
-                result["errors_m"]["task_model"], reference["errors_m"]["task_model"]
+                result["errors_m"]["task_model"], ref["errors_m"]["task_model"]
             )
             entry["paired_task_model_difference_m"] = {
                 "median_m": float(np.median(difference)),
@@ -165,7 +202,8 @@ def compare_results(results: dict[str, dict]) -> dict:
         strategies[name] = entry
     return {
         "strategies": list(results),
-        "reference": REFERENCE_STRATEGY if reference else None,
+        "reference": reference_name if ref else None,
+        "reference_exploration_contacts": ref["exploration_contacts"] if ref else None,
         "reference_final_task_model_median_m": target,
         "per_strategy": strategies,
     }
@@ -195,11 +233,20 @@ def comparison_markdown(comparison: dict) -> str:
         if target is not None
         else f"trials to {REFERENCE_STRATEGY}'s final median (not compared)"
     )
+    replays = {per[name]["demonstration_replays"] for name in comparison["strategies"]}
+    if replays != {0}:
+        per_run = max(replays) // max(comparison["runs"], 1)
+        lines[-1:-1] = [
+            "",
+            f"Every run first replays its {per_run} demonstrations' own models "
+            "(exploration.demonstration_outcomes: measured) and stores what they achieved: "
+            f"{per_run} executions before the first trial, not counted in the trial counts "
+            "below.",
+        ]
     header = ["strategy", *[f"{n} trials" for n in trials], reach_header]
     header += ["exploration contacts (discarded)", "note"]
     lines.append("| " + " | ".join(header) + " |")
     lines.append("|---|" + "---:|" * (len(trials) + 2) + "---|")
-    reference = per.get(REFERENCE_STRATEGY)
     for name in comparison["strategies"]:
         entry = per[name]
         medians = [_mm(v) for v in entry["learning_curve_median_m"]["task_model"]]
@@ -212,10 +259,11 @@ def comparison_markdown(comparison: dict) -> str:
                 else str(entry["trials_to_reference"])
             )
         note = ""
-        if entry["more_contacts_than_reference"] and reference is not None:
+        if entry["more_contacts_than_reference"]:
             note = (
-                f"touches the obstacle more often than {REFERENCE_STRATEGY} "
-                f"({entry['exploration_contacts']} vs {reference['exploration_contacts']})"
+                f"touches the obstacle more often than {comparison['reference']} "
+                f"({entry['exploration_contacts']} vs "
+                f"{comparison['reference_exploration_contacts']})"
             )
         contacts = (
             f"{entry['exploration_contacts']} of {entry['exploration_trials']} "
