@@ -18,7 +18,7 @@ from pydrake.trajectories import BsplineTrajectory
 from tpdrake import planning
 from tpdrake.demonstrations import minimum_jerk
 from tpdrake.robots import add_obstacles, add_robot, tip_frame
-from tpdrake.scenario import load_scenario
+from tpdrake.scenario import WamPlannerConfig, load_scenario
 
 SEED = 7
 COUNT = 4  # two per side
@@ -130,7 +130,7 @@ def test_final_tip_at_target(scenario, demos, checker):
 def test_elbow_on_target_side(demos):
     for positions, target in zip(demos.positions, demos.task_params, strict=True):
         elbow_y = dh_elbow(positions[-1])[1]
-        assert np.sign(target[1]) * elbow_y >= planning.PlannerOptions().elbow_side_margin - 1e-6
+        assert np.sign(target[1]) * elbow_y >= WamPlannerConfig().elbow_side_margin - 1e-6
 
 
 def test_every_sample_keeps_the_clearance(scenario, demos, checker):
@@ -181,7 +181,7 @@ def test_min_obstacle_distance_matches_scene_graph(scenario, demos, checker):
     )
     # The same helper on the checker's discrete plant, in its own diagram.
     checker.plant.SetPositions(checker.plant_context, samples[3])
-    distance = planning.min_obstacle_distance(checker.plant, checker.plant_context, checker.robot)
+    distance = planning.min_obstacle_distance(checker.plant, checker.plant_context)
     assert distance == pytest.approx(expected[3], abs=1e-9)
 
 

@@ -33,16 +33,16 @@ The distance constraints cover every geometry pair the collision filters
 allow; ``wam4.urdf`` filters the arm's self-collisions, so they are arm
 versus obstacle.
 
-:func:`min_obstacle_distance` (robot versus anchored geometry, from a plant
-context inside any diagram with a SceneGraph) is meant for reuse, e.g. to
-check a simulated trial.
+:func:`min_obstacle_distance` (robot versus the obstacles of
+:func:`tpdrake.robots.add_obstacles`, from a plant context inside any diagram
+with a SceneGraph) is meant for reuse, e.g. to check a simulated trial.
 """
 
 from dataclasses import dataclass
 from typing import cast
 
 import numpy as np
-from pydrake.geometry import QueryObject, Role
+from pydrake.geometry import QueryObject
 from pydrake.math import BsplineBasis, KnotVectorType
 from pydrake.multibody.inverse_kinematics import (
     InverseKinematics,
@@ -65,10 +65,6 @@ ELBOW_JOINT = 3
 
 class PlanningError(DemonstrationError, RuntimeError):
     """No acceptable demonstration could be planned (the message says what to change)."""
-
-
-PlannerOptions = WamPlannerConfig
-"""Settings of the planner: ``scenario.demonstrations.wam.planner`` (see scenario.py)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -149,30 +145,20 @@ def elbow_position(scene: PlanningScene, q) -> np.ndarray:
     return frame_position(scene, scene.elbow_frame, q)
 
 
-def min_obstacle_distance(
-    plant: MultibodyPlant, plant_context: Context, robot: ModelInstanceIndex
-) -> float:
-    """Smallest signed distance [m] between the robot and anchored geometry.
+def min_obstacle_distance(plant: MultibodyPlant, plant_context: Context) -> float:
+    """Smallest signed distance [m] between the obstacles and the robot.
 
-    Considers every pair (robot collision geometry, geometry on a body outside
-    the robot's model instance, e.g. an obstacle welded to the world) that the
-    collision filters allow; negative means penetration, ``inf`` means no such
-    pair. Works in any diagram whose plant is connected to a SceneGraph (the
-    query object is read from the plant's geometry input port), discrete or
-    continuous. Set the positions in ``plant_context`` first.
+    The obstacles are those of :func:`tpdrake.robots.add_obstacles`
+    (:func:`tpdrake.robots.obstacle_geometry_ids`); every pair the collision
+    filters allow counts. Negative means penetration, ``inf`` means no
+    obstacle. Works in any diagram whose plant is connected to a SceneGraph
+    (the query object is read from the plant's geometry input port), discrete
+    or continuous. Set the positions in ``plant_context`` first.
     """
     port = plant.get_geometry_query_input_port()
     inspector = cast(QueryObject, port.Eval(plant_context)).inspector()
-    return robots.obstacle_distance(plant, plant_context, _anchored_ids(plant, inspector, robot))
-
-
-def _anchored_ids(plant: MultibodyPlant, inspector, robot: ModelInstanceIndex) -> frozenset:
-    """Proximity geometries not on the robot's bodies (the obstacles)."""
-    robot_bodies = set(plant.GetBodyIndices(robot))
-    return frozenset(
-        geometry_id
-        for geometry_id in inspector.GetAllGeometryIds(Role.kProximity)
-        if plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id)).index() not in robot_bodies
+    return robots.obstacle_distance(
+        plant, plant_context, robots.obstacle_geometry_ids(plant, inspector)
     )
 
 
@@ -181,7 +167,7 @@ def path_obstacle_distances(scene: PlanningScene, positions: np.ndarray) -> np.n
     distances = np.empty(len(positions))
     for i, q in enumerate(np.asarray(positions, dtype=float)):
         scene.plant.SetPositions(scene.plant_context, scene.robot, q)
-        distances[i] = min_obstacle_distance(scene.plant, scene.plant_context, scene.robot)
+        distances[i] = min_obstacle_distance(scene.plant, scene.plant_context)
     return distances
 
 
@@ -202,7 +188,7 @@ def target_side(target: np.ndarray) -> float:
     return 1.0 if target[1] >= 0.0 else -1.0
 
 
-def _solver_options(options: PlannerOptions) -> SolverOptions:
+def _solver_options(options: WamPlannerConfig) -> SolverOptions:
     solver_options = SolverOptions()
     solver_options.SetOption(SnoptSolver.id(), "Major iterations limit", options.major_iterations)
     solver_options.SetOption(
@@ -224,7 +210,7 @@ def solve_final_posture(
     q_start: np.ndarray,
     config: WamDemoConfig,
     rng: np.random.Generator,
-    options: PlannerOptions | None = None,
+    options: WamPlannerConfig | None = None,
     first_feasible: bool = False,
 ) -> np.ndarray | None:
     """IK posture (n_dof,) with the tip at ``target`` (3,) and the elbow on its side.
@@ -240,7 +226,7 @@ def solve_final_posture(
     solution of least cost, or None; with ``first_feasible``, the first
     feasible one (a reachability check needs no more, tpdrake/reachability.py).
     """
-    options = PlannerOptions() if options is None else options
+    options = WamPlannerConfig() if options is None else options
     plant = scene.plant
     target = np.asarray(target, dtype=float)
     side = target_side(target)
@@ -334,7 +320,7 @@ def plan_path(
     duration: float,
     waypoints: np.ndarray,
     config: WamDemoConfig,
-    options: PlannerOptions | None = None,
+    options: WamPlannerConfig | None = None,
 ) -> PathSolution:
     """Optimise a cubic B-spline q(t), t in [0, duration], from rest to rest.
 
@@ -348,7 +334,7 @@ def plan_path(
     piecewise smooth), so the solution is returned whatever the exit code:
     accept it by checking it (:func:`demonstration_problems`).
     """
-    options = PlannerOptions() if options is None else options
+    options = WamPlannerConfig() if options is None else options
     plant = scene.plant
     n = len(q_start)
     zeros = np.zeros(n)
@@ -409,7 +395,7 @@ def demonstration_problems(
     target: np.ndarray,
     dt: float,
     config: WamDemoConfig,
-    options: PlannerOptions | None = None,
+    options: WamPlannerConfig | None = None,
 ) -> list[str]:
     """What is wrong with one planned demonstration (M, n_dof); empty if nothing.
 
@@ -418,7 +404,7 @@ def demonstration_problems(
     speeds within the velocity limits, the final tip error (<=
     target_tolerance) and the final elbow side.
     """
-    options = PlannerOptions() if options is None else options
+    options = WamPlannerConfig() if options is None else options
     plant = scene.plant
     problems = []
     if np.abs(positions[0] - q_start).max() > 1e-6:
@@ -445,7 +431,7 @@ def generate_wam_demonstrations(
     scenario: Scenario,
     count: int,
     rng: np.random.Generator,
-    options: PlannerOptions | None = None,
+    options: WamPlannerConfig | None = None,
 ) -> Demonstrations:
     """Plan ``count`` collision-free WAM reaches (paper III-B).
 

@@ -119,7 +119,7 @@ class CartesianReachability:
         if not self._has_obstacles:
             return True
         self._plant.SetPositions(self._plant_context, self._robot, point)
-        distance = planning.min_obstacle_distance(self._plant, self._plant_context, self._robot)
+        distance = planning.min_obstacle_distance(self._plant, self._plant_context)
         return distance >= 0.0
 
     def __call__(self, task_params: np.ndarray) -> np.ndarray:
