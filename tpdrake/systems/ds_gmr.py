@@ -129,7 +129,6 @@ class DsGmrSystem(LeafSystem):
             raise ValueError("DsGmrSystem period must be > 0")
         self._n_dof = n_dof
         self._period = period
-        self._spring_damper = spring_damper
         transition, gain = spring_damper.discretize(period)
         identity = np.eye(n_dof)
         self._gain = gain
@@ -160,11 +159,6 @@ class DsGmrSystem(LeafSystem):
     def period(self) -> float:
         """Update period [s]."""
         return self._period
-
-    @property
-    def spring_damper(self) -> SpringDamper:
-        """The spring-damper gains."""
-        return self._spring_damper
 
     def get_desired_state_output_port(self):
         return self._desired_state_port
