@@ -10,6 +10,7 @@ import warnings
 import numpy as np
 import pytest
 import scipy.integrate
+import scipy.special
 import scipy.stats
 from gmr import GMM
 from hypothesis import assume, given, settings
@@ -72,10 +73,12 @@ def sklearn_from(init, n_iter, reg_covar):
 
 
 def test_fit_gmm_matches_sklearn_after_same_iterations():
+    # reg_covar = 0: plain EM, which scikit-learn runs (with reg_covar > 0 our
+    # E-step weights the components, see test_penalised_objective_*).
     rng = np.random.default_rng(0)
     X = clustered_data(rng)
-    reg_covar, n_iter = 1e-4, 15
-    init = fit_gmm(X, 3, rng=1, max_iter=0, tol=0).mixture
+    reg_covar, n_iter = 0.0, 15
+    init = fit_gmm(X, 3, rng=np.random.default_rng(1), max_iter=0, tol=0).mixture
     ours = fit_gmm(X, 3, init=init, max_iter=n_iter, tol=0, reg_covar=reg_covar)
     reference = sklearn_from(init, n_iter, reg_covar)
     with warnings.catch_warnings():
@@ -91,12 +94,13 @@ def test_fit_gmm_matches_sklearn_after_same_iterations():
     assert ours.n_iter == n_iter and len(ours.log_likelihood) == n_iter + 1
     np.testing.assert_allclose(ours.log_likelihood[n_iter - 1], reference.lower_bound_, rtol=1e-12)
     np.testing.assert_allclose(ours.log_likelihood[-1], reference.score(X), rtol=1e-12)
+    np.testing.assert_array_equal(ours.objective, ours.log_likelihood)
 
 
 def test_fit_gmm_converges_at_least_as_well_as_sklearn():
     rng = np.random.default_rng(1)
     X = clustered_data(rng, n_features=4)
-    ours = fit_gmm(X, 3, rng=0, n_init=3, max_iter=500, tol=1e-9)
+    ours = fit_gmm(X, 3, rng=np.random.default_rng(0), n_init=3, max_iter=500, tol=1e-9)
     reference = SklearnGaussianMixture(
         3, covariance_type="full", n_init=3, max_iter=500, tol=1e-9, random_state=0
     ).fit(X)
@@ -104,12 +108,29 @@ def test_fit_gmm_converges_at_least_as_well_as_sklearn():
     assert ours.log_likelihood[-1] >= reference.score(X) - 1e-7
 
 
-def test_log_likelihood_is_that_of_returned_mixture():
+def map_objective(mixture, X, reg_covar):
+    """Mean log-likelihood (scipy) - reg / (2 K) sum_i tr(inv(Sigma_i)): the MAP objective / N."""
+    terms = [
+        np.log(prior) + scipy.stats.multivariate_normal(mean, cov).logpdf(X)
+        for prior, mean, cov in zip(mixture.priors, mixture.means, mixture.covariances, strict=True)
+    ]
+    traces = sum(np.trace(np.linalg.inv(cov)) for cov in mixture.covariances)  # may invert
+    log_prior = -0.5 * reg_covar / mixture.n_components * traces
+    return scipy.special.logsumexp(np.stack(terms), axis=0).mean() + log_prior
+
+
+@pytest.mark.parametrize("reg_covar", [0.0, 1e-6, 0.3])
+def test_histories_are_those_of_returned_mixture(reg_covar):
     X = clustered_data(np.random.default_rng(2))
-    result = fit_gmm(X, 3, max_iter=7, tol=0)
+    result = fit_gmm(X, 3, rng=np.random.default_rng(0), max_iter=7, tol=0, reg_covar=reg_covar)
     np.testing.assert_allclose(
         result.log_likelihood[-1], result.mixture.log_pdf(X).mean(), rtol=1e-13
     )
+    np.testing.assert_allclose(
+        result.objective[-1], map_objective(result.mixture, X, reg_covar), rtol=1e-12
+    )
+    if reg_covar > 0.1:  # the penalty is visible
+        assert result.objective[-1] < result.log_likelihood[-1] - 0.1
 
 
 # ---------------------------------------------------------------------------
@@ -173,8 +194,13 @@ def test_sample_moments_and_determinism():
     assert samples.shape == (40_000, 2)
     expected_mean = mixture.priors @ mixture.means
     np.testing.assert_allclose(samples.mean(axis=0), expected_mean, atol=0.05)
-    np.testing.assert_array_equal(mixture.sample(10, 3), mixture.sample(10, 3))
-    assert mixture.sample(0, 0).shape == (0, 2)
+    np.testing.assert_array_equal(
+        mixture.sample(10, np.random.default_rng(3)), mixture.sample(10, np.random.default_rng(3))
+    )
+    assert mixture.sample(0, np.random.default_rng(0)).shape == (0, 2)
+    for not_a_generator in (None, 3):
+        with pytest.raises(TypeError, match=r"numpy\.random\.Generator"):
+            mixture.sample(10, not_a_generator)  # type: ignore[arg-type]
 
 
 # ---------------------------------------------------------------------------
@@ -261,7 +287,13 @@ def test_predict_far_query_gives_finite_nearest_component():
 
 
 def reference_tensor_em(data, priors, means, covariances, n_iter, reg_covar):
-    """Eq. 5-10 with plain loops and scipy.stats densities (no log domain, small P)."""
+    """Eq. 5-10 with plain loops and scipy.stats densities (no log domain, small P).
+
+    The M-step adds reg_covar M / (K N_i) I to the covariances of component i (the
+    MAP M-step, see tpdrake.gmm._run_em). Returns the parameters and the histories
+    of the objective (log-likelihood + log-prior, per time step) and of the
+    log-likelihood.
+    """
     n_demos, n_samples, n_features = data.shape
     n_components = priors.size
     priors, means, covariances = priors.copy(), means.copy(), covariances.copy()
@@ -276,11 +308,15 @@ def reference_tensor_em(data, priors, means, covariances, n_iter, reg_covar):
                         means[j, i], covariances[j, i]
                     ).pdf(data[j, n])
         totals = joint.sum(axis=1)
-        return np.mean(np.log(totals)), joint / totals[:, None]
+        log_likelihood = np.mean(np.log(totals))
+        traces = sum(
+            np.trace(np.linalg.inv(c)) for c in covariances.reshape(-1, *covariances.shape[2:])
+        )
+        objective = log_likelihood - 0.5 * reg_covar / n_components * traces
+        return objective, log_likelihood, joint / totals[:, None]
 
-    history = []
-    log_likelihood, gamma = e_step()
-    history.append(log_likelihood)
+    objective, log_likelihood, gamma = e_step()
+    objectives, log_likelihoods = [objective], [log_likelihood]
     for _ in range(n_iter):
         for i in range(n_components):
             nk = gamma[:, i].sum()
@@ -290,10 +326,11 @@ def reference_tensor_em(data, priors, means, covariances, n_iter, reg_covar):
                 covariances[j, i] = sum(
                     gamma[n, i] * np.outer(data[j, n] - means[j, i], data[j, n] - means[j, i])
                     for n in range(n_samples)
-                ) / nk + reg_covar * np.eye(n_features)
-        log_likelihood, gamma = e_step()
-        history.append(log_likelihood)
-    return priors, means, covariances, np.array(history)
+                ) / nk + reg_covar * n_samples / (n_components * nk) * np.eye(n_features)
+        objective, log_likelihood, gamma = e_step()
+        objectives.append(objective)
+        log_likelihoods.append(log_likelihood)
+    return priors, means, covariances, np.array(objectives), np.array(log_likelihoods)
 
 
 def trajectory_data(rng, n_demos, n_samples, n_features):
@@ -318,32 +355,35 @@ def test_tensor_time_based_initialisation():
     for j in range(2):
         for i, selection in enumerate(bins):
             block = data[j, selection]
+            share = 31 / (3 * len(block))  # the MAP M-step's M / (K N_i)
             np.testing.assert_allclose(start.means[j, i], block.mean(axis=0), rtol=1e-13)
             np.testing.assert_allclose(
                 start.covariances[j, i],
-                np.cov(block.T, bias=True) + reg_covar * np.eye(3),
+                np.cov(block.T, bias=True) + share * reg_covar * np.eye(3),
                 rtol=1e-12,
                 atol=1e-15,
             )
 
 
-def test_tensor_em_matches_plain_loop_reference():
+@pytest.mark.parametrize("reg_covar", [0.0, 1e-4, 1e-2])
+def test_tensor_em_matches_plain_loop_reference(reg_covar):
     rng = np.random.default_rng(9)
     data = trajectory_data(rng, 3, 25, 2)
-    reg_covar, n_iter = 1e-4, 4
-    start = fit_tensor_gmm(data, 3, max_iter=0, tol=0, reg_covar=reg_covar)
+    n_iter = 4
+    start = fit_tensor_gmm(data, 3, max_iter=0, tol=0, reg_covar=max(reg_covar, 1e-4))
     ours = fit_tensor_gmm(data, 3, max_iter=n_iter, tol=0, reg_covar=reg_covar, init=start)
-    priors, means, covariances, history = reference_tensor_em(
+    priors, means, covariances, objectives, log_likelihoods = reference_tensor_em(
         data, start.priors, start.means, start.covariances, n_iter, reg_covar
     )
     np.testing.assert_allclose(ours.priors, priors, rtol=1e-10)
     np.testing.assert_allclose(ours.means, means, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(ours.covariances, covariances, rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(ours.log_likelihood, history, rtol=1e-11)
+    np.testing.assert_allclose(ours.objective, objectives, rtol=1e-11)
+    np.testing.assert_allclose(ours.log_likelihood, log_likelihoods, rtol=1e-11)
     assert ours.means.shape == (3, 3, 2) and ours.covariances.shape == (3, 3, 2, 2)
     mixture = ours.mixture(1)
     np.testing.assert_array_equal(mixture.means, ours.means[1])
-    np.testing.assert_array_equal(mixture.priors, ours.priors)
+    np.testing.assert_allclose(mixture.priors, ours.priors, rtol=1e-15)  # renormalised
 
 
 def test_tensor_with_one_demo_equals_fit_gmm_from_same_init():
@@ -357,51 +397,66 @@ def test_tensor_with_one_demo_equals_fit_gmm_from_same_init():
     np.testing.assert_allclose(
         plain.mixture.covariances, tensor.covariances[0], rtol=1e-13, atol=1e-16
     )
+    np.testing.assert_allclose(plain.objective, tensor.objective, rtol=1e-14)
     np.testing.assert_allclose(plain.log_likelihood, tensor.log_likelihood, rtol=1e-14)
+
+
+def never_decreases(history):
+    """Non-decreasing to round-off (1e-12 relative)."""
+    return np.all(np.diff(history) >= -1e-12 * np.maximum(1.0, np.abs(history[1:])))
 
 
 def test_tensor_many_demos_does_not_underflow():
     rng = np.random.default_rng(11)
     data = trajectory_data(rng, 60, 100, 4)  # products of 60 densities underflow linearly
     result = fit_tensor_gmm(data, 3, max_iter=20, reg_covar=1e-4)
-    assert np.all(np.isfinite(result.log_likelihood))
-    assert np.all(np.diff(result.log_likelihood) >= -1e-9 * np.abs(result.log_likelihood[1:]))
+    assert np.all(np.isfinite(result.log_likelihood)) and np.all(np.isfinite(result.objective))
+    assert never_decreases(result.objective)
 
 
-# EM guarantees a non-decreasing likelihood for reg_covar = 0, so that is what is
-# tested, to round-off. (With reg_covar > 0 the M-step is only an approximate
-# maximiser: near convergence the history can dip by O(reg_covar) amounts, e.g.
-# 4e-13 for reg_covar = 1e-6, and by much more when reg_covar dominates a
-# covariance.) The examples keep >= 3 (D + 1) points per component.
-@settings(max_examples=20, deadline=None)
+# EM never decreases its objective: the log-likelihood for reg_covar = 0, the
+# penalised objective for reg_covar > 0, also where reg_covar dominates the
+# covariances (0.1 against unit-variance data with few points per component).
+# The examples keep >= 3 (D + 1) points per component.
+REG_COVARS = st.sampled_from([0.0, 1e-6, 1e-3, 0.1])
+
+
+@settings(max_examples=30, deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
     n_demos=st.integers(1, 4),
     n_features=st.integers(1, 3),
     n_components=st.integers(1, 4),
     points_per_feature=st.integers(3, 6),
+    reg_covar=REG_COVARS,
 )
-def test_tensor_log_likelihood_never_decreases(
-    seed, n_demos, n_features, n_components, points_per_feature
+def test_tensor_objective_never_decreases(
+    seed, n_demos, n_features, n_components, points_per_feature, reg_covar
 ):
     n_samples = n_components * points_per_feature * (n_features + 1)
     data = np.random.default_rng(seed).normal(size=(n_demos, n_samples, n_features))
-    history = fit_tensor_gmm(data, n_components, max_iter=8, tol=0, reg_covar=0).log_likelihood
-    assert np.all(np.isfinite(history))
-    assert np.all(np.diff(history) >= -1e-12 * np.maximum(1.0, np.abs(history[1:])))
-
-
-@settings(max_examples=20, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), n_components=st.integers(1, 4))
-def test_fit_gmm_log_likelihood_never_decreases(seed, n_components):
-    X = np.random.default_rng(seed).normal(size=(60, 2))
     try:
-        history = fit_gmm(X, n_components, rng=seed, max_iter=10, tol=0, reg_covar=0)
+        fit = fit_tensor_gmm(data, n_components, max_iter=8, tol=0, reg_covar=reg_covar)
+    except ValueError as error:  # reg_covar = 0: a bin of a few points can collapse
+        assert reg_covar == 0 and ADVICE in str(error)
+        assume(False)
+    assert np.all(np.isfinite(fit.objective))
+    assert never_decreases(fit.objective)
+    if reg_covar == 0:
+        np.testing.assert_array_equal(fit.objective, fit.log_likelihood)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n_components=st.integers(1, 4), reg_covar=REG_COVARS)
+def test_fit_gmm_objective_never_decreases(seed, n_components, reg_covar):
+    X = np.random.default_rng(seed).normal(size=(60, 2))
+    rng = np.random.default_rng(seed)
+    try:
+        fit = fit_gmm(X, n_components, rng=rng, max_iter=10, tol=0, reg_covar=reg_covar)
     except ValueError as error:  # ~2% of seeds: a k-means cluster of 1-2 outliers
         assert ADVICE in str(error)
         assume(False)
-    history = history.log_likelihood
-    assert np.all(np.diff(history) >= -1e-12 * np.maximum(1.0, np.abs(history[1:])))
+    assert never_decreases(fit.objective)
 
 
 # ---------------------------------------------------------------------------
@@ -411,12 +466,13 @@ def test_fit_gmm_log_likelihood_never_decreases(seed, n_components):
 
 def test_tol_zero_runs_all_iterations_and_tol_stops_early():
     X = clustered_data(np.random.default_rng(12))
-    full = fit_gmm(X, 3, max_iter=30, tol=0)
-    assert full.n_iter == 30 and full.log_likelihood.shape == (31,) and not full.converged
-    early = fit_gmm(X, 3, max_iter=500, tol=1e-4)
+    full = fit_gmm(X, 3, rng=np.random.default_rng(0), max_iter=30, tol=0)
+    assert full.n_iter == 30 and full.objective.shape == (31,) and not full.converged
+    assert full.log_likelihood.shape == (31,)
+    early = fit_gmm(X, 3, rng=np.random.default_rng(0), max_iter=500, tol=1e-4)
     assert early.converged and early.n_iter < 500
-    assert np.diff(early.log_likelihood)[-1] < 1e-4
-    assert np.all(np.diff(early.log_likelihood)[:-1] >= 1e-4)
+    assert np.diff(early.objective)[-1] < 1e-4
+    assert np.all(np.diff(early.objective)[:-1] >= 1e-4)
 
 
 def reg_dominated_trajectories(seed):
@@ -439,58 +495,113 @@ def reg_dominated_trajectories(seed):
 
 
 @pytest.mark.parametrize("seed", [0, 1])
-def test_iteration_lowering_the_likelihood_is_discarded_when_tol_positive(seed):
+def test_fit_runs_past_dips_of_the_likelihood_to_convergence(seed):
+    # Where reg_covar dominates a covariance the log-likelihood dips (the earlier
+    # rule stopped there); the objective keeps rising and the fit converges.
     data = reg_dominated_trajectories(seed)
-    fit = fit_tensor_gmm(data, 4, max_iter=200, tol=1e-10, reg_covar=1e-4)
-    assert fit.converged and fit.n_iter < 200
-    assert np.all(np.diff(fit.log_likelihood) >= 0)
-    # Plain EM (tol = 0) follows the same path and then loses likelihood.
-    plain = fit_tensor_gmm(data, 4, max_iter=fit.n_iter + 1, tol=0, reg_covar=1e-4)
-    assert plain.n_iter == fit.n_iter + 1 and not plain.converged
-    np.testing.assert_array_equal(plain.log_likelihood[:-1], fit.log_likelihood)
-    assert plain.log_likelihood[-1] < fit.log_likelihood[-1] - 1e-8
-    # The result holds the parameters of the best (last kept) iteration.
-    kept = fit_tensor_gmm(data, 4, max_iter=fit.n_iter, tol=0, reg_covar=1e-4)
-    np.testing.assert_array_equal(kept.means, fit.means)
-    np.testing.assert_array_equal(kept.covariances, fit.covariances)
+    fit = fit_tensor_gmm(data, 4, max_iter=500, tol=1e-10, reg_covar=1e-4)
+    assert fit.converged and 0 <= np.diff(fit.objective)[-1] < 1e-10
+    assert never_decreases(fit.objective)
+    dips = np.flatnonzero(np.diff(fit.log_likelihood) < -1e-8)
+    assert dips.size > 0 and dips[0] + 1 < fit.n_iter
+    # Stopping is all tol does: tol = 0 follows the same iterations.
+    plain = fit_tensor_gmm(data, 4, max_iter=fit.n_iter, tol=0, reg_covar=1e-4)
+    np.testing.assert_array_equal(plain.objective, fit.objective)
+    np.testing.assert_array_equal(plain.means, fit.means)
+    np.testing.assert_array_equal(plain.covariances, fit.covariances)
 
 
-def test_first_iteration_lowering_the_likelihood_returns_init():
+def test_m_step_maximises_the_map_bound():
+    # One EM iteration from `init`: the new parameters maximise the EM bound of the
+    # MAP objective, sum_{n,i} gamma_ni log(pi_i N(x_n | mu_i, Sigma_i))
+    # - (c / 2) sum_i tr(inv(Sigma_i)), c = r N / K, gamma the responsibilities at
+    # `init`. Perturbed parameters, and "+ r I" whatever the component's share,
+    # score lower. Unequal clusters (60, 20, 10 points) make the shares differ.
+    rng = np.random.default_rng(21)
+    X = np.concatenate(
+        [rng.normal(size=(size, 2)) * scale + 5.0 * index
+         for index, (size, scale) in enumerate([(60, 1.0), (20, 0.3), (10, 0.2)])]
+    )  # fmt: skip
+    reg_covar, n_samples, n_components = 0.05, X.shape[0], 3
+    init = GaussianMixture([0.5, 0.3, 0.2], [[0.0, 0.0], [5.0, 5.0], [10.0, 10.0]], [np.eye(2)] * 3)
+    gamma = np.exp(init.log_component_densities(X) - init.log_pdf(X)[:, None])  # (N, K)
+
+    def bound(priors, means, covariances):
+        log_densities = np.stack(
+            [np.log(priors[i]) + scipy.stats.multivariate_normal(means[i], covariances[i]).logpdf(X)
+             for i in range(n_components)], axis=1
+        )  # fmt: skip
+        traces = sum(np.trace(np.linalg.inv(c)) for c in covariances)
+        return np.sum(gamma * log_densities) - 0.5 * reg_covar * n_samples / n_components * traces
+
+    step = fit_gmm(X, 3, init=init, max_iter=1, tol=0, reg_covar=reg_covar).mixture
+    best = bound(step.priors, step.means, step.covariances)
+    nk = gamma.sum(axis=0)
+    assert nk.max() / nk.min() > 4  # the shares differ
+    for _ in range(20):
+        priors = step.priors * np.exp(0.05 * rng.normal(size=3))
+        a = 0.05 * rng.normal(size=(3, 2, 2))
+        covariances = (
+            step.covariances + a @ np.swapaxes(a, -1, -2) - 0.02 * np.eye(2) * rng.uniform()
+        )
+        means = step.means + 0.02 * rng.normal(size=(3, 2))
+        assert bound(priors / priors.sum(), means, covariances) < best
+        assert bound(step.priors, step.means, covariances) < best
+    unscaled = step.covariances - (reg_covar * n_samples / (n_components * nk) - reg_covar)[
+        :, None, None
+    ] * np.eye(2)  # S_i + r I
+    assert bound(step.priors, step.means, unscaled) < best - 1e-3
+
+
+def test_objective_rises_from_a_less_regularised_init():
     # An init regularised with 1e-6 fitted with reg_covar = 1e-4: the first
-    # M-step inflates the covariances more than it improves the fit.
+    # M-step inflates the covariances and lowers the likelihood; the objective
+    # (the one EM maximises) still rises.
     X = clustered_data(np.random.default_rng(0))
-    init = fit_gmm(X, 3, rng=1, max_iter=0, tol=0, reg_covar=1e-6).mixture
+    init = fit_gmm(X, 3, rng=np.random.default_rng(1), max_iter=0, tol=0, reg_covar=1e-6).mixture
     fit = fit_gmm(X, 3, init=init, reg_covar=1e-4)
-    assert fit.converged and fit.n_iter == 0 and fit.log_likelihood.shape == (1,)
-    np.testing.assert_array_equal(fit.mixture.means, init.means)
+    assert fit.converged and fit.n_iter >= 1
+    assert fit.log_likelihood[1] < fit.log_likelihood[0]
+    assert never_decreases(fit.objective)
     np.testing.assert_allclose(fit.log_likelihood[0], init.log_pdf(X).mean(), rtol=1e-13)
+    np.testing.assert_allclose(fit.objective[0], map_objective(init, X, 1e-4), rtol=1e-12)
 
 
 def test_non_convergence_warns():
     X = clustered_data(np.random.default_rng(13))
     with pytest.warns(ConvergenceWarning, match="max_iter"):
-        result = fit_gmm(X, 3, max_iter=1, tol=1e-12)
+        result = fit_gmm(X, 3, rng=np.random.default_rng(0), max_iter=1, tol=1e-12)
     assert not result.converged
     with pytest.warns(ConvergenceWarning, match="max_iter"):
         fit_tensor_gmm(trajectory_data(np.random.default_rng(0), 2, 40, 2), 3, max_iter=1)
 
 
-def test_same_seed_gives_identical_fit():
+def test_same_seed_gives_identical_fit_and_rng_is_required():
     X = clustered_data(np.random.default_rng(14), n_clusters=4)
-    first = fit_gmm(X, 4, rng=7, n_init=3, max_iter=20)
+    first = fit_gmm(X, 4, rng=np.random.default_rng(7), n_init=3, max_iter=20)
     second = fit_gmm(X, 4, rng=np.random.default_rng(7), n_init=3, max_iter=20)
     for name in ("priors", "means", "covariances"):
         np.testing.assert_array_equal(getattr(first.mixture, name), getattr(second.mixture, name))
-    np.testing.assert_array_equal(first.log_likelihood, second.log_likelihood)
-    default_a, default_b = fit_gmm(X, 4, max_iter=5, tol=0), fit_gmm(X, 4, max_iter=5, tol=0)
-    np.testing.assert_array_equal(default_a.mixture.means, default_b.mixture.means)
+    np.testing.assert_array_equal(first.objective, second.objective)
+    for not_a_generator in (None, 7, np.random.RandomState(7)):
+        with pytest.raises(TypeError, match=r"numpy\.random\.Generator"):
+            fit_gmm(X, 4, rng=not_a_generator)  # type: ignore[arg-type]
+    fit_gmm(X, 4, init=first.mixture, max_iter=1)  # no randomness: no generator needed
 
 
 def test_restarts_keep_the_best():
+    # The restarts draw their k-means++ seeds one after the other from the one
+    # generator; fitted separately from the same stream, the best of them is
+    # what n_init keeps.
     X = clustered_data(np.random.default_rng(15), n_clusters=5, spread=2.0)
-    single = [fit_gmm(X, 5, rng=seed, max_iter=50, tol=0) for seed in range(4)]
-    best = fit_gmm(X, 5, rng=0, n_init=4, max_iter=50, tol=0)
-    assert best.log_likelihood[-1] >= min(result.log_likelihood[-1] for result in single)
+    stream = np.random.default_rng(0)
+    single = [fit_gmm(X, 5, rng=stream, max_iter=50, tol=0) for _ in range(4)]
+    objectives = [result.objective[-1] for result in single]
+    assert max(objectives) - min(objectives) > 0.01  # the restarts differ
+    best = fit_gmm(X, 5, rng=np.random.default_rng(0), n_init=4, max_iter=50, tol=0)
+    winner = single[int(np.argmax(objectives))]
+    np.testing.assert_array_equal(best.objective, winner.objective)
+    np.testing.assert_array_equal(best.mixture.means, winner.mixture.means)
 
 
 def test_mixture_is_immutable_and_copies_inputs():
@@ -527,19 +638,19 @@ def test_priors_are_renormalised():
 )
 def test_fit_gmm_rejects_bad_input(X, n_components, match):
     with pytest.raises(ValueError, match=match):
-        fit_gmm(X, n_components)
+        fit_gmm(X, n_components, rng=np.random.default_rng(0))
 
 
 def test_fit_gmm_identical_points_without_regularisation_raise_advice():
     X = np.ones((20, 3))
     with pytest.raises(ValueError, match=ADVICE):
-        fit_gmm(X, 2, reg_covar=0.0)
+        fit_gmm(X, 2, rng=np.random.default_rng(0), reg_covar=0.0)
     with pytest.raises(ValueError, match=ADVICE):
         fit_tensor_gmm(np.ones((2, 20, 3)), 2, reg_covar=0.0)
 
 
 def test_fit_gmm_identical_points_with_regularisation_are_finite():
-    result = fit_gmm(np.ones((20, 3)), 2, reg_covar=1e-6)
+    result = fit_gmm(np.ones((20, 3)), 2, rng=np.random.default_rng(0), reg_covar=1e-6)
     for array in (result.mixture.priors, result.mixture.means, result.mixture.covariances):
         assert np.all(np.isfinite(array))
     assert np.all(np.isfinite(result.log_likelihood))

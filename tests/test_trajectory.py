@@ -373,12 +373,13 @@ def test_encoding_shapes_and_shared_priors(encoded, reaching_demos):
         assert np.all(model.directions[:, 0] >= 0)
 
 
-def test_encoding_likelihood_history_never_decreases(encoded):
-    # With reg_covar > 0 a plain EM step may lower the likelihood; with tol > 0
-    # (the scenario's setting) the EM discards such a step and stops.
-    history = encoded.fit.log_likelihood
-    assert history.size > 2
-    assert np.all(np.diff(history) >= -1e-9 * np.abs(history[-1]))
+def test_encoding_runs_the_em_to_convergence(encoded):
+    # The EM objective (penalised by reg_covar, see tpdrake.gmm.fit_gmm) never
+    # decreases, and the fit runs until its gain is below the tol of 1e-8.
+    history = encoded.fit.objective
+    assert encoded.fit.converged and history.size > 2
+    assert np.all(np.diff(history) >= -1e-12 * np.abs(history[1:]))
+    assert np.diff(history)[-1] < 1e-8 <= np.diff(history)[-2]
 
 
 def test_encoded_demonstrations_end_near_their_end_points(encoded, reaching_demos):
@@ -403,7 +404,7 @@ def test_encoding_is_deterministic(encoded, reaching_demos):
     again = encode_demonstrations(reaching_demos, 4, SpringDamper(KP, KV))
     np.testing.assert_array_equal(again.vectors, encoded.vectors)
     np.testing.assert_array_equal(again.priors, encoded.priors)
-    np.testing.assert_array_equal(again.fit.log_likelihood, encoded.fit.log_likelihood)
+    np.testing.assert_array_equal(again.fit.objective, encoded.fit.objective)
 
 
 def test_encoding_refuses_more_components_than_samples(reaching_demos):

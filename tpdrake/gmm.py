@@ -30,9 +30,12 @@ scikit-learn: ``U = L^{-T}`` (upper triangular), so that
 ``||(x - mu) U||^2``.
 
 A fit whose covariances become singular raises :class:`ValueError` telling
-what to change; nothing here returns NaN. A fit that stops at ``max_iter``
-before the log-likelihood gain drops below ``tol`` warns with
-:class:`ConvergenceWarning`.
+what to change; nothing here returns NaN. EM with ``reg_covar > 0`` is the
+EM of a maximum a posteriori objective (a prior on the covariances whose
+M-step adds ``reg_covar I`` to a component holding its equal share of the
+data, see :func:`fit_gmm`); a fit stops when that objective's gain drops below
+``tol``, or warns with :class:`ConvergenceWarning` at ``max_iter``.
+Randomness comes only from a ``numpy.random.Generator`` passed by the caller.
 """
 
 from __future__ import annotations
@@ -54,13 +57,11 @@ __all__ = [
     "fit_tensor_gmm",
 ]
 
-_LOG_2PI = float(np.log(2.0 * np.pi))
+LOG_2PI = float(np.log(2.0 * np.pi))
+"""``log(2 pi)``, the constant of every Gaussian log-density."""
 # Added to the responsibility sums as in sklearn.mixture, so that a component
 # that lost all its datapoints gets finite (if useless) parameters.
 _NK_FLOOR = 10.0 * np.finfo(float).eps
-# An EM iteration that lowers the mean log-likelihood by more than this times
-# max(1, |log-likelihood|) is discarded and ends the fit (see _run_em).
-_DECREASE_RTOL = 1e-12
 # Responsibilities below this are flushed to 0 (see _e_step).
 _RESPONSIBILITY_FLOOR = 1e-200
 _PRIOR_SUM_TOL = 1e-6
@@ -73,7 +74,7 @@ _DEGENERATE_ADVICE = "decrease n_components, increase reg_covar, or scale the da
 
 
 class ConvergenceWarning(UserWarning):
-    """EM stopped at ``max_iter`` before the log-likelihood gain fell below ``tol``."""
+    """EM stopped at ``max_iter`` before the objective's gain fell below ``tol``."""
 
 
 # ---------------------------------------------------------------------------
@@ -81,15 +82,21 @@ class ConvergenceWarning(UserWarning):
 # ---------------------------------------------------------------------------
 
 
-def _as_generator(rng: np.random.Generator | int | None) -> np.random.Generator:
-    """Return a ``np.random.Generator``; ``None`` means seed 0 (deterministic)."""
-    if rng is None:
-        return np.random.default_rng(0)
-    if isinstance(rng, np.random.Generator):
-        return rng
-    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
-        return np.random.default_rng(int(rng))
-    raise TypeError(f"rng must be a numpy.random.Generator, an int seed or None, got {rng!r}")
+def _check_generator(rng: Any, name: str) -> np.random.Generator:
+    """``rng`` itself if it is a ``numpy.random.Generator``, else a TypeError.
+
+    Randomness here always comes from the caller's generator (no seed 0 behind
+    ``None``, no fresh entropy either, and no int seeds: one generator per run,
+    passed down, keeps every draw reproducible from the run's seed and
+    independent of the other draws; an int re-seeded in several calls repeats
+    the same draws).
+    """
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(
+            f"{name} needs rng, a numpy.random.Generator (e.g. np.random.default_rng(seed)), "
+            f"got {rng!r}"
+        )
+    return rng
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:
@@ -269,7 +276,7 @@ def _estimate_weighted_log_prob(
     n_frames, _, n_features, _ = residuals.shape
     whitened = np.matmul(precisions_cholesky.swapaxes(-1, -2), residuals, out=scratch)
     mahalanobis = np.einsum("pkdm,pkdm->km", whitened, whitened)  # summed over frames
-    constants = log_priors - 0.5 * (n_frames * n_features * _LOG_2PI + log_det.sum(axis=0))
+    constants = log_priors - 0.5 * (n_frames * n_features * LOG_2PI + log_det.sum(axis=0))
     mahalanobis *= -0.5
     mahalanobis += constants[:, None]
     return mahalanobis
@@ -329,14 +336,46 @@ def _e_step(
     return mean_log_likelihood, responsibilities
 
 
+def _log_prior_per_datapoint(precisions_cholesky: np.ndarray, reg_covar: float) -> float:
+    """The covariance prior of the MAP objective, divided by the number of datapoints.
+
+    ``-(reg_covar / (2 K)) sum_{j,i} tr((Sigma_i^j)^{-1})``: the log of the
+    (improper) prior ``p(Sigma) ∝ exp(-(c / 2) tr(Sigma^{-1}))`` on every
+    covariance, with ``c = reg_covar M / K``, over ``M`` (see :func:`_run_em`).
+
+    Parameters
+    ----------
+    precisions_cholesky : array, shape (P, K, D, D)
+        ``U`` with ``U U^T = Sigma^{-1}``, so ``tr(Sigma^{-1}) = ||U||_F^2``.
+    reg_covar : float
+
+    Returns
+    -------
+    log_prior : float
+    """
+    if reg_covar == 0:
+        return 0.0
+    n_components = precisions_cholesky.shape[1]
+    # ||U||_F^2 as one dot product of L^{-1} = U^T, contiguous as
+    # _compute_precision_cholesky made it (a tenth of the time of an einsum)
+    inverse = precisions_cholesky.swapaxes(-1, -2)
+    squares = float(np.vdot(inverse, inverse))
+    return -0.5 * reg_covar / n_components * squares
+
+
 def _m_step(
     data_t: np.ndarray,
     responsibilities: np.ndarray,
     reg_covar: float,
     workspace: _Workspace | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """M-step (Eq. 8-10): priors, per-frame means and covariances from responsibilities.
+    r"""M-step (Eq. 8-10): priors, per-frame means and covariances from responsibilities.
 
+    The MAP M-step of :func:`_run_em`: component ``i``, holding
+    :math:`N_i = \sum_n \gamma_{n,i}` of the ``M`` datapoints, gets
+    :math:`\Sigma_i^j = S_i^j + r \frac{M}{K N_i} I` with :math:`S_i^j` the
+    weighted covariance about the new mean and ``r = reg_covar``: ``r I`` for
+    a component that holds its equal share ``M / K``, more for a smaller one.
     Covariances are accumulated from the residuals about the new means (two
     passes, no subtraction of second moments); the residuals are returned for
     the next E-step.
@@ -346,7 +385,7 @@ def _m_step(
     data_t : array, shape (P, D, M)
     responsibilities : array, shape (K, M)
     reg_covar : float
-        Added to the diagonal of every covariance.
+        ``r`` above.
     workspace : _Workspace, optional
         Buffers to reuse; the residuals are then written into
         ``workspace.residuals``.
@@ -362,18 +401,21 @@ def _m_step(
     residuals : array, shape (P, K, D, M)
         ``data - means`` (see :func:`_residuals`).
     """
-    n_features = data_t.shape[1]
+    n_components, n_samples = responsibilities.shape
     nk = responsibilities.sum(axis=1) + _NK_FLOOR
     means = np.matmul(data_t, responsibilities.T).swapaxes(-1, -2) / nk[:, None]
     if workspace is None:
         residuals, scratch = _residuals(data_t, means), None
+        identity = np.eye(data_t.shape[1])
     else:
         residuals, scratch = _residuals_by_product(workspace, means), workspace.scratch
+        identity = workspace.identity
     weighted = np.multiply(residuals, responsibilities[None, :, None, :], out=scratch)
     covariances = np.matmul(weighted, residuals.swapaxes(-1, -2))
     covariances /= nk[None, :, None, None]
-    # reg_covar I, added whole: exact zeros off the diagonal
-    covariances += reg_covar * np.eye(n_features) if workspace is None else workspace.regularisation
+    # r M / (K N_i) I, added whole: exact zeros off the diagonal
+    regularisation = (reg_covar * n_samples / n_components) / nk
+    covariances += regularisation[:, None, None] * identity
     return nk / nk.sum(), means, covariances, residuals
 
 
@@ -393,18 +435,18 @@ class _Workspace(NamedTuple):
     scratch: np.ndarray
     augmented: np.ndarray
     centring: np.ndarray
-    regularisation: np.ndarray  # reg_covar I, (D, D)
+    identity: np.ndarray  # (D, D)
 
     @classmethod
-    def allocate(cls, data_t: np.ndarray, n_components: int, reg_covar: float) -> _Workspace:
+    def allocate(cls, data_t: np.ndarray, n_components: int) -> _Workspace:
         n_frames, n_features, n_samples = data_t.shape
         shape = (n_frames, n_components, n_features, n_samples)
         augmented = np.ones((n_frames, n_features + 1, n_samples))
         augmented[:, :n_features] = data_t
         centring = np.zeros((n_frames, n_components, n_features, n_features + 1))
         centring[..., :n_features] = np.eye(n_features)
-        regularisation = reg_covar * np.eye(n_features)
-        return cls(np.empty(shape), np.empty(shape), augmented, centring, regularisation)
+        identity = np.eye(n_features)
+        return cls(np.empty(shape), np.empty(shape), augmented, centring, identity)
 
 
 def _residuals_by_product(workspace: _Workspace, means: np.ndarray) -> np.ndarray:
@@ -470,6 +512,7 @@ class _EMResult(NamedTuple):
     priors: np.ndarray  # (K,)
     means: np.ndarray  # (P, K, D)
     covariances: np.ndarray  # (P, K, D, D)
+    objective: np.ndarray  # (n_iter + 1,), the monitored, penalised objective
     log_likelihood: np.ndarray  # (n_iter + 1,)
     n_iter: int
     converged: bool
@@ -485,7 +528,7 @@ def _run_em(
     tol: float,
     reg_covar: float,
 ) -> _EMResult:
-    """The EM loop shared by :func:`fit_gmm` (``P = 1``) and :func:`fit_tensor_gmm`.
+    r"""The EM loop shared by :func:`fit_gmm` (``P = 1``) and :func:`fit_tensor_gmm`.
 
     Parameters
     ----------
@@ -499,31 +542,45 @@ def _run_em(
     max_iter : int
         Maximum number of M-steps.
     tol : float
-        Stop when the mean log-likelihood gain of an iteration is below ``tol``;
+        Stop when the gain of the objective in an iteration is below ``tol``;
         ``tol = 0`` runs all ``max_iter`` iterations.
     reg_covar : float
 
     Returns
     -------
     result : _EMResult
-        ``log_likelihood[0]`` is the mean log-likelihood of the initial
-        parameters, ``log_likelihood[k]`` the one after ``k`` kept M-steps; the
-        returned parameters are those of ``log_likelihood[-1]``.
+        ``objective[0]`` and ``log_likelihood[0]`` at the initial parameters,
+        entry ``k`` after ``k`` M-steps; the returned parameters are those of
+        the last entry.
 
     Notes
     -----
-    With ``reg_covar > 0`` the M-step is not the exact maximiser of the EM
-    bound, so an iteration can lower the likelihood (noticeably when
-    ``reg_covar`` dominates a covariance, or exceeds the regularisation of
-    the initial parameters). With ``tol > 0`` such an iteration (a loss of
-    more than ``_DECREASE_RTOL * max(1, |log-likelihood|)``, i.e. beyond
-    round-off) is discarded and ends the fit with ``converged = True``: the
-    history never decreases and the returned parameters are the best ones
-    reached. ``tol = 0`` runs exactly ``max_iter`` plain EM iterations (as
-    scikit-learn does), whatever the likelihood does.
+    EM for the maximum a posteriori estimate under the prior
+    :math:`p(\Sigma_i^j) \propto \exp(-\frac{c}{2} \operatorname{tr}
+    ((\Sigma_i^j)^{-1}))` on every covariance (improper; flat on the priors
+    and means), :math:`c = r M / K`, ``r = reg_covar``. The objective, per
+    datapoint, is
+
+    .. math::
+
+        \frac{1}{M} \sum_n \log \sum_i \pi_i \prod_j
+            \mathcal{N}(\xi_n^j \mid \mu_i^j, \Sigma_i^j)
+        - \frac{r}{2 K} \sum_{i,j} \operatorname{tr}((\Sigma_i^j)^{-1}).
+
+    The E-step is the ordinary one (Eq. 6-7: the prior does not involve the
+    responsibilities); the M-step maximises the expected complete-data
+    log-likelihood plus the log-prior, which in :math:`\Sigma_i^j` is
+    :math:`-\frac{N_i}{2}(\log\det\Sigma + \operatorname{tr}(S_i^j
+    \Sigma^{-1})) - \frac{c}{2} \operatorname{tr}(\Sigma^{-1})`, largest at
+    :math:`S_i^j + \frac{c}{N_i} I` (:func:`_m_step`). So the objective never
+    decreases (to round-off) and the fit converges to one of its stationary
+    points. Adding ``r I`` to every covariance (as PbDlib and scikit-learn do)
+    is this M-step only when every :math:`N_i = M / K`; otherwise it
+    maximises no fixed objective, and the log-likelihood goes down as well as
+    up. With ``r = 0`` this is plain EM and the objective is the log-likelihood.
     """
     data_t = np.ascontiguousarray(np.swapaxes(data, -1, -2))
-    workspace = _Workspace.allocate(data_t, priors.size, reg_covar)
+    workspace = _Workspace.allocate(data_t, priors.size)
     factors = _factorise_for_fit(covariances, "at the initial parameters")
     log_likelihood, responsibilities = _e_step(
         _residuals(data_t, means, out=workspace.residuals),
@@ -532,38 +589,44 @@ def _run_em(
         factors.log_det,
         workspace.scratch,
     )
-    history = [log_likelihood]
+    log_likelihoods = [log_likelihood]
+    objectives = [log_likelihood + _log_prior_per_datapoint(factors.precisions_cholesky, reg_covar)]
     converged = False
     for iteration in range(1, max_iter + 1):
-        new_priors, new_means, new_covariances, residuals = _m_step(
+        priors, means, covariances, residuals = _m_step(
             data_t, responsibilities, reg_covar, workspace
         )
-        factors = _factorise_for_fit(new_covariances, f"at EM iteration {iteration}")
-        log_likelihood, new_responsibilities = _e_step(
+        factors = _factorise_for_fit(covariances, f"at EM iteration {iteration}")
+        log_likelihood, responsibilities = _e_step(
             residuals,
-            np.log(new_priors),  # > 0: the M-step floors the responsibility sums
+            np.log(priors),  # > 0: the M-step floors the responsibility sums
             factors.precisions_cholesky,
             factors.log_det,
             workspace.scratch,
         )
-        gain = log_likelihood - history[-1]
-        if tol > 0 and gain < -_DECREASE_RTOL * max(1.0, abs(history[-1])):
-            converged = True  # the regularised M-step no longer raises the likelihood
-            break
-        priors, means, covariances = new_priors, new_means, new_covariances
-        responsibilities = new_responsibilities
-        history.append(log_likelihood)
-        if tol > 0 and gain < tol:
+        log_likelihoods.append(log_likelihood)
+        objectives.append(
+            log_likelihood + _log_prior_per_datapoint(factors.precisions_cholesky, reg_covar)
+        )
+        if tol > 0 and objectives[-1] - objectives[-2] < tol:
             converged = True
             break
     covariances = 0.5 * (covariances + np.swapaxes(covariances, -1, -2))
-    return _EMResult(priors, means, covariances, np.array(history), len(history) - 1, converged)
+    return _EMResult(
+        priors,
+        means,
+        covariances,
+        np.array(objectives),
+        np.array(log_likelihoods),
+        len(objectives) - 1,
+        converged,
+    )
 
 
 def _warn_if_not_converged(result: _EMResult, max_iter: int, tol: float, name: str) -> None:
     if tol > 0 and not result.converged:
         warnings.warn(
-            f"{name} did not converge: the mean log-likelihood gain was still >= tol={tol:g} "
+            f"{name} did not converge: the EM objective's gain was still >= tol={tol:g} "
             f"after max_iter={max_iter} iterations; increase max_iter or tol",
             ConvergenceWarning,
             stacklevel=3,
@@ -823,7 +886,7 @@ class GaussianMixture:
         conditional = 0.5 * (conditional + np.swapaxes(conditional, -1, -2))
         means_out = np.ascontiguousarray(self.means[:, output_dims])
         log_weight_offsets = (
-            self._log_priors - 0.5 * _log_det_cholesky(cholesky_in) - 0.5 * n_in * _LOG_2PI
+            self._log_priors - 0.5 * _log_det_cholesky(cholesky_in) - 0.5 * n_in * LOG_2PI
         )
         regression = _Regression(
             output_dims=_read_only(output_dims),
@@ -968,15 +1031,15 @@ class GaussianMixture:
             self.covariances[:, dims_array][:, :, dims_array],
         )
 
-    def sample(self, n: int, rng: np.random.Generator | int | None = None) -> np.ndarray:
+    def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """Draw ``n`` independent samples.
 
         Parameters
         ----------
         n : int
             Number of samples, >= 0.
-        rng : numpy.random.Generator, int or None
-            Source of randomness; an int is a seed, None means seed 0.
+        rng : numpy.random.Generator
+            Source of randomness (required: see :func:`fit_gmm`).
 
         Returns
         -------
@@ -985,7 +1048,7 @@ class GaussianMixture:
         """
         if int(n) != n or n < 0:
             raise ValueError(f"n must be a non-negative integer, got {n!r}")
-        generator = _as_generator(rng)
+        generator = _check_generator(rng, "GaussianMixture.sample")
         n = int(n)
         components = generator.choice(self.n_components, size=n, p=self.priors)
         standard = generator.standard_normal((n, self.n_features))
@@ -1035,21 +1098,26 @@ class GMMFitResult:
     Attributes
     ----------
     mixture : GaussianMixture
-        The fitted mixture (the parameters of ``log_likelihood[-1]``).
+        The fitted mixture (the parameters of the last entries of the histories).
+    objective : array, shape (n_iter + 1,)
+        The objective EM maximises and monitors, per datapoint: the mean
+        log-likelihood plus the log-prior over ``N``,
+        ``-(reg_covar / (2 K)) sum_i tr(Sigma_i^{-1})`` (see the notes of
+        :func:`fit_gmm`). Entry 0 at the initial parameters, entry ``k`` after
+        ``k`` M-steps; it never decreases (to round-off). Equal to
+        ``log_likelihood`` for ``reg_covar = 0``.
     log_likelihood : array, shape (n_iter + 1,)
-        Mean log-likelihood per datapoint: entry 0 at the initial parameters,
-        entry ``k`` after ``k`` M-steps. With ``tol > 0`` it never decreases
-        beyond round-off; with ``tol = 0`` only while ``reg_covar`` is
-        negligible (see the notes of :func:`fit_gmm`).
+        Mean log-likelihood per datapoint, at the same parameters. It may
+        decrease by small amounts where ``reg_covar`` matters.
     n_iter : int
-        Number of M-steps kept (``len(log_likelihood) - 1``).
+        Number of M-steps (``len(objective) - 1``).
     converged : bool
-        Whether the fit stopped before ``max_iter``: the last gain was below
-        ``tol``, or the next iteration would have lowered the likelihood and
-        was discarded. Always False for ``tol = 0``.
+        Whether the fit stopped before ``max_iter`` because the objective's
+        gain fell below ``tol``. Always False for ``tol = 0``.
     """
 
     mixture: GaussianMixture
+    objective: np.ndarray
     log_likelihood: np.ndarray
     n_iter: int
     converged: bool
@@ -1067,29 +1135,34 @@ class TensorGMMFitResult:
         ``means[j, i]`` is ``mu_i^j``.
     covariances : array, shape (P, K, D, D)
         ``covariances[j, i]`` is ``Sigma_i^j``.
+    objective : array, shape (n_iter + 1,)
+        The objective EM maximises and monitors, per time step:
+        ``log_likelihood - (reg_covar / (2 K)) sum_{j,i} tr((Sigma_i^j)^{-1})``
+        (the log-prior over ``M``, see the notes of :func:`fit_gmm`). Entry 0 at
+        the initial parameters, entry ``k`` after ``k`` M-steps; it never
+        decreases (to round-off). Equal to ``log_likelihood`` for
+        ``reg_covar = 0``.
     log_likelihood : array, shape (n_iter + 1,)
         ``(1/M) sum_n log sum_i pi_i prod_j N(xi_n^j | mu_i^j, Sigma_i^j)``: per
-        time step, summed over demonstrations. Entry 0 at the initial
-        parameters, entry ``k`` after ``k`` M-steps. With ``tol > 0`` it never
-        decreases beyond round-off; with ``tol = 0`` only while ``reg_covar``
-        is negligible (see the notes of :func:`fit_gmm`).
+        time step, summed over demonstrations, at the same parameters. It may
+        decrease by small amounts where ``reg_covar`` matters.
     n_iter : int
-        Number of M-steps kept (``len(log_likelihood) - 1``).
+        Number of M-steps (``len(objective) - 1``).
     converged : bool
-        Whether the fit stopped before ``max_iter``: the last gain was below
-        ``tol``, or the next iteration would have lowered the likelihood and
-        was discarded. Always False for ``tol = 0``.
+        Whether the fit stopped before ``max_iter`` because the objective's
+        gain fell below ``tol``. Always False for ``tol = 0``.
     """
 
     priors: np.ndarray
     means: np.ndarray
     covariances: np.ndarray
+    objective: np.ndarray
     log_likelihood: np.ndarray
     n_iter: int
     converged: bool
 
     def __post_init__(self) -> None:
-        for name in ("priors", "means", "covariances", "log_likelihood"):
+        for name in ("priors", "means", "covariances", "objective", "log_likelihood"):
             object.__setattr__(self, name, _read_only(np.array(getattr(self, name), dtype=float)))
 
     @property
@@ -1106,7 +1179,7 @@ def fit_gmm(
     X: Any,
     n_components: int,
     *,
-    rng: np.random.Generator | int | None = None,
+    rng: np.random.Generator | None = None,
     n_init: int = 1,
     max_iter: int = 100,
     tol: float = 1e-6,
@@ -1118,9 +1191,9 @@ def fit_gmm(
     Initialisation (without ``init``): k-means++ seeding from ``rng``, up to 10
     Lloyd iterations, then the parameters of the hard assignment to the nearest
     centre (one M-step on one-hot responsibilities, so priors are the cluster
-    fractions and ``reg_covar`` is added). ``n_init`` such restarts are run,
-    consecutively from the same generator, and the one with the best final
-    mean log-likelihood is kept.
+    fractions and the covariances regularised as in EM). ``n_init`` such
+    restarts are run, consecutively from the same generator, and the one with
+    the largest final objective (see the notes) is kept.
 
     Parameters
     ----------
@@ -1128,26 +1201,32 @@ def fit_gmm(
         Datapoints, finite.
     n_components : int
         Number of components ``K``, ``1 <= K <= N``.
-    rng : numpy.random.Generator, int or None
-        Randomness of the initialisation; an int is a seed, None means seed 0.
+    rng : numpy.random.Generator
+        Randomness of the initialisation, required unless ``init`` is given
+        (then unused). No int seeds and no ``None`` default: every draw in
+        tpdrake comes from the generator of its run, so that the run's seed
+        reproduces it and two calls never repeat each other's draws by
+        sharing a seed.
     n_init : int
         Number of restarts (ignored with ``init``).
     max_iter : int
         Maximum number of EM iterations (M-steps), >= 0.
     tol : float
-        Stop when the gain of the mean (per-datapoint) log-likelihood of one
-        iteration is below ``tol``, or before an iteration that would lower it
-        (see the notes); ``tol = 0`` runs all ``max_iter`` iterations.
+        Stop when the gain of the objective (per datapoint, see the notes) of
+        one iteration is below ``tol``; ``tol = 0`` runs all ``max_iter``
+        iterations.
     reg_covar : float
-        Added to the diagonal of every covariance in the M-step.
+        Strength of the prior on the covariances: ``reg_covar I`` is added to
+        a component holding ``N / K`` datapoints, ``reg_covar N / (K N_i) I``
+        to one holding ``N_i`` (see the notes).
     init : GaussianMixture, optional
         EM starts from exactly these parameters (K and D must match).
 
     Returns
     -------
     result : GMMFitResult
-        ``result.log_likelihood[0]`` is at the initial parameters,
-        ``result.log_likelihood[k]`` after ``k`` M-steps.
+        ``result.objective[0]`` and ``result.log_likelihood[0]`` are at the
+        initial parameters, entry ``k`` after ``k`` M-steps.
 
     Raises
     ------
@@ -1158,21 +1237,29 @@ def fit_gmm(
     Warns
     -----
     ConvergenceWarning
-        If ``tol > 0`` and the gain is still >= ``tol`` after ``max_iter`` iterations.
+        If ``tol > 0`` and the objective's gain is still >= ``tol`` after
+        ``max_iter`` iterations.
 
     Notes
     -----
-    EM never lowers the likelihood when ``reg_covar = 0``. Adding ``reg_covar``
-    makes the M-step an approximate maximiser, and an iteration can then lower
-    the likelihood: by about 1e-13 near convergence for ``reg_covar = 1e-6``
-    and unit-scale data, by much more when ``reg_covar`` dominates a
-    covariance (variances below ``reg_covar``, or a component on fewer than
-    ``D + 1`` datapoints) or exceeds the regularisation of ``init``. With
-    ``tol > 0`` an iteration that would lower the likelihood beyond round-off
-    (``1e-12 * max(1, |log-likelihood|)``) is discarded and ends the fit
-    (``converged = True``), so the history never decreases and the result is
-    the best parameters reached. ``tol = 0`` runs exactly ``max_iter`` plain
-    EM iterations, like scikit-learn, whatever the likelihood does.
+    With ``reg_covar = r > 0`` the fit is the maximum a posteriori estimate
+    under a prior ``p(Sigma_i) ∝ exp(-(r N / (2 K)) tr(Sigma_i^{-1}))`` on
+    every covariance (flat on the priors and means), by EM (derived in
+    :func:`_run_em`). Its M-step gives component ``i``, holding ``N_i`` of the
+    ``N`` datapoints, ``Sigma_i = S_i + r N / (K N_i) I`` (``S_i`` the weighted
+    covariance): ``r I`` at the equal share ``N_i = N / K``, more for smaller
+    components; the E-step is the ordinary one. Its objective, the mean
+    log-likelihood plus the log-prior over ``N``, is what ``tol`` is measured
+    on and what ``objective`` records: it never decreases, and the fit runs
+    until its gain is below ``tol``. Adding ``r I`` to every covariance
+    whatever ``N_i`` (PbDlib, scikit-learn) maximises no fixed objective: the
+    likelihood goes down as well as up, and a fit stopped at its first dip
+    (as before) ends early, after 1-2 iterations on the WAM's demonstrations.
+    Measured on the campaigns (README, "Where this departs from the paper"),
+    this fit gives smaller errors at every step than both. For ``r = 0`` it is
+    plain EM, identical to scikit-learn's. Initial parameters from a hard
+    assignment get the same regularisation. The restart kept is the one with
+    the largest final objective.
     """
     X = _check_data_matrix(X)
     n_samples, n_features = X.shape
@@ -1200,7 +1287,7 @@ def fit_gmm(
             )
         starts = [(init.priors.copy(), init.means[None].copy(), init.covariances[None].copy())]
     else:
-        generator = _as_generator(rng)
+        generator = _check_generator(rng, "fit_gmm without init")
         starts = []
         for _ in range(int(n_init)):
             labels = _kmeans_labels(X, n_components, generator)
@@ -1212,13 +1299,14 @@ def fit_gmm(
         result = _run_em(
             data, priors, means, covariances, max_iter=int(max_iter), tol=tol, reg_covar=reg_covar
         )
-        if best is None or result.log_likelihood[-1] > best.log_likelihood[-1]:
+        if best is None or result.objective[-1] > best.objective[-1]:
             best = result
     assert best is not None
     _warn_if_not_converged(best, int(max_iter), tol, "fit_gmm")
     mixture = GaussianMixture(best.priors, best.means[0], best.covariances[0])
     return GMMFitResult(
         mixture=mixture,
+        objective=_read_only(best.objective),
         log_likelihood=_read_only(best.log_likelihood),
         n_iter=best.n_iter,
         converged=best.converged,
@@ -1231,8 +1319,9 @@ def _time_based_initialisation(
     """Initial tensor-GMM parameters from K equal consecutive bins of sample indices.
 
     Bin ``i`` holds the samples ``n`` with ``floor(n K / M) = i``. Means and
-    (biased) covariances of every bin in every demonstration, plus
-    ``reg_covar`` on the diagonal; equal priors.
+    (biased) covariances of every bin in every demonstration, regularised as
+    in the M-step (``reg_covar M / (K M_i)`` on the diagonal of a bin of
+    ``M_i`` samples); equal priors.
 
     Parameters
     ----------
@@ -1316,24 +1405,28 @@ def fit_tensor_gmm(
     max_iter : int
         Maximum number of EM iterations (M-steps), >= 0.
     tol : float
-        Stop when the gain of the mean log-likelihood of one iteration is below
-        ``tol``, or before an iteration that would lower it (see the notes of
-        :func:`fit_gmm`); ``tol = 0`` runs all ``max_iter`` iterations.
+        Stop when the gain of the objective of one iteration is below ``tol``
+        (``result.objective``; see the notes of :func:`fit_gmm`); ``tol = 0``
+        runs all ``max_iter`` iterations.
     reg_covar : float
-        Added to the diagonal of every covariance (initial and M-step).
+        Strength of the prior on the covariances: ``reg_covar M / (K N_i) I``
+        is added to the covariances of a component holding ``N_i`` of the
+        ``M`` time steps, ``reg_covar I`` at the equal share (initial
+        parameters and M-step; see the notes of :func:`fit_gmm`).
     init : tuple or object, optional
         ``(priors (K,), means (P, K, D), covariances (P, K, D, D))``, or an object
         with these attributes (e.g. a :class:`TensorGMMFitResult`). Default:
         time-based initialisation, the samples split into ``K`` equal
         consecutive bins of sample indices, per-demonstration bin means and
-        covariances (+ ``reg_covar``), equal priors.
+        covariances (regularised as in the M-step), equal priors.
 
     Returns
     -------
     result : TensorGMMFitResult
-        ``log_likelihood[k]`` is ``(1/M) sum_n log sum_i pi_i prod_j N(...)``
-        (per time step, summed over demonstrations) after ``k`` M-steps;
-        entry 0 at the initial parameters.
+        ``objective[k]`` (monitored) and ``log_likelihood[k]``
+        (``(1/M) sum_n log sum_i pi_i prod_j N(...)``, per time step, summed
+        over demonstrations) after ``k`` M-steps; entry 0 at the initial
+        parameters.
 
     Raises
     ------
@@ -1343,7 +1436,8 @@ def fit_tensor_gmm(
     Warns
     -----
     ConvergenceWarning
-        If ``tol > 0`` and the gain is still >= ``tol`` after ``max_iter`` iterations.
+        If ``tol > 0`` and the objective's gain is still >= ``tol`` after
+        ``max_iter`` iterations.
     """
     data = np.asarray(data, dtype=float)
     if data.ndim != 3:
@@ -1374,6 +1468,7 @@ def fit_tensor_gmm(
         priors=result.priors,
         means=result.means,
         covariances=result.covariances,
+        objective=result.objective,
         log_likelihood=result.log_likelihood,
         n_iter=result.n_iter,
         converged=result.converged,

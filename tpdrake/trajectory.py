@@ -21,9 +21,7 @@ from functools import cached_property
 import numpy as np
 
 from tpdrake.demonstrations import Demonstrations
-from tpdrake.gmm import GaussianMixture, TensorGMMFitResult, fit_tensor_gmm
-
-LOG_2PI = float(np.log(2.0 * np.pi))
+from tpdrake.gmm import LOG_2PI, GaussianMixture, TensorGMMFitResult, fit_tensor_gmm
 
 
 @dataclass(frozen=True)
