@@ -61,6 +61,8 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from tpdrake.files import write_text_atomic
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = REPO_ROOT / "results" / "benchmarks.json"
 
@@ -201,7 +203,7 @@ def bench_numerics(config: BenchConfig) -> list[Row]:
     n_samples, n_features, n_components = (200, 3, 3) if config.quick else (2000, 5, 3)
     n_iter = 5 if config.quick else 100
     X = _clustered(rng, n_samples, n_features, n_components)
-    init = fit_gmm(X, n_components, rng=0, max_iter=0, tol=0).mixture
+    init = fit_gmm(X, n_components, rng=np.random.default_rng(0), max_iter=0, tol=0).mixture
     ours_s, baseline_s = compare(
         lambda: fit_gmm(X, n_components, init=init, max_iter=n_iter, tol=0),
         lambda: _fit_quietly(_sklearn_em(init, n_iter), X),
@@ -279,7 +281,9 @@ def bench_numerics(config: BenchConfig) -> list[Row]:
     n_iter = 5 if config.quick else 100
     data = _trajectories(rng, n_demos, n_steps, n_features)
     pooled = data.reshape(-1, n_features)
-    pooled_init = fit_gmm(pooled, n_components, rng=0, max_iter=0, tol=0).mixture
+    pooled_init = fit_gmm(
+        pooled, n_components, rng=np.random.default_rng(0), max_iter=0, tol=0
+    ).mixture
     tensor_s, baseline_s = compare(
         lambda: fit_tensor_gmm(data, n_components, max_iter=n_iter, tol=0),
         lambda: _fit_quietly(_sklearn_em(pooled_init, n_iter), pooled),
@@ -604,36 +608,36 @@ def bench_memory(config: BenchConfig) -> list[Row]:
             command += [f"--runs={runs}", f"--trials={trials}", f"--tests={tests}"]
         campaign = peak_memory(command, cwd=REPO_ROOT)
     size = f"{runs} runs x {trials} trials x {tests} tests, --jobs {CAMPAIGN_JOBS}"
-    baseline = "idle pydrake process (import pydrake.all)"
     idle_bytes = idle.largest_process
-    rows = [
-        Row(
-            name="wam campaign, largest process",
+
+    def row(name: str, peak_bytes: int, how: str) -> Row:
+        return Row(
+            name=name,
             size=size,
-            ours_s=campaign.largest_process / MEBIBYTE,
-            baseline=baseline,
+            ours_s=peak_bytes / MEBIBYTE,
+            baseline="idle pydrake process (import pydrake.all)",
             baseline_s=idle_bytes / MEBIBYTE,
             unit="MiB",
-            note=f"peak RSS x{campaign.largest_process / idle_bytes:.2f} the size of an idle "
-            "pydrake process; ru_maxrss from wait4 (the largest single process of the tree, "
-            "exact)",
+            note=f"peak RSS x{peak_bytes / idle_bytes:.2f} the size of an idle pydrake "
+            f"process; {how}",
+        )
+
+    rows = [
+        row(
+            "wam campaign, largest process",
+            campaign.largest_process,
+            "ru_maxrss from wait4 (the largest single process of the tree, exact)",
         )
     ]
     if campaign.sum_of_peaks is not None and campaign.peak_total is not None:
         rows.append(
-            Row(
-                name="wam campaign, process tree",
-                size=size,
-                ours_s=campaign.sum_of_peaks / MEBIBYTE,
-                baseline=baseline,
-                baseline_s=idle_bytes / MEBIBYTE,
-                unit="MiB",
-                note=f"peak RSS x{campaign.sum_of_peaks / idle_bytes:.2f} the size of an idle "
-                f"pydrake process; sum of the peak RSS (VmHWM) of the tree's "
-                f"{campaign.processes} processes, sampled every "
-                f"{1e3 * MEMORY_SAMPLE_PERIOD:.0f} ms: an upper bound of the simultaneous "
-                "peak (shared library pages count once per process); the sampled total RSS "
-                f"peaked at {campaign.peak_total / MEBIBYTE:.0f} MiB",
+            row(
+                "wam campaign, process tree",
+                campaign.sum_of_peaks,
+                f"sum of the peak RSS (VmHWM) of the tree's {campaign.processes} processes, "
+                f"sampled every {1e3 * MEMORY_SAMPLE_PERIOD:.0f} ms: an upper bound of the "
+                "simultaneous peak (shared library pages count once per process); the sampled "
+                f"total RSS peaked at {campaign.peak_total / MEBIBYTE:.0f} MiB",
             )
         )
     return rows
@@ -676,7 +680,6 @@ def format_table(section: str, rows: Sequence[Row]) -> str:
 def write_results(out: Path, sections: dict[str, dict[str, Any]]) -> None:
     """Merge ``sections`` into the JSON file ``out`` (other sections kept), atomically."""
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     merged: dict[str, Any] = {}
     if out.exists():
         try:
@@ -686,17 +689,7 @@ def write_results(out: Path, sections: dict[str, dict[str, Any]]) -> None:
         if isinstance(existing, dict):
             merged.update(existing)
     merged.update(sections)
-    descriptor, temporary = tempfile.mkstemp(dir=out.parent, prefix=out.name, suffix=".tmp")
-    try:
-        with os.fdopen(descriptor, "w") as stream:
-            json.dump(merged, stream, indent=2, sort_keys=True)
-            stream.write("\n")
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(temporary, out)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    write_text_atomic(out, json.dumps(merged, indent=2, sort_keys=True) + "\n")
 
 
 def _environment() -> dict[str, str]:

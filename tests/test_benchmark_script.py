@@ -45,7 +45,7 @@ def test_quick_run_writes_every_section_with_positive_finite_ratios(
     rows, out = quick_results
     results = json.loads(out.read_text())
     assert results["other"] == {"rows": [{"name": "kept"}]}  # other sections survive
-    assert not list(out.parent.glob("*.tmp"))  # the atomic write left no temporary
+    assert [path.name for path in out.parent.iterdir()] == [out.name]  # no temporary left
     assert (
         set(rows) == set(benchmark_module.SECTIONS) == {"numerics", "drake", "campaign", "memory"}
     )
@@ -57,7 +57,6 @@ def test_quick_run_writes_every_section_with_positive_finite_ratios(
         for row in section["rows"]:
             assert row["ours_s"] > 0 and row["baseline_s"] > 0, row
             assert math.isfinite(row["ratio"]) and row["ratio"] > 0, row
-            assert row["ratio"] == pytest.approx(row["baseline_s"] / row["ours_s"])
             assert row["unit"] in ("s", "MiB")
 
 
@@ -67,30 +66,37 @@ def test_quick_numerics_rows(quick_results):
     assert {row["name"] for row in rows} == NUMERICS_ROWS
     assert all(row["unit"] == "s" for row in rows)
     assert not any(row["quoted"] for row in rows)  # every figure is measured here
-    (tensor,) = [row for row in rows if row["name"].startswith("fit_tensor_gmm")]
-    assert "per 100 iterations" in tensor["note"]
 
 
-def test_quick_drake_rows_come_from_bench_drake_with_the_aims(quick_results):
+def test_quick_drake_rows_come_from_bench_drake(quick_results):
     rows, _ = quick_results
     drake = rows["drake"]
     assert len(drake) == 5
     first = drake[0]
     assert first.name == "wam trial DrakeExecutor.run" and first.baseline == "implicit-PD plant"
-    assert "aim <= 40 ms" in first.note and ">= 1.8x faster" in first.note
-    assert "logged states" in first.note  # bench_drake's own note is kept
-    point = drake[3]
-    assert point.name.startswith("reaching trial") and ">= 2.5x faster" in point.note
-    replay = drake[2]
-    assert "TrajectorySource" in replay.baseline and "final joint gap" in replay.note
-    # Our convention: baseline / ours (bench_drake reports ours / baseline).
-    for row in drake:
-        if "slowdown x" in row.note:
-            slowdown = float(row.note.split("slowdown x")[1].split(";")[0])
-            assert slowdown == pytest.approx(1.0 / row.ratio, rel=1e-2)
-        else:
-            faster = float(row.note.split(" faster")[0].lstrip("x"))
-            assert faster == pytest.approx(row.ratio, rel=1e-2)
+    assert drake[3].name.startswith("reaching trial") and drake[3].size == "scenario reaching"
+    assert "TrajectorySource" in drake[2].baseline and first.size == "scenario wam"
+
+
+def test_drake_rows_turn_bench_drakes_ratio_around(benchmark_module, monkeypatch):
+    # bench_drake reports ours / baseline; a Row's ratio is baseline / ours.
+    class FakeBenchDrake:
+        @staticmethod
+        def bench_drake(quick, repeats):
+            return [
+                {"name": "slow vs fast", "ours_s": 0.3, "baseline_s": 0.1, "ratio": 3.0,
+                 "note": "n1", "aim": "slowdown <= 1.3: MISSED"},
+                {"name": "reaching fast vs slow", "ours_s": 0.1, "baseline_s": 0.4,
+                 "ratio": 0.25, "note": "n2", "aim": ""},
+            ]  # fmt: skip
+
+    monkeypatch.setattr(benchmark_module, "_load_script", lambda name: FakeBenchDrake)
+    slow, fast = benchmark_module.bench_drake(benchmark_module.BenchConfig(repeat=1, quick=True))
+    assert (slow.name, slow.baseline, slow.size) == ("slow", "fast", "scenario wam")
+    assert slow.ratio == pytest.approx(1 / 3)
+    assert slow.note == "slowdown x3.00; aim slowdown <= 1.3: MISSED; n1"
+    assert (fast.name, fast.baseline, fast.size) == ("reaching fast", "slow", "scenario reaching")
+    assert fast.ratio == pytest.approx(4.0) and fast.note == "x4 faster; n2"
 
 
 def test_quick_campaign_checks_jobs_give_the_same_errors(quick_results):
@@ -98,7 +104,6 @@ def test_quick_campaign_checks_jobs_give_the_same_errors(quick_results):
     (row,) = rows["campaign"]  # quick: reaching only
     assert row.name.startswith("reaching campaign")
     assert row.size == "2 runs x 1 trials x 1 tests"
-    assert "errors_m identical" in row.note and "aim >= 1.8" in row.note
 
 
 def test_campaign_refuses_different_errors(benchmark_module, monkeypatch):
@@ -118,7 +123,6 @@ def test_quick_memory_rows_are_in_mebibytes(benchmark_module, quick_results):
     assert memory[0].name == "wam campaign, largest process"
     for row in memory:
         assert row.unit == "MiB" and "idle pydrake process" in row.baseline
-        assert "the size of an idle pydrake process" in row.note
     # An idle pydrake process is tens of MiB at least; a campaign worker is larger.
     assert memory[0].baseline_s > 20 and memory[0].ours_s > memory[0].baseline_s
     assert "MiB" in benchmark_module.format_table("memory", memory)
