@@ -5,14 +5,19 @@ seed: 0
 plant:
   model: package://tpdrake/point3.urdf
   tip_frame: point_tool
-  # 2 ms: the period of the WAM's own joint controller (libbarrett runs at 500 Hz);
-  # 1 ms gives the same errors to 0.01 mm (measured) at twice the cost.
+  # 2 ms: the step of the WAM scenario (its controller's 500 Hz period), kept for
+  # the point robot so that both tasks run under the same discrete control.
   time_step: 0.002
+  # PD gains of the three prismatic joints [N/m, N*s/m]: on the 1 kg point a
+  # critically damped loop (natural frequency sqrt(2500 / 1) = 50 rad/s, damping
+  # ratio 100 / (2 * sqrt(2500 * 1)) = 1).
   kp: [2500.0, 2500.0, 2500.0]
   kd: [100.0, 100.0, 100.0]
+  # The point's weight (9.8 N on the vertical joint) is fed forward.
   gravity: true
   gravity_compensation: true
-  # Explicit PD at the 2 ms step (see README, "Where this departs from the paper").
+  # Explicit PD at the 2 ms step, as for the WAM (see README, "Where this departs
+  # from the paper").
   control: explicit
   start_posture: []
   obstacles: []
