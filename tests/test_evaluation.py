@@ -1,7 +1,6 @@
 """The campaign: determinism across worker counts, resuming, refusing, Dask, summaries."""
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -157,9 +156,9 @@ def test_killed_campaign_resumes_to_the_same_results(one_process, tmp_path):
     assert results["errors_m"] == one_process["errors_m"]
 
 
-def test_dask_local_cluster_gives_the_same_results(reaching, one_process, tmp_path):
+def test_dask_local_cluster_gives_the_same_results(reaching, one_process, tmp_path, monkeypatch):
     distributed = pytest.importorskip("distributed")
-    os.environ.setdefault("DASK_DISTRIBUTED__WORKER__DAEMON", "False")
+    monkeypatch.setenv("DASK_DISTRIBUTED__WORKER__DAEMON", "False")
     with distributed.LocalCluster(
         n_workers=2,
         threads_per_worker=1,

@@ -392,8 +392,9 @@ def test_fit_task_model_auto_records_k_and_the_scores_deterministically():
 
 def test_selection_rejects_bad_settings():
     data = separated_mixture(np.random.default_rng(0), 1)
+    rng = np.random.default_rng(0)
     with pytest.raises(ValueError, match="n_components is 'five'; use an integer >= 1 or auto"):
-        fit_task_model(data, 2, np.array([1.0]), scenario="t", n_components="five", rng=None)
+        fit_task_model(data, 2, np.array([1.0]), scenario="t", n_components="five", rng=rng)
     with pytest.raises(ValueError, match="criterion is 'aic'; use one of cv, bic"):
         select_n_components(data, 2, rng=np.random.default_rng(0), criterion="aic")
     with pytest.raises(ValueError, match="max_components is 0"):
