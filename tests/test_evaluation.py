@@ -2,7 +2,6 @@
 and the learner's own path for its trials and test queries."""
 
 import json
-import os
 import re
 import signal
 import subprocess
@@ -151,9 +150,9 @@ def test_killed_campaign_resumes_to_the_same_results(one_process, tmp_path):
     assert results["errors_m"] == one_process["errors_m"]
 
 
-def test_dask_local_cluster_gives_the_same_results(reaching, one_process, tmp_path):
+def test_dask_local_cluster_gives_the_same_results(reaching, one_process, tmp_path, monkeypatch):
     distributed = pytest.importorskip("distributed")
-    os.environ.setdefault("DASK_DISTRIBUTED__WORKER__DAEMON", "False")
+    monkeypatch.setenv("DASK_DISTRIBUTED__WORKER__DAEMON", "False")
     with distributed.LocalCluster(
         n_workers=2,
         threads_per_worker=1,
