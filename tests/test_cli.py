@@ -508,7 +508,9 @@ def test_save_trajectory_refuses_one_over_a_limit_and_passes_slowed_down(
     )
     assert match is not None, lines[0]
     value, scale = abs(float(match[1])), float(match[3])
-    assert value > 0.5 and scale == pytest.approx(np.sqrt(value / 0.5), abs=0.02)
+    # The closed form at the original's samples, rounded up to 0.01 and raised by 1 % steps
+    # while the resampled trajectory still overshoots (documented in ExportCheck).
+    assert value > 0.5 and np.sqrt(value / 0.5) <= scale <= 1.03 * np.sqrt(value / 0.5) + 0.01
     assert not refused.exists() and not record.exists()
     # With the suggested time scale it passes and is written.
     passed = tmp_path / "passed.npz"

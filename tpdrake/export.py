@@ -259,6 +259,15 @@ def smallest_time_scale(
     return scale if math.isfinite(scale) else None
 
 
+def _severity(violation: Violation) -> float:
+    """How much slower a violation alone needs the trajectory to be (inf: no timing
+    fixes it); efforts ranked like accelerations (they scale with 1 / S^2 at most)."""
+    if violation.quantity == "position":
+        return math.inf
+    ratio = abs(violation.value) / violation.limit
+    return ratio if violation.quantity == "velocity" else math.sqrt(ratio)
+
+
 class InverseDynamics:
     """The efforts a robot's motors give to follow a trajectory, in gravity.
 
@@ -327,8 +336,9 @@ class Export:
         return not self.violations
 
     def problem(self) -> str:
-        """What is wrong, in one line: the first violation and how many more."""
-        first = self.violations[0]
+        """What is wrong, in one line: the worst violation (a position first, then the
+        one that needs the most slowing down) and how many more."""
+        first = max(self.violations, key=_severity)
         more = len(self.violations) - 1
         others = f" (and {more} more joint limit{'s' if more > 1 else ''} exceeded)" if more else ""
         scaled = f" slowed down {self.time_scale:g}x" if self.time_scale != 1.0 else ""
