@@ -727,3 +727,17 @@ def test_predict_rejects_bad_queries():
         mixture.condition([0], [[0.0]])
     with pytest.raises(ValueError, match=r"shape \(N, 3\)"):
         mixture.log_pdf(np.zeros((4, 2)))
+
+
+def test_a_degenerate_fit_is_a_user_error_with_the_settings_to_change():
+    from tpdrake.errors import UserError
+    from tpdrake.gmm import FitError
+
+    rng = np.random.default_rng(0)
+    # Two identical points per component and no regularisation: singular covariances.
+    data = np.repeat(np.array([[0.0, 0.0], [5.0, 5.0]]), 2, axis=0)
+    with pytest.raises(FitError, match="increase reg_covar") as error:
+        fit_gmm(data, 2, rng=rng, reg_covar=0.0)
+    assert isinstance(error.value, UserError) and isinstance(error.value, ValueError)
+    with pytest.raises(FitError, match=r"more components \(5\) than datapoints \(4\)"):
+        fit_gmm(data, 5, rng=rng)

@@ -21,6 +21,9 @@ a second base, so ``except ValueError`` in older callers still catches them:
 - :class:`tpdrake.exploration.ExplorationError`: settings under which a
   strategy cannot propose a query (an extended test region that cannot be
   sampled becomes a ``CampaignError``);
+- :class:`tpdrake.gmm.FitError`: a mixture that cannot be fitted to the data
+  given (degenerate, or more components than datapoints), with the settings
+  to change;
 - :class:`UsageError`: a command-line option or an output path;
 - :class:`tpdrake.export.LimitError`: a trajectory for the real arm over the
   robot's limits.

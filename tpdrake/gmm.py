@@ -48,6 +48,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from tpdrake.errors import UserError
+
 __all__ = [
     "ConvergenceWarning",
     "GMMFitResult",
@@ -70,7 +72,15 @@ _SYMMETRY_RTOL = 1e-8
 # the assignment no longer changes).
 _LLOYD_ITERATIONS = 10
 
-_DEGENERATE_ADVICE = "decrease n_components, increase reg_covar, or scale the data"
+_DEGENERATE_ADVICE = (
+    "decrease n_components or increase reg_covar (the scenario's trajectory.* for the "
+    "demonstrations' tensor GMM, task_model.* for step 3; --set overrides them), or scale the data"
+)
+
+
+class FitError(UserError, ValueError):
+    """A mixture that cannot be fitted to the data given (degenerate, or more components
+    than datapoints): the data or the settings must change, the message says how."""
 
 
 class ConvergenceWarning(UserWarning):
@@ -329,7 +339,7 @@ def _e_step(
         log_likelihoods += largest
         mean_log_likelihood = float(np.add.reduce(log_likelihoods) / log_likelihoods.size)
     if not math.isfinite(mean_log_likelihood):
-        raise ValueError(
+        raise FitError(
             "the log-likelihood is not finite (datapoints far outside every component): "
             f"{_DEGENERATE_ADVICE}"
         )
@@ -497,11 +507,11 @@ def _factorise_for_fit(covariances: np.ndarray, when: str) -> _Factors:
     """
     if not math.isfinite(covariances.sum()):  # NaN or inf anywhere (the sum of finite
         # covariances cannot overflow)
-        raise ValueError(f"a covariance became non-finite {when}: {_DEGENERATE_ADVICE}")
+        raise FitError(f"a covariance became non-finite {when}: {_DEGENERATE_ADVICE}")
     try:
         cholesky = _compute_cholesky(covariances)
     except np.linalg.LinAlgError:
-        raise ValueError(
+        raise FitError(
             f"fitting the mixture failed {when}: some components have a singular (ill-defined) "
             f"covariance, the Cholesky factorisation failed; {_DEGENERATE_ADVICE}"
         ) from None
@@ -1267,7 +1277,7 @@ def fit_gmm(
         raise ValueError(f"n_components must be an integer >= 1, got {n_components!r}")
     n_components = int(n_components)
     if n_components > n_samples:
-        raise ValueError(
+        raise FitError(
             f"more components ({n_components}) than datapoints ({n_samples}): "
             "decrease n_components or add data"
         )
@@ -1451,7 +1461,7 @@ def fit_tensor_gmm(
         raise ValueError(f"n_components must be an integer >= 1, got {n_components!r}")
     n_components = int(n_components)
     if n_components > n_samples:
-        raise ValueError(
+        raise FitError(
             f"more components ({n_components}) than time steps ({n_samples}): "
             "decrease n_components or add data"
         )
