@@ -25,7 +25,7 @@ from tpdrake.gmm import (
     fit_tensor_gmm,
 )
 
-ADVICE = "decrease n_components, increase reg_covar, or scale the data"
+ADVICE = "decrease n_components or increase reg_covar"
 
 
 def clustered_data(rng, n_per_cluster=100, n_features=3, n_clusters=3, spread=4.0):
