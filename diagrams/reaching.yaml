@@ -58,10 +58,16 @@ exploration:
   # its unit); left out here, so the defaults apply (e.g. --set
   # exploration.strategies.candidates=500).
   strategy: demonstrated
+  # What the demonstrations' rows store as achieved task parameters: recorded
+  # (the paper's: what they were recorded for) or measured (each one's own
+  # DS-GMR model is run once before exploration and what it reached is stored;
+  # README "Demonstrations stored with what they achieve").
+  demonstration_outcomes: recorded
 task_model:
   # K*: a number (the paper's 1), or auto: chosen per run between 1 and
   # max_components by held-out likelihood (selection: cv, over
-  # selection_folds folds) or by BIC (selection: bic).
+  # selection_folds folds), by the held-out GMR error of the trajectory
+  # vector (selection: cv_regression) or by BIC (selection: bic).
   n_components: 1
   max_components: 4
   selection: cv

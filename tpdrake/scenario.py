@@ -234,13 +234,15 @@ class TrajectoryConfig:
     stiffness: float = 100.0
     # Damping Kv [1/s]; 0 selects the authors' sqrt(2 Kp).
     damping: float = 0.0
-    # Regularisation added to every covariance in the tensor-GMM M-step.
+    # Strength of the tensor GMM's covariance prior (MAP EM, tpdrake/gmm.py):
+    # reg_covar * I is added to a covariance holding an equal share of the data.
     reg_covar: float = 1e-4
     # sigma_rec: isotropic term added to w w^T when a covariance is rebuilt.
     reconstruction_covar: float = 1e-4
     # EM iteration cap of the tensor GMM.
     max_iter: int = 200
-    # EM stops when the mean log-likelihood gain falls below this.
+    # EM stops when the gain of its objective (log-likelihood plus log-prior,
+    # per datapoint) falls below this.
     tol: float = 1e-8
 
     @property
@@ -355,13 +357,15 @@ class TaskModelConfig:
     selection: str = "cv"
     # Folds of the cross-validated choice of K*.
     selection_folds: int = 5
-    # Regularisation added to every covariance in the M-step.
+    # Strength of the covariance prior (MAP EM, tpdrake/gmm.py): reg_covar * I
+    # is added to a covariance holding an equal share of the data.
     reg_covar: float = 1e-6
     # Number of EM restarts (k-means++ initialisations); the best is kept.
     n_init: int = 5
     # EM iteration cap.
     max_iter: int = 200
-    # EM stops when the mean log-likelihood gain falls below this.
+    # EM stops when the gain of its objective (log-likelihood plus log-prior,
+    # per datapoint) falls below this.
     tol: float = 1e-8
 
 
