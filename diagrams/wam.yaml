@@ -99,12 +99,12 @@ exploration:
   demonstration_outcomes: recorded
 task_model:
   # K*: a number (the paper's 2), or auto: chosen per run between 1 and
-  # max_components by held-out likelihood (selection: cv, over
-  # selection_folds folds), by the held-out GMR error of the trajectory
-  # vector (selection: cv_regression) or by BIC (selection: bic).
+  # max_components by the held-out GMR error of the trajectory vector
+  # (selection: cv_regression, over selection_folds folds), by held-out
+  # likelihood (selection: cv) or by BIC (selection: bic).
   n_components: 2
   max_components: 4
-  selection: cv
+  selection: cv_regression
   selection_folds: 5
   reg_covar: 1.0e-6
   n_init: 5

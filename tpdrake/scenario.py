@@ -351,10 +351,12 @@ class TaskModelConfig:
     n_components: int | str = 1
     # Largest K* tried by n_components: auto.
     max_components: int = 4
-    # How n_components: auto chooses K*: "cv" (mean held-out log-likelihood
-    # over selection_folds folds; the default, see tpdrake/task_model.py) or
-    # "bic" (Bayesian information criterion of a fit on all task vectors).
-    selection: str = "cv"
+    # How n_components: auto chooses K*: "cv_regression" (the default:
+    # held-out GMR error of the trajectory vector given the task parameters,
+    # over selection_folds folds), "cv" (held-out log-likelihood) or "bic"
+    # (Bayesian information criterion of a fit on all task vectors); see
+    # tpdrake/task_model.py and the README's K* table for the measurement.
+    selection: str = "cv_regression"
     # Folds of the cross-validated choice of K*.
     selection_folds: int = 5
     # Strength of the covariance prior (MAP EM, tpdrake/gmm.py): reg_covar * I
