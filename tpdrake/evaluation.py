@@ -56,6 +56,7 @@ from tpdrake.regions import RegionError, demonstrated_region
 from tpdrake.reports import (
     CURVE_STEPS,
     STEPS,
+    check_paired_settings,
     compare_results,
     comparison_markdown,
     plot_errors,
@@ -815,7 +816,6 @@ def run_comparison(
         folder.check()
     reference_result = None if reference is None else _load_reference(Path(reference))
     if reference_result is not None:  # what can be checked before the runs
-        _, data = reference_result
         asked = {
             "scenario": scenario.name,
             "seed": seed,
@@ -823,12 +823,10 @@ def run_comparison(
             "tests": tests,
             "test_region": scenario.evaluation.test_region,
         }
-        for key, value in asked.items():
-            if data.get(key) != value:
-                raise CampaignError(
-                    f"--reference {reference}: not paired with this comparison: its {key} is "
-                    f"{data.get(key)!r}, here {value!r}"
-                )
+        try:
+            check_paired_settings(asked, reference_result[1], f"--reference {reference}")
+        except ValueError as error:
+            raise CampaignError(str(error)) from None
     client = _connect_dask(scheduler) if scheduler else None
     started = time.perf_counter()
     pending = {

@@ -116,6 +116,22 @@ def trials_to_reach(trials: Sequence[int], medians: Sequence[float], target: flo
     return None
 
 
+PAIRING_KEYS = ("scenario", "seed", "runs", "tests", "test_region")
+"""The campaign settings two paired campaigns share (see :func:`check_paired`)."""
+
+
+def check_paired_settings(settings: dict, reference: dict, label: str) -> None:
+    """Refuse a reference whose :data:`PAIRING_KEYS` differ from ``settings``
+    (ValueError naming the first that differs); cheap, so callers check it
+    before running anything."""
+    for key in PAIRING_KEYS:
+        if settings.get(key) != reference.get(key):
+            raise ValueError(
+                f"{label} is not paired with this comparison: its {key} is "
+                f"{reference.get(key)!r}, here {settings.get(key)!r}"
+            )
+
+
 def check_paired(results: dict, reference: dict, label: str) -> None:
     """Refuse a reference campaign that is not paired with ``results``.
 
@@ -123,12 +139,7 @@ def check_paired(results: dict, reference: dict, label: str) -> None:
     run (hence the same demonstrations and test queries whatever the other
     settings). Raises ValueError naming what differs.
     """
-    for key in ("scenario", "seed", "runs", "tests", "test_region"):
-        if results.get(key) != reference.get(key):
-            raise ValueError(
-                f"{label} is not paired with this comparison: its {key} is "
-                f"{reference.get(key)!r}, here {results.get(key)!r}"
-            )
+    check_paired_settings(results, reference, label)
     ours = [record["queries"] for record in results["per_run"]]
     theirs = [record["queries"] for record in reference["per_run"]]
     if not np.array_equal(np.asarray(ours), np.asarray(theirs)):
