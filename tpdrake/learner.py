@@ -389,9 +389,9 @@ def learn(
     encoded = encode(demos, scenario)
     n_traj = encoded.vectors.shape[1]
     query_mixture = fit_query_mixture(encoded.task_params, scenario, rng)
-    step1 = make_elitist(encoded.task_vectors, encoded, scenario)
 
-    # Step 2: exploration. The measured x*[p] is stored, never the query.
+    # The demonstrations' rows: their recorded task parameters (the paper's), or
+    # what each one's own model achieves (demonstration_outcomes: measured).
     rows = [row for row in encoded.task_vectors]
     replays: list[Trial] = []
     if scenario.exploration.demonstration_outcomes == "measured":
@@ -400,7 +400,9 @@ def learn(
             np.concatenate([replay.vector, replay.measured]) if replay.accepted else row
             for replay, row in zip(replays, rows, strict=True)
         ]
-        step1 = make_elitist(np.asarray(rows), encoded, scenario)
+    step1 = make_elitist(np.asarray(rows), encoded, scenario)
+
+    # Step 2: exploration. The measured x*[p] is stored, never the query.
     if strategy is None:
         context = ExplorationContext(
             demo_task_params=encoded.task_params,
