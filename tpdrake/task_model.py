@@ -232,7 +232,7 @@ def select_n_components(
 ) -> ComponentSelection:
     r"""Choose the number of GMM components K* in ``1..max_components`` for task vectors.
 
-    ``"cv"`` (the default, see the notes): the task vectors are split into
+    ``"cv"`` (this function's default, for any columns): the task vectors are split into
     ``n_folds`` folds by a random permutation from ``rng``; for every K a GMM
     is fitted on all folds but one and scored by the log-likelihood of the
     held-out fold,
@@ -289,9 +289,12 @@ def select_n_components(
     chooses K* = 1, whose step-3 error is three times that of K* = 2. Where
     the penalty is small instead (low dimension), a component collapsed on a
     few points buys an unbounded likelihood and BIC over-fits. Held-out
-    likelihood pays for either mistake on the points a fit has not seen;
-    it is the default (measurements in the report of issue 9: on 4 WAM runs
-    it chose K* = 2 every time, the best fixed K* by median step-3 error).
+    scores pay for either mistake on the points a fit has not seen. Of the
+    two, ``"cv_regression"`` scores what the task model is for, and it is
+    the default of :func:`fit_task_model` and of the scenarios'
+    ``task_model.selection``: on 30 WAM runs (README, K* table) it ends
+    0.8% above the best fixed K*, the held-out likelihood 11.6% above (40
+    task vectors of 33-D do not tell the likelihoods of K* = 2 and 3 apart).
     """
     task_vectors = np.asarray(task_vectors, dtype=float)
     if task_vectors.ndim != 2 or not np.all(np.isfinite(task_vectors)):
@@ -693,7 +696,7 @@ def fit_task_model(
     n_components: int | str,
     rng: np.random.Generator,
     max_components: int = 4,
-    selection: str = "cv",
+    selection: str = "cv_regression",
     selection_folds: int = 5,
     reconstruction_covar: float = 1e-4,
     reg_covar: float = 1e-6,
