@@ -316,6 +316,7 @@ def fit_step3(
         tol=config.tol,
         motion_samples=scenario.demonstrations.n_samples,
         motion_dt=scenario.demonstrations.dt,
+        input_features=config.input_features,
     )
 
 

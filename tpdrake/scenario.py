@@ -359,6 +359,11 @@ class TaskModelConfig:
     selection: str = "cv_regression"
     # Folds of the cross-validated choice of K*.
     selection_folds: int = 5
+    # What GMR conditions on: "linear" (the paper's: the task parameters) or
+    # "quadratic" (the task parameters and their second-order monomials, so
+    # each component's regression bends with the task; README, "A task model
+    # that bends").
+    input_features: str = "linear"
     # Strength of the covariance prior (MAP EM, tpdrake/gmm.py): reg_covar * I
     # is added to a covariance holding an equal share of the data.
     reg_covar: float = 1e-6
@@ -657,6 +662,11 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
         fail("task_model.selection", f"is {task.selection!r}; use cv, cv_regression or bic")
     if task.selection_folds < 2:
         fail("task_model.selection_folds", f"is {task.selection_folds}; use 2 or more")
+    if task.input_features not in ("linear", "quadratic"):
+        fail(
+            "task_model.input_features",
+            f"is {task.input_features!r}; use linear or quadratic",
+        )
     if isinstance(task.n_components, int) and task.n_components > demos.count + explo.n_trials:
         fail(
             "task_model.n_components",

@@ -33,8 +33,14 @@ from tpdrake.files import read_npz, save_npz_atomic
 from tpdrake.gmm import ConvergenceWarning, GaussianMixture, fit_gmm
 from tpdrake.trajectory import TrajectoryModel
 
-MODEL_FORMAT_VERSION = 1
-"""Version of the MODEL.npz layout written by :meth:`TaskModel.save`."""
+MODEL_FORMAT_VERSION = 2
+"""Version of the MODEL.npz layout written by :meth:`TaskModel.save` (2: with
+``input_features``; version-1 files, linear inputs, are still read)."""
+
+INPUT_FEATURES = ("linear", "quadratic")
+"""What GMR conditions on (``task_model.input_features``): the task parameters
+(``linear``, the paper's) or the task parameters followed by their second-order
+monomials (``quadratic``, :class:`QuadraticFeatures`)."""
 
 
 OUT_OF_DISTRIBUTION_PROBABILITY = 0.999
@@ -159,6 +165,74 @@ def elitist_regression(
     sigma_tp = centred[:, :n_traj].T @ params / elite.shape[0]
     factor = cho_factor(sigma_pp, lower=True)
     return mean[:n_traj] + sigma_tp @ cho_solve(factor, query - mean[n_traj:])
+
+
+@dataclass(frozen=True, eq=False)
+class QuadraticFeatures:
+    r"""The task parameters followed by the second-order monomials of their standardised values.
+
+    .. math::
+        \phi(x^{[p]}) = [x^{[p]},\ z_i z_j\ (i \le j)], \qquad
+        z = (x^{[p]} - c) / s,
+
+    ``Np + Np (Np + 1) / 2`` inputs (3 -> 9 for the WAM). A GMM over
+    ``[x[t], phi(x[p])]`` conditioned on all of ``phi`` makes each
+    component's regression quadratic in the task parameters instead of
+    linear (Eq. 16): the map from a Cartesian target to a joint-space
+    trajectory bends (inverse kinematics), and a linear piece per component
+    leaves its curvature as reproduction error. ``c`` and ``s`` (the mean and
+    standard deviation of the training task parameters) only condition the
+    monomials numerically; the regression is the same for any ``c``, ``s``.
+    Beyond the training data the prediction is a quadratic extrapolation.
+
+    Parameters
+    ----------
+    centre, scale : array, shape (Np,)
+        ``c`` and ``s`` (``s > 0``).
+    """
+
+    centre: np.ndarray
+    scale: np.ndarray
+
+    def __post_init__(self) -> None:
+        centre = np.asarray(self.centre, dtype=float).reshape(-1)
+        scale = np.asarray(self.scale, dtype=float).reshape(-1)
+        if centre.shape != scale.shape or centre.size < 1:
+            raise ValueError("feature centre and scale must be two arrays of shape (Np,)")
+        if not (np.all(np.isfinite(centre)) and np.all(np.isfinite(scale)) and np.all(scale > 0)):
+            raise ValueError("feature centre must be finite and scale finite and > 0")
+        object.__setattr__(self, "centre", _read_only_copy(centre))
+        object.__setattr__(self, "scale", _read_only_copy(scale))
+
+    @classmethod
+    def fit(cls, task_params: np.ndarray) -> "QuadraticFeatures":
+        """Centre and scale from training task parameters (P, Np); a constant one gets scale 1."""
+        task_params = np.asarray(task_params, dtype=float)
+        scale = task_params.std(axis=0)
+        return cls(task_params.mean(axis=0), np.where(scale > 0, scale, 1.0))
+
+    @property
+    def n_params(self) -> int:
+        """Np."""
+        return self.centre.size
+
+    @property
+    def n_inputs(self) -> int:
+        """Np + Np (Np + 1) / 2."""
+        return self.n_params + self.n_params * (self.n_params + 1) // 2
+
+    def __call__(self, task_params: np.ndarray) -> np.ndarray:
+        """``phi`` of every row: (N, Np) -> (N, n_inputs)."""
+        task_params = np.atleast_2d(np.asarray(task_params, dtype=float))
+        z = (task_params - self.centre) / self.scale
+        rows, cols = np.triu_indices(self.n_params)
+        return np.hstack([task_params, z[:, rows] * z[:, cols]])
+
+
+def _read_only_copy(array: np.ndarray) -> np.ndarray:
+    array = np.array(array, dtype=float)
+    array.flags.writeable = False
+    return array
 
 
 SELECTION_CRITERIA = ("cv", "cv_regression", "bic")
@@ -375,6 +449,10 @@ class TaskModel:
         How K* was chosen (``n_components: auto``); None for a fixed K* and
         for a model read from a file (the file keeps the mixture, not the
         scores).
+    features : QuadraticFeatures or None
+        None (``input_features: linear``, the paper's): the mixture is over
+        ``[x[t], x[p]]``. Given: over ``[x[t], features(x[p])]`` and GMR
+        conditions on all of ``features(x[p])``.
     """
 
     scenario: str
@@ -385,10 +463,19 @@ class TaskModel:
     motion_samples: int = 200
     motion_dt: float = 0.01
     selection: ComponentSelection | None = None
+    features: QuadraticFeatures | None = None
 
     def __post_init__(self) -> None:
         if not 0 < self.n_traj < self.mixture.n_features:
             raise ValueError(f"n_traj must be in (0, {self.mixture.n_features})")
+        if (
+            self.features is not None
+            and self.n_traj + self.features.n_inputs != self.mixture.n_features
+        ):
+            raise ValueError(
+                f"a mixture of {self.mixture.n_features} dimensions does not hold N_t = "
+                f"{self.n_traj} plus {self.features.n_inputs} quadratic inputs"
+            )
         n_components = np.asarray(self.trajectory_priors).size
         if self.n_traj % (2 * n_components) != 0:
             raise ValueError(
@@ -398,7 +485,14 @@ class TaskModel:
     @property
     def n_params(self) -> int:
         """Np."""
+        if self.features is not None:
+            return self.features.n_params
         return self.mixture.n_features - self.n_traj
+
+    @property
+    def input_features(self) -> str:
+        """``"linear"`` or ``"quadratic"`` (see :data:`INPUT_FEATURES`)."""
+        return "linear" if self.features is None else "quadratic"
 
     @property
     def n_dof(self) -> int:
@@ -407,8 +501,18 @@ class TaskModel:
 
     @property
     def param_dims(self) -> list[int]:
-        """Indices of x[p] in the task vector."""
+        """Indices of x[p] in the mixture's vectors."""
+        return list(range(self.n_traj, self.n_traj + self.n_params))
+
+    @property
+    def input_dims(self) -> list[int]:
+        """Indices GMR conditions on: x[p], then the quadratic inputs if any."""
         return list(range(self.n_traj, self.mixture.n_features))
+
+    def inputs(self, task_params: np.ndarray) -> np.ndarray:
+        """What GMR conditions on for task parameters (N, Np): themselves or their features."""
+        task_params = np.atleast_2d(np.asarray(task_params, dtype=float))
+        return task_params if self.features is None else self.features(task_params)
 
     def predict_vectors(self, task_params: np.ndarray) -> np.ndarray:
         """GMR ``x[p] -> x[t]`` (Eq. 16-17, normalised), shape (N, N_t) for (N, Np)."""
@@ -417,7 +521,7 @@ class TaskModel:
             raise ValueError(
                 f"the model takes {self.n_params} task parameters, got {task_params.shape[1]}"
             )
-        return self.mixture.predict(self.param_dims, task_params)
+        return self.mixture.predict(self.input_dims, self.inputs(task_params))
 
     def predict(self, task_params: np.ndarray) -> TrajectoryModel:
         """The trajectory model for one query ``x[p]`` (Np,)."""
@@ -462,7 +566,7 @@ class TaskModel:
             raise ValueError(
                 f"the model takes {self.n_params} task parameters, got shape {task_params.shape}"
             )
-        conditional = self.mixture.condition(self.param_dims, task_params)
+        conditional = self.mixture.condition(self.input_dims, self.inputs(task_params)[0])
         weights, means = conditional.priors, conditional.means
         mean = weights @ means
         deviations = means - mean
@@ -555,7 +659,7 @@ class TaskModel:
             f"{self.mixture.n_components} task-parameter components, beyond "
             f"{self.out_of_distribution_threshold():.2f}, the chi-square "
             f"{OUT_OF_DISTRIBUTION_PROBABILITY} quantile for {self.n_params} parameters): "
-            "the prediction is a linear extrapolation"
+            f"the prediction is a {self.input_features} extrapolation"
         )
 
     def save(self, path: str | os.PathLike) -> None:
@@ -574,6 +678,9 @@ class TaskModel:
             reconstruction_covar=np.array(self.reconstruction_covar),
             motion_samples=np.array(self.motion_samples),
             motion_dt=np.array(self.motion_dt),
+            input_features=np.array(self.input_features),
+            feature_centre=np.zeros(0) if self.features is None else self.features.centre,
+            feature_scale=np.zeros(0) if self.features is None else self.features.scale,
         )
 
     @classmethod
@@ -613,7 +720,7 @@ class TaskModel:
             )
         _check_model_arrays(path, arrays)
         version = int(arrays["format_version"])
-        if version != MODEL_FORMAT_VERSION:
+        if version not in (1, MODEL_FORMAT_VERSION):
             raise ModelFileError(
                 f"{path}: model format version {version}, this tpdrake reads "
                 f"{MODEL_FORMAT_VERSION}; learn the model again"
@@ -630,6 +737,7 @@ class TaskModel:
                     f"{path}: model has {name} = {int(arrays[name])} but the scenario needs "
                     f"{expected}; learn the model again for this scenario"
                 )
+        features = _read_features(path, arrays, version)
         try:
             mixture = GaussianMixture(arrays["priors"], arrays["means"], arrays["covariances"])
             model = cls(
@@ -640,12 +748,41 @@ class TaskModel:
                 reconstruction_covar=float(arrays["reconstruction_covar"]),
                 motion_samples=int(arrays["motion_samples"]),
                 motion_dt=float(arrays["motion_dt"]),
+                features=features,
             )
         except ValueError as error:
             raise ModelFileError(f"{path}: inconsistent model arrays ({error})") from None
         if model.n_params != int(arrays["n_params"]) or model.n_dof != int(arrays["n_dof"]):
             raise ModelFileError(f"{path}: stored dimensions do not match the arrays")
         return model
+
+
+def _read_features(
+    path: Path, arrays: dict[str, np.ndarray], version: int
+) -> QuadraticFeatures | None:
+    """The input features of a model file (version 1 files: linear)."""
+    if version == 1:
+        return None
+    missing = [
+        name for name in ("input_features", "feature_centre", "feature_scale") if name not in arrays
+    ]
+    if missing:
+        raise ModelFileError(
+            f"{path}: not a tpdrake model (missing {', '.join(missing)}); "
+            "write one with `tpdrake learn`"
+        )
+    kind = arrays["input_features"]
+    if kind.shape != () or kind.dtype.kind != "U" or str(kind) not in INPUT_FEATURES:
+        raise ModelFileError(
+            f"{path}: input_features is not one of {', '.join(INPUT_FEATURES)}; the file is "
+            "damaged or not a tpdrake model: learn it again with `tpdrake learn`"
+        )
+    if str(kind) == "linear":
+        return None
+    try:
+        return QuadraticFeatures(arrays["feature_centre"], arrays["feature_scale"])
+    except (ValueError, TypeError) as error:
+        raise ModelFileError(f"{path}: damaged quadratic features ({error})") from None
 
 
 def _check_model_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
@@ -705,6 +842,7 @@ def fit_task_model(
     tol: float = 1e-8,
     motion_samples: int = 200,
     motion_dt: float = 0.01,
+    input_features: str = "linear",
 ) -> TaskModel:
     """Fit the GMM of Eq. 14 over all task vectors (P, N_t + Np) by EM.
 
@@ -719,9 +857,23 @@ def fit_task_model(
     rng : numpy.random.Generator
         Folds and EM initialisations (selection first, then the final fit).
 
+    input_features : {"linear", "quadratic"}
+        ``"quadratic"``: the GMM is fitted over ``[x[t], phi(x[p])]`` with
+        :class:`QuadraticFeatures` fitted on the task vectors' parameters
+        (and K* chosen on the same columns).
+
     ``motion_samples`` and ``motion_dt`` record the demonstrations' sampling.
     """
     task_vectors = _check_task_vectors(task_vectors, n_traj)
+    if input_features not in INPUT_FEATURES:
+        raise ValueError(
+            f"task_model.input_features is {input_features!r}; use one of "
+            f"{', '.join(INPUT_FEATURES)}"
+        )
+    features = None
+    if input_features == "quadratic":
+        features = QuadraticFeatures.fit(task_vectors[:, n_traj:])
+        task_vectors = np.hstack([task_vectors[:, :n_traj], features(task_vectors[:, n_traj:])])
     fit_options: dict[str, Any] = {
         "n_init": n_init,
         "max_iter": max_iter,
@@ -759,4 +911,5 @@ def fit_task_model(
         motion_samples=motion_samples,
         motion_dt=motion_dt,
         selection=chosen,
+        features=features,
     )
