@@ -241,6 +241,10 @@ def test_overrides_change_exactly_the_named_fields():
         ("task_model.n_components=many", r"task_model.n_components is 'many'"),
         ("task_model.selection=aic", r"task_model.selection is 'aic'"),
         (
+            "task_model.input_features=cubic",
+            r"task_model.input_features is 'cubic'; use linear or quadratic",
+        ),
+        (
             "exploration.demonstration_outcomes=replayed",
             r"exploration.demonstration_outcomes is 'replayed'; use one of recorded, measured",
         ),

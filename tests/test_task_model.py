@@ -12,6 +12,7 @@ from tpdrake.task_model import (
     MODEL_FORMAT_VERSION,
     OUT_OF_DISTRIBUTION_PROBABILITY,
     ModelFileError,
+    QuadraticFeatures,
     TaskModel,
     elite_indices,
     elitist_regression,
@@ -208,7 +209,13 @@ def rewrite(path, **changes):
         ({"scenario": "wam"}, {}, "learnt in scenario 'reaching', not 'wam'"),
         ({"n_dof": 3}, {}, "n_dof = 1 but the scenario needs 3"),
         ({"n_params": 6}, {}, "n_params = 2 but the scenario needs 6"),
-        ({}, {"format_version": np.array(MODEL_FORMAT_VERSION + 1)}, "format version 2"),
+        (
+            {},
+            {"format_version": np.array(MODEL_FORMAT_VERSION + 1)},
+            f"format version {MODEL_FORMAT_VERSION + 1}",
+        ),
+        ({}, {"input_features": np.array("cubic")}, "input_features is not one of"),
+        ({}, {"feature_scale": None}, r"missing feature_scale\)"),
         ({}, {"covariances": None}, r"missing covariances\)"),
         ({}, {"scenario": None, "n_dof": None}, "missing scenario, n_dof"),
         ({}, {"n_params": np.array(5)}, "stored dimensions do not match"),
@@ -219,6 +226,8 @@ def rewrite(path, **changes):
         "other_n_dof",
         "other_n_params",
         "format_version",
+        "unknown_features",
+        "missing_feature_scale",
         "missing_array",
         "missing_arrays",
         "wrong_stored_dims",
@@ -550,3 +559,143 @@ def test_out_of_distribution_warning_names_the_distance_and_the_threshold():
     assert f"Mahalanobis distance {distance:.2f}" in message
     assert "beyond 4.03, the chi-square 0.999 quantile for 3 parameters" in message
     assert "linear extrapolation" in message
+
+
+# --- quadratic input features ---------------------------------------------------------------
+
+
+def quadratic_dataset(rng, n_points=50, n_traj=6, n_params=3):
+    """Task vectors whose trajectory part is an exact quadratic of the task parameters."""
+    x_p = rng.uniform(0.2, 0.6, size=(n_points, n_params))
+    pairs = [(i, j) for i in range(n_params) for j in range(i, n_params)]
+    A = rng.normal(size=(n_traj, n_params))
+    B = rng.normal(size=(n_traj, len(pairs))) * 5.0
+    b = rng.normal(size=n_traj)
+
+    def truth(x):
+        x = np.atleast_2d(x)
+        monomials = np.column_stack([x[:, i] * x[:, j] for i, j in pairs])
+        return x @ A.T + monomials @ B.T + b
+
+    return np.hstack([truth(x_p), x_p]), truth
+
+
+def test_quadratic_features_are_the_monomials_of_the_standardised_parameters():
+    features = QuadraticFeatures(np.array([1.0, -2.0]), np.array([0.5, 4.0]))
+    x = np.array([[2.0, 2.0], [1.0, -2.0]])
+    expected = []
+    for row in x:  # plain loops
+        z = [(row[0] - 1.0) / 0.5, (row[1] + 2.0) / 4.0]
+        expected.append([row[0], row[1], z[0] * z[0], z[0] * z[1], z[1] * z[1]])
+    np.testing.assert_allclose(features(x), expected)
+    assert features.n_params == 2 and features.n_inputs == 5
+    fitted = QuadraticFeatures.fit(np.array([[1.0, 3.0], [3.0, 3.0]]))
+    np.testing.assert_allclose(fitted.centre, [2.0, 3.0])
+    np.testing.assert_allclose(fitted.scale, [1.0, 1.0])  # a constant column gets scale 1
+    with pytest.raises(ValueError, match="scale finite and > 0"):
+        QuadraticFeatures(np.zeros(2), np.array([1.0, 0.0]))
+
+
+def test_quadratic_task_model_with_one_component_is_least_squares_on_the_monomials():
+    rng = np.random.default_rng(11)
+    task_vectors, truth = quadratic_dataset(rng)
+    n_traj = 6
+    quadratic = fit_task_model(
+        task_vectors,
+        n_traj,
+        np.array([1.0]),
+        scenario="test",
+        n_components=1,
+        rng=np.random.default_rng(0),
+        reg_covar=1e-14,
+        input_features="quadratic",
+    )
+    linear = fit_task_model(
+        task_vectors,
+        n_traj,
+        np.array([1.0]),
+        scenario="test",
+        n_components=1,
+        rng=np.random.default_rng(0),
+        reg_covar=1e-14,
+    )
+    queries = rng.uniform(0.2, 0.6, size=(5, 3))
+    # Independent: ordinary least squares on [1, x, x_i x_j] (raw monomials).
+    x_p = task_vectors[:, n_traj:]
+    pairs = [(i, j) for i in range(3) for j in range(i, 3)]
+
+    def design(x):
+        return np.column_stack([np.ones(len(x)), x, *[x[:, i] * x[:, j] for i, j in pairs]])
+
+    coefficients, *_ = np.linalg.lstsq(design(x_p), task_vectors[:, :n_traj], rcond=None)
+    np.testing.assert_allclose(
+        quadratic.predict_vectors(queries), design(queries) @ coefficients, atol=1e-6
+    )
+    np.testing.assert_allclose(quadratic.predict_vectors(queries), truth(queries), atol=1e-6)
+    assert np.abs(linear.predict_vectors(queries) - truth(queries)).max() > 1e-3
+    assert quadratic.input_features == "quadratic" and quadratic.n_params == 3
+    assert quadratic.mixture.n_features == n_traj + 9
+    assert quadratic.param_dims == [6, 7, 8] and quadratic.input_dims == list(range(6, 15))
+    mean, covariance = quadratic.predict_with_covariance(queries[0])
+    np.testing.assert_allclose(mean, quadratic.predict_vectors(queries[:1])[0], atol=1e-12)
+    assert covariance.shape == (n_traj, n_traj)
+
+
+def test_quadratic_model_out_of_distribution_uses_the_task_parameters_only():
+    rng = np.random.default_rng(12)
+    task_vectors, _ = quadratic_dataset(rng, n_points=200)
+    model = fit_task_model(
+        task_vectors,
+        6,
+        np.array([1.0]),
+        scenario="test",
+        n_components=1,
+        rng=np.random.default_rng(0),
+        input_features="quadratic",
+    )
+    x_p = task_vectors[:, 6:]
+    query = np.array([0.5, 0.3, 0.4])
+    covariance = np.cov(x_p.T, bias=True) + 1e-6 * np.eye(3)
+    expected = np.sqrt((query - x_p.mean(0)) @ np.linalg.solve(covariance, query - x_p.mean(0)))
+    np.testing.assert_allclose(model.task_mahalanobis_distances(query), [expected], rtol=1e-6)
+    assert model.out_of_distribution_warning(x_p[0]) is None
+    warning = model.out_of_distribution_warning(np.array([2.0, 2.0, 2.0]))
+    assert warning is not None and "quadratic extrapolation" in warning
+
+
+def test_quadratic_model_round_trip_and_version_1_files_read_as_linear(
+    two_component_model, tmp_path
+):
+    rng = np.random.default_rng(13)
+    task_vectors, _ = quadratic_dataset(rng)
+    model = fit_task_model(
+        task_vectors,
+        6,
+        np.array([1.0]),
+        scenario="test",
+        n_components=2,
+        rng=np.random.default_rng(0),
+        input_features="quadratic",
+    )
+    path = tmp_path / "quadratic.npz"
+    model.save(path)
+    loaded = TaskModel.load(path, scenario="test", n_params=3)
+    assert loaded.input_features == "quadratic"
+    np.testing.assert_array_equal(loaded.features.centre, model.features.centre)
+    queries = rng.uniform(0.2, 0.6, size=(4, 3))
+    np.testing.assert_array_equal(loaded.predict_vectors(queries), model.predict_vectors(queries))
+    old = tmp_path / "version1.npz"
+    two_component_model.save(old)
+    rewrite(
+        old,
+        format_version=np.array(1),
+        input_features=None,
+        feature_centre=None,
+        feature_scale=None,
+    )
+    read = TaskModel.load(old)
+    assert read.input_features == "linear"
+    np.testing.assert_array_equal(
+        read.predict_vectors(np.array([[0.1, 0.2]])),
+        two_component_model.predict_vectors(np.array([[0.1, 0.2]])),
+    )

@@ -739,10 +739,13 @@ def _load_reference(path: Path) -> tuple[str, dict]:
         raise CampaignError(f"--reference {path}: not a readable results.json ({error})") from None
     if not isinstance(data, dict) or "per_run" not in data or "summary" not in data:
         raise CampaignError(f"--reference {file}: not a campaign's results.json (no per_run)")
-    overrides = " ".join(data.get("overrides", []))
-    label = (
-        f"{data.get('strategy', '?')}{' ' + overrides if overrides else ''} ({file.parent.name})"
+    # The learning curve's checkpoints do not change the final errors: left out.
+    overrides = " ".join(
+        each
+        for each in data.get("overrides", [])
+        if not str(each).startswith("evaluation.checkpoints=")
     )
+    label = f"{data.get('strategy', '?')}{' ' + overrides if overrides else ''} ({file.parent})"
     return label, data
 
 
