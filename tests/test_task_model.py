@@ -586,7 +586,8 @@ def test_quadratic_features_are_the_monomials_of_the_standardised_parameters():
     expected = []
     for row in x:  # plain loops
         z = [(row[0] - 1.0) / 0.5, (row[1] + 2.0) / 4.0]
-        expected.append([row[0], row[1], z[0] * z[0], z[0] * z[1], z[1] * z[1]])
+        w = (0.5 + 4.0) / 2  # the mean scale
+        expected.append([row[0], row[1], w * z[0] * z[0], w * z[0] * z[1], w * z[1] * z[1]])
     np.testing.assert_allclose(features(x), expected)
     assert features.n_params == 2 and features.n_inputs == 5
     fitted = QuadraticFeatures.fit(np.array([[1.0, 3.0], [3.0, 3.0]]))

@@ -172,18 +172,25 @@ class QuadraticFeatures:
     r"""The task parameters followed by the second-order monomials of their standardised values.
 
     .. math::
-        \phi(x^{[p]}) = [x^{[p]},\ z_i z_j\ (i \le j)], \qquad
-        z = (x^{[p]} - c) / s,
+        \phi(x^{[p]}) = [x^{[p]},\ \bar s\, z_i z_j\ (i \le j)], \qquad
+        z = (x^{[p]} - c) / s, \qquad \bar s = \tfrac{1}{N_p} \textstyle\sum_i s_i,
 
     ``Np + Np (Np + 1) / 2`` inputs (3 -> 9 for the WAM). A GMM over
     ``[x[t], phi(x[p])]`` conditioned on all of ``phi`` makes each
     component's regression quadratic in the task parameters instead of
     linear (Eq. 16): the map from a Cartesian target to a joint-space
     trajectory bends (inverse kinematics), and a linear piece per component
-    leaves its curvature as reproduction error. ``c`` and ``s`` (the mean and
-    standard deviation of the training task parameters) only condition the
-    monomials numerically; the regression is the same for any ``c``, ``s``.
-    Beyond the training data the prediction is a quadratic extrapolation.
+    leaves its curvature as reproduction error. ``c`` and ``s`` are the mean
+    and standard deviation of the training task parameters. The regression of
+    one Gaussian is the same for any ``c``, ``s`` (the monomials span the same
+    functions), but EM's clustering is not: the monomials are scaled by the
+    task parameters' mean spread ``s_bar`` so that they are in the task
+    parameters' units and weigh in the mixture's density no more than the
+    task parameters do. Monomials of unit variance instead take over the
+    clustering: on the WAM the two components then split the data across
+    the pillar's sides and GMR ends 4.6 mm off, against 1.6 mm with ``s_bar``
+    (30 runs; README, "A task model that bends"). Beyond the training data
+    the prediction is a quadratic extrapolation.
 
     Parameters
     ----------
@@ -221,12 +228,17 @@ class QuadraticFeatures:
         """Np + Np (Np + 1) / 2."""
         return self.n_params + self.n_params * (self.n_params + 1) // 2
 
+    @property
+    def weight(self) -> float:
+        """``s_bar``, the factor of the monomials (the mean of ``scale``)."""
+        return float(np.mean(self.scale))
+
     def __call__(self, task_params: np.ndarray) -> np.ndarray:
         """``phi`` of every row: (N, Np) -> (N, n_inputs)."""
         task_params = np.atleast_2d(np.asarray(task_params, dtype=float))
         z = (task_params - self.centre) / self.scale
         rows, cols = np.triu_indices(self.n_params)
-        return np.hstack([task_params, z[:, rows] * z[:, cols]])
+        return np.hstack([task_params, self.weight * z[:, rows] * z[:, cols]])
 
 
 def _read_only_copy(array: np.ndarray) -> np.ndarray:
