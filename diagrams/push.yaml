@@ -109,6 +109,10 @@ task_model:
   # (1.75); over the 30-run campaign K* = 6 made step 3 worse, 2.2 mm, with
   # a few runs at 12-52 mm).
   n_components: 2
+  # What GMR conditions on: linear (the paper's: the task parameters) or
+  # quadratic (also their second-order monomials; README, "A task model that
+  # bends").
+  input_features: linear
   reg_covar: 1.0e-6
   n_init: 5
   max_iter: 200

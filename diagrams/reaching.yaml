@@ -71,6 +71,10 @@ task_model:
   n_components: 1
   max_components: 4
   selection: cv_regression
+  # What GMR conditions on: linear (the paper's: the task parameters) or
+  # quadratic (also their second-order monomials: each component's regression
+  # bends with the task; README, "A task model that bends").
+  input_features: linear
   selection_folds: 5
   reg_covar: 1.0e-6
   n_init: 5

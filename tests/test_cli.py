@@ -287,6 +287,25 @@ def test_learn_takes_set_and_strategy(capsys, reaching_demos_file, tmp_path):
     assert "(strategy demonstrated)" in out
 
 
+def test_learn_and_reproduce_with_quadratic_inputs(capsys, reaching_demos_file, tmp_path):
+    path = tmp_path / "quadratic.npz"
+    code, out, err = run_cli(
+        capsys, "learn", "reaching", "--demos", reaching_demos_file, "--set",
+        "exploration.n_trials=2", "--set", "task_model.input_features=quadratic", "-o", path,
+    )  # fmt: skip
+    assert code == 0, err
+    model = TaskModel.load(path, scenario="reaching")
+    assert model.input_features == "quadratic"
+    assert model.mixture.n_features == model.n_traj + 6 + 21  # Np = 6: 21 monomials
+    with np.load(reaching_demos_file) as data:
+        demonstrated = data["task_params"][0]
+    code, out, err = run_cli(
+        capsys, "reproduce", "reaching", "--model", path, "--params", *demonstrated
+    )
+    assert code == 0, err
+    assert json.loads(out)["final_point_error_m"] < 0.05
+
+
 @pytest.mark.parametrize("verb", ["learn", "evaluate", "compare", "reproduce"])
 @pytest.mark.parametrize(
     ("override", "fragment"),
