@@ -243,7 +243,8 @@ def cmd_learn(args) -> int:
     summary = f"median exploration error {np.median(errors) * 1000:.1f} mm; " if errors else ""
     sizing = " (K* chosen from the data)" if scenario.task_model.n_components == "auto" else ""
     print(
-        f"{summary}task model with {result.step3.mixture.n_components} components{sizing} over "
+        f"{summary}task model with {result.step3.mixture.n_components} components{sizing} "
+        f"and {result.step3.input_features} inputs over "
         f"{result.dataset.shape[0]} task vectors written to {args.output} "
         f"(strategy {scenario.exploration.strategy})"
     )
