@@ -4,6 +4,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
 
 
@@ -22,3 +24,47 @@ def test_reproduce_paper_tiny(tmp_path):
         assert (tmp_path / scenario / "errors.png").is_file()
         for step in ("1 demonstrations", "2 exploration", "3 task model"):
             assert f"| {scenario} | {step} |" in summary
+
+
+def test_sweep_task_model_refits_the_campaigns_own_datasets(tmp_path):
+    import json
+
+    from tpdrake.cli import main
+
+    tiny = ["--runs", "2", "--trials", "2", "--tests", "2"]
+    campaign_dir = tmp_path / "campaign"
+    assert main(["evaluate", "reaching", *tiny, "--jobs", "1", "--no-record",
+                 "-o", str(campaign_dir)]) == 0  # fmt: skip
+    campaign = json.loads((campaign_dir / "results.json").read_text())
+    out = tmp_path / "sweep.json"
+    result = subprocess.run(
+        [
+            sys.executable, str(SCRIPTS / "sweep_task_model.py"), "reaching", *tiny,
+            "--variant", "same=task_model.n_components=1",
+            "--variant", "quadratic=task_model.input_features=quadratic",
+            "-o", str(out),
+        ],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    sweep = json.loads(out.read_text())
+    errors = [run["errors_m"] for run in sweep["per_run"]]
+    # The sweep's runs are the campaign's runs (same seeds, data, test queries).
+    np.testing.assert_allclose(
+        [each["campaign"] for each in errors], campaign["errors_m"]["task_model"], rtol=1e-12
+    )
+    # One Gaussian does not depend on EM's initialisation: refitting the scenario's
+    # own K* = 1 on the returned dataset gives the campaign's model back.
+    np.testing.assert_allclose(
+        [each["same"] for each in errors], [each["campaign"] for each in errors], rtol=1e-6
+    )
+    assert all(each["quadratic"] != each["campaign"] for each in errors)
+    assert "| quadratic |" in result.stdout
+    bad = subprocess.run(
+        [sys.executable, str(SCRIPTS / "sweep_task_model.py"), "reaching",
+         "--variant", "x=exploration.n_trials=3", "-o", str(tmp_path / "bad.json")],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert bad.returncode == 2
+    assert "not a task_model field" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "bad.json").exists()

@@ -295,8 +295,8 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
     -------
     dict
         ``record`` (errors per step and query, learning curve, diagnostics),
-        ``model`` (the step-3 :class:`TaskModel`), ``demos`` and
-        ``recording_queries``.
+        ``model`` (the step-3 :class:`TaskModel`), ``dataset`` (the task
+        vectors it was fitted on), ``demos`` and ``recording_queries``.
     """
     scenario = spec.scenario
     demo_seed, learn_seed, test_seed, record_seed, curve_seed = run_seeds(spec.seed, spec.run_index)
@@ -407,6 +407,7 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
     return {
         "record": record,
         "model": result.step3,
+        "dataset": result.dataset,
         "demos": demos,
         "recording_queries": recording_queries,
     }
