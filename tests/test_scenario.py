@@ -242,7 +242,7 @@ def test_overrides_change_exactly_the_named_fields():
         ("task_model.selection=aic", r"task_model.selection is 'aic'"),
         (
             "task_model.input_features=cubic",
-            r"task_model.input_features is 'cubic'; use linear or quadratic",
+            r"task_model.input_features is 'cubic'; use linear, quadratic or auto",
         ),
         (
             "exploration.demonstration_outcomes=replayed",
@@ -269,3 +269,14 @@ def test_builtin_scenarios_keep_the_papers_method(name):
     assert isinstance(scenario.task_model.n_components, int)
     assert scenario.evaluation.test_region == "demonstrated"
     assert scenario.evaluation.checkpoints == []
+
+
+def test_auto_input_features_need_the_regression_criterion_for_auto_components():
+    from tpdrake.scenario import apply_overrides
+
+    base = ["task_model.input_features=auto", "task_model.n_components=auto"]
+    with pytest.raises(ScenarioError, match="compares held-out regression errors") as error:
+        apply_overrides(load_scenario("wam"), [*base, "task_model.selection=cv"])
+    assert "\n" not in str(error.value)
+    scenario = apply_overrides(load_scenario("wam"), [*base, "task_model.selection=cv_regression"])
+    assert scenario.task_model.input_features == "auto"

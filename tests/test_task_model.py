@@ -14,6 +14,8 @@ from tpdrake.task_model import (
     ModelFileError,
     QuadraticFeatures,
     TaskModel,
+    choose_input_features,
+    cv_regression_score,
     elite_indices,
     elitist_regression,
     fit_task_model,
@@ -214,7 +216,7 @@ def rewrite(path, **changes):
             {"format_version": np.array(MODEL_FORMAT_VERSION + 1)},
             f"format version {MODEL_FORMAT_VERSION + 1}",
         ),
-        ({}, {"input_features": np.array("cubic")}, "input_features is not one of"),
+        ({}, {"input_features": np.array("cubic")}, "input_features is not linear or quadratic"),
         ({}, {"feature_scale": None}, r"missing feature_scale\)"),
         ({}, {"covariances": None}, r"missing covariances\)"),
         ({}, {"scenario": None, "n_dof": None}, "missing scenario, n_dof"),
@@ -700,3 +702,43 @@ def test_quadratic_model_round_trip_and_version_1_files_read_as_linear(
         read.predict_vectors(np.array([[0.1, 0.2]])),
         two_component_model.predict_vectors(np.array([[0.1, 0.2]])),
     )
+
+
+def test_cv_regression_score_of_one_gaussian_is_held_out_least_squares():
+    rng = np.random.default_rng(14)
+    task_vectors, _ = quadratic_dataset(rng, n_points=30)
+    folds = np.array_split(rng.permutation(30), 5)
+    score = cv_regression_score(task_vectors, 6, 1, folds, np.random.default_rng(0),
+                                {"reg_covar": 1e-12})  # fmt: skip
+    total = 0.0
+    for fold in folds:  # independent: ordinary least squares with an intercept
+        train = np.setdiff1d(np.arange(30), fold)
+        design = np.column_stack([np.ones(train.size), task_vectors[train, 6:]])
+        coefficients, *_ = np.linalg.lstsq(design, task_vectors[train, :6], rcond=None)
+        held = np.column_stack([np.ones(len(fold)), task_vectors[fold, 6:]])
+        total += np.sum((held @ coefficients - task_vectors[fold, :6]) ** 2)
+    np.testing.assert_allclose(score, -total / 30, rtol=1e-6)
+
+
+def test_auto_input_features_pick_quadratic_for_a_bend_and_linear_for_few_noisy_points():
+    rng = np.random.default_rng(15)
+    bent, _ = quadratic_dataset(rng, n_points=60)
+    chosen, scores = choose_input_features(bent, 6, 1, rng=np.random.default_rng(1))
+    assert chosen == "quadratic" and scores["quadratic"] > scores["linear"]
+    model = fit_task_model(bent, 6, np.array([1.0]), scenario="test", n_components=1,
+                           rng=np.random.default_rng(2), input_features="auto")  # fmt: skip
+    assert model.input_features == "quadratic"
+    assert set(model.feature_scores) == {"linear", "quadratic"}
+    # A linear map seen through noise at 12 points: 10 quadratic coefficients per output
+    # on ~10 training points fit the noise.
+    flat, _, _ = linear_dataset(rng, n_points=12, n_traj=6, n_params=3)
+    flat[:, :6] += rng.normal(scale=0.05, size=(12, 6))
+    chosen, scores = choose_input_features(flat, 6, 1, rng=np.random.default_rng(3))
+    assert chosen == "linear" and scores["linear"] > scores["quadratic"]
+    model = fit_task_model(flat, 6, np.array([1.0]), scenario="test", n_components=1,
+                           rng=np.random.default_rng(4), input_features="auto")  # fmt: skip
+    assert model.input_features == "linear" and model.features is None
+    with pytest.raises(ValueError, match="selection cv_regression"):
+        fit_task_model(flat, 6, np.array([1.0]), scenario="test", n_components="auto",
+                       rng=np.random.default_rng(4), input_features="auto",
+                       selection="cv")  # fmt: skip

@@ -345,22 +345,30 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
 
     # The learning curve: the same queries at every checkpoint; the last one is
     # the final predictors themselves (their errors above, not re-run).
-    curve: dict[str, list] = {"trials": [], "dataset_rows": [], "task_model_components": []}
+    curve: dict[str, list] = {
+        "trials": [],
+        "dataset_rows": [],
+        "task_model_components": [],
+        "task_model_input_features": [],
+    }
     curve.update({name: [] for name in CURVE_STEPS})
     curve_rng = np.random.default_rng(curve_seed)
     for checkpoint in result.checkpoints:
         if checkpoint == result.checkpoints[-1]:
             components = result.step3.mixture.n_components
+            features = result.step3.input_features
             for name in CURVE_STEPS:
                 curve[name].append(mean_error[name])
         else:
             step2, step3 = result.predictors_at(checkpoint, curve_rng)
             components = step3.mixture.n_components
+            features = step3.input_features
             for name, predictor in zip(CURVE_STEPS, (step2, step3), strict=True):
                 curve[name].append(float(np.mean(_score(executor, predictor, queries)[0])))
         curve["trials"].append(checkpoint.trials)
         curve["dataset_rows"].append(checkpoint.n_rows)
         curve["task_model_components"].append(int(components))
+        curve["task_model_input_features"].append(features)
     record = {
         "run": spec.run_index,
         "seed": spec.seed,
@@ -370,6 +378,7 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
         "mean_error_m": mean_error,
         "learning_curve": curve,
         "task_model_components": int(result.step3.mixture.n_components),
+        "task_model_input_features": result.step3.input_features,
         "test_contacts": contacts,
         "test_min_obstacle_distance_m": min_distance,
         "test_candidates_dropped": tests.dropped,

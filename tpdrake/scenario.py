@@ -359,10 +359,11 @@ class TaskModelConfig:
     selection: str = "cv_regression"
     # Folds of the cross-validated choice of K*.
     selection_folds: int = 5
-    # What GMR conditions on: "linear" (the paper's: the task parameters) or
+    # What GMR conditions on: "linear" (the paper's: the task parameters),
     # "quadratic" (the task parameters and their second-order monomials, so
     # each component's regression bends with the task; README, "A task model
-    # that bends").
+    # that bends") or "auto" (per fit, whichever of the two has the smaller
+    # cross-validated regression error, over selection_folds folds).
     input_features: str = "linear"
     # Strength of the covariance prior (MAP EM, tpdrake/gmm.py): reg_covar * I
     # is added to a covariance holding an equal share of the data.
@@ -662,10 +663,20 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
         fail("task_model.selection", f"is {task.selection!r}; use cv, cv_regression or bic")
     if task.selection_folds < 2:
         fail("task_model.selection_folds", f"is {task.selection_folds}; use 2 or more")
-    if task.input_features not in ("linear", "quadratic"):
+    if task.input_features not in ("linear", "quadratic", "auto"):
         fail(
             "task_model.input_features",
-            f"is {task.input_features!r}; use linear or quadratic",
+            f"is {task.input_features!r}; use linear, quadratic or auto",
+        )
+    if (
+        task.input_features == "auto"
+        and task.n_components == "auto"
+        and task.selection != "cv_regression"
+    ):
+        fail(
+            "task_model.input_features",
+            "is auto, which compares held-out regression errors; with n_components auto "
+            "set task_model.selection to cv_regression",
         )
     if isinstance(task.n_components, int) and task.n_components > demos.count + explo.n_trials:
         fail(

@@ -37,10 +37,11 @@ MODEL_FORMAT_VERSION = 2
 """Version of the MODEL.npz layout written by :meth:`TaskModel.save` (2: with
 ``input_features``; version-1 files, linear inputs, are still read)."""
 
-INPUT_FEATURES = ("linear", "quadratic")
+INPUT_FEATURES = ("linear", "quadratic", "auto")
 """What GMR conditions on (``task_model.input_features``): the task parameters
-(``linear``, the paper's) or the task parameters followed by their second-order
-monomials (``quadratic``, :class:`QuadraticFeatures`)."""
+(``linear``, the paper's), the task parameters followed by their second-order
+monomials (``quadratic``, :class:`QuadraticFeatures`), or whichever of the two
+predicts held-out task vectors better (``auto``, :func:`choose_input_features`)."""
 
 
 OUT_OF_DISTRIBUTION_PROBABILITY = 0.999
@@ -288,6 +289,94 @@ def n_gmm_parameters(n_components: int, n_features: int) -> int:
     return n_components * per_component + n_components - 1
 
 
+def cv_regression_score(
+    task_vectors: np.ndarray,
+    n_traj: int,
+    n_components: int,
+    folds: list[np.ndarray],
+    rng: np.random.Generator,
+    fit_options: dict[str, Any],
+) -> float:
+    """Minus the mean held-out squared GMR error of the trajectory part (``cv_regression``).
+
+    For each fold a GMM of ``n_components`` is fitted on the other task vectors
+    and predicts the fold's first ``n_traj`` columns from the rest; ``-inf``
+    when a fit degenerates. The same score as :func:`select_n_components`'
+    ``cv_regression`` for one K.
+    """
+    n_points, n_features = task_vectors.shape
+    inputs = list(range(n_traj, n_features))
+    total = 0.0
+    for fold in folds:
+        training = np.setdiff1d(np.arange(n_points), fold)
+        mixture = _fit_or_none(task_vectors[training], n_components, rng, fit_options)
+        if mixture is None:
+            return -np.inf
+        held_out = task_vectors[fold]
+        predicted = mixture.predict(inputs, held_out[:, n_traj:])
+        total += float(np.sum((predicted - held_out[:, :n_traj]) ** 2))
+    return -total / n_points
+
+
+def choose_input_features(
+    task_vectors: np.ndarray,
+    n_traj: int,
+    n_components: int | str,
+    *,
+    rng: np.random.Generator,
+    max_components: int = 4,
+    n_folds: int = 5,
+    fit_options: dict[str, Any] | None = None,
+) -> tuple[str, dict[str, float]]:
+    """``input_features: auto``: linear or quadratic inputs, whichever predicts better.
+
+    Both are scored by :func:`cv_regression_score` on the same folds (one
+    permutation from ``rng``), in the same units (the held-out squared error of
+    the trajectory vector), for ``n_components`` or, with ``"auto"``, the best
+    K in ``1..max_components`` (capped by the smallest training fold). A tie goes
+    to ``linear``. Quadratic inputs are scored only for a K whose smallest
+    training fold holds more than ``K (n_inputs + 1)`` task vectors, i.e. an
+    equal share gives every component more points than its regression has
+    coefficients: below that a fold's fit is underdetermined, the covariance
+    prior shrinks it like a ridge, and its held-out error says little about
+    the fit on all data (on the WAM's 10 replays alone, 0 trials, the
+    unguarded choice picked quadratic inputs and ended at 54 mm against
+    linear's 7 mm). With more task vectors the bend they capture wins.
+
+    Returns
+    -------
+    features : {"linear", "quadratic"}
+    scores : dict
+        The best score of each.
+    """
+    task_vectors = _check_task_vectors(task_vectors, n_traj)
+    options = dict(fit_options or {})
+    n_points = task_vectors.shape[0]
+    n_folds = min(int(n_folds), n_points)
+    if n_folds < 2:
+        raise ValueError(f"input_features auto needs 2 or more task vectors, got {n_points}")
+    folds = np.array_split(rng.permutation(n_points), n_folds)
+    smallest_training = n_points - max(len(fold) for fold in folds)
+    if isinstance(n_components, str):
+        candidates = list(range(1, min(int(max_components), smallest_training) + 1))
+    else:
+        candidates = [int(n_components)] if n_components <= smallest_training else []
+    scores: dict[str, float] = {}
+    for name in ("linear", "quadratic"):
+        data = task_vectors
+        tried = candidates
+        if name == "quadratic":
+            features = QuadraticFeatures.fit(task_vectors[:, n_traj:])
+            data = np.hstack([task_vectors[:, :n_traj], features(task_vectors[:, n_traj:])])
+            tried = [k for k in candidates if smallest_training > k * (features.n_inputs + 1)]
+        scores[name] = max(
+            (cv_regression_score(data, n_traj, k, folds, rng, options) for k in tried),
+            default=-np.inf,
+        )
+    chosen = "quadratic" if scores["quadratic"] > scores["linear"] else "linear"
+    return chosen, scores
+
+
 def _fit_or_none(
     data: np.ndarray, n_components: int, rng: np.random.Generator, fit_options: dict[str, Any]
 ) -> GaussianMixture | None:
@@ -465,6 +554,9 @@ class TaskModel:
         None (``input_features: linear``, the paper's): the mixture is over
         ``[x[t], x[p]]``. Given: over ``[x[t], features(x[p])]`` and GMR
         conditions on all of ``features(x[p])``.
+    feature_scores : dict or None
+        ``input_features: auto``: the cross-validated score of each input
+        set (:func:`choose_input_features`); None otherwise and from a file.
     """
 
     scenario: str
@@ -476,6 +568,7 @@ class TaskModel:
     motion_dt: float = 0.01
     selection: ComponentSelection | None = None
     features: QuadraticFeatures | None = None
+    feature_scores: dict[str, float] | None = None
 
     def __post_init__(self) -> None:
         if not 0 < self.n_traj < self.mixture.n_features:
@@ -784,9 +877,9 @@ def _read_features(
             "write one with `tpdrake learn`"
         )
     kind = arrays["input_features"]
-    if kind.shape != () or kind.dtype.kind != "U" or str(kind) not in INPUT_FEATURES:
+    if kind.shape != () or kind.dtype.kind != "U" or str(kind) not in ("linear", "quadratic"):
         raise ModelFileError(
-            f"{path}: input_features is not one of {', '.join(INPUT_FEATURES)}; the file is "
+            f"{path}: input_features is not linear or quadratic; the file is "
             "damaged or not a tpdrake model: learn it again with `tpdrake learn`"
         )
     if str(kind) == "linear":
@@ -869,10 +962,12 @@ def fit_task_model(
     rng : numpy.random.Generator
         Folds and EM initialisations (selection first, then the final fit).
 
-    input_features : {"linear", "quadratic"}
+    input_features : {"linear", "quadratic", "auto"}
         ``"quadratic"``: the GMM is fitted over ``[x[t], phi(x[p])]`` with
         :class:`QuadraticFeatures` fitted on the task vectors' parameters
-        (and K* chosen on the same columns).
+        (and K* chosen on the same columns). ``"auto"``: the better of the two
+        by :func:`choose_input_features` (needs ``selection="cv_regression"``
+        when K* is ``"auto"`` too); its scores go to ``model.feature_scores``.
 
     ``motion_samples`` and ``motion_dt`` record the demonstrations' sampling.
     """
@@ -882,16 +977,32 @@ def fit_task_model(
             f"task_model.input_features is {input_features!r}; use one of "
             f"{', '.join(INPUT_FEATURES)}"
         )
-    features = None
-    if input_features == "quadratic":
-        features = QuadraticFeatures.fit(task_vectors[:, n_traj:])
-        task_vectors = np.hstack([task_vectors[:, :n_traj], features(task_vectors[:, n_traj:])])
     fit_options: dict[str, Any] = {
         "n_init": n_init,
         "max_iter": max_iter,
         "tol": tol,
         "reg_covar": reg_covar,
     }
+    feature_scores = None
+    if input_features == "auto":
+        if n_components == "auto" and selection != "cv_regression":
+            raise ValueError(
+                "task_model.input_features auto compares held-out regression errors; "
+                "with n_components auto use task_model.selection cv_regression"
+            )
+        input_features, feature_scores = choose_input_features(
+            task_vectors,
+            n_traj,
+            n_components,
+            rng=rng,
+            max_components=max_components,
+            n_folds=selection_folds,
+            fit_options=fit_options,
+        )
+    features = None
+    if input_features == "quadratic":
+        features = QuadraticFeatures.fit(task_vectors[:, n_traj:])
+        task_vectors = np.hstack([task_vectors[:, :n_traj], features(task_vectors[:, n_traj:])])
     chosen: ComponentSelection | None = None
     if isinstance(n_components, str):
         if n_components != "auto":
@@ -924,4 +1035,5 @@ def fit_task_model(
         motion_dt=motion_dt,
         selection=chosen,
         features=features,
+        feature_scores=feature_scores,
     )
