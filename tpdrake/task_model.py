@@ -507,21 +507,20 @@ def select_n_components(
     candidates = np.arange(1, min(int(max_components), smallest_training) + 1)
     scores = np.zeros(candidates.size)
     for index, k in enumerate(candidates):
+        if criterion == "cv_regression":
+            assert n_traj is not None
+            scores[index] = cv_regression_score(
+                task_vectors, n_traj, int(k), folds, rng, fit_options
+            )
+            continue
         for fold in folds:
             training = np.setdiff1d(np.arange(n_points), fold)
             mixture = _fit_or_none(task_vectors[training], int(k), rng, fit_options)
             if mixture is None:
                 scores[index] = -np.inf
                 break
-            held_out = task_vectors[fold]
-            if criterion == "cv":
-                scores[index] += float(mixture.log_pdf(held_out).sum())
-            else:
-                assert n_traj is not None
-                inputs = list(range(n_traj, n_features))
-                predicted = mixture.predict(inputs, held_out[:, n_traj:])
-                scores[index] -= float(np.sum((predicted - held_out[:, :n_traj]) ** 2))
-    scores /= n_points
+            scores[index] += float(mixture.log_pdf(task_vectors[fold]).sum())
+        scores[index] /= n_points
     return ComponentSelection(
         criterion, candidates, scores, int(candidates[np.argmax(scores)]), n_folds=int(n_folds)
     )
