@@ -109,9 +109,9 @@ task_model:
   # (1.75); over the 30-run campaign K* = 6 made step 3 worse, 2.2 mm, with
   # a few runs at 12-52 mm).
   n_components: 2
-  # What GMR conditions on: linear (the paper's: the task parameters) or
+  # What GMR conditions on: linear (the paper's: the task parameters),
   # quadratic (also their second-order monomials; README, "A task model that
-  # bends").
+  # bends") or auto (per fit, by cross-validated regression error).
   input_features: linear
   reg_covar: 1.0e-6
   n_init: 5

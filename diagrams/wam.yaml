@@ -105,9 +105,10 @@ task_model:
   n_components: 2
   max_components: 4
   selection: cv_regression
-  # What GMR conditions on: linear (the paper's: the task parameters) or
+  # What GMR conditions on: linear (the paper's: the task parameters),
   # quadratic (also their second-order monomials: each component's regression
-  # bends with the task; README, "A task model that bends").
+  # bends with the task; README, "A task model that bends") or auto (per fit,
+  # the one with the smaller cross-validated regression error).
   input_features: linear
   selection_folds: 5
   reg_covar: 1.0e-6
