@@ -188,10 +188,11 @@ class QuadraticFeatures:
     task parameters' mean spread ``s_bar`` so that they are in the task
     parameters' units and weigh in the mixture's density no more than the
     task parameters do. Monomials of unit variance instead take over the
-    clustering: on the WAM the two components then split the data across
-    the pillar's sides and GMR ends 4.6 mm off, against 1.6 mm with ``s_bar``
-    (30 runs; README, "A task model that bends"). Beyond the training data
-    the prediction is a quadratic extrapolation.
+    clustering: on the WAM the two components then each mix targets from
+    both sides of the pillar and GMR ends 4.6 mm off, against 1.6 mm with
+    ``s_bar`` (the datasets of 30 runs, measured during development; README,
+    "A task model that bends"). Beyond the training data the prediction is a
+    quadratic extrapolation.
 
     Parameters
     ----------
