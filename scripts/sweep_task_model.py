@@ -32,8 +32,8 @@ import numpy as np
 
 from tpdrake.errors import UserError
 from tpdrake.evaluation import RunSpec, _executor_for, _score, execute_run, write_json_atomic
+from tpdrake.learner import fit_task_model_for
 from tpdrake.scenario import Scenario, apply_overrides, load_scenario
-from tpdrake.task_model import fit_task_model
 
 
 def parse_variant(text: str) -> tuple[str, list[str]]:
@@ -54,25 +54,13 @@ def parse_variant(text: str) -> tuple[str, list[str]]:
 def fit_variant(scenario: Scenario, output: dict, rng: np.random.Generator):
     """Step 3 with ``scenario``'s task-model settings on the run's dataset."""
     model = output["model"]
-    config = scenario.task_model
-    return fit_task_model(
+    return fit_task_model_for(
+        scenario,
         output["dataset"],
         model.n_traj,
         model.trajectory_priors,
-        scenario=scenario.name,
-        n_components=config.n_components,
-        rng=rng,
-        max_components=config.max_components,
-        selection=config.selection,
-        selection_folds=config.selection_folds,
-        reconstruction_covar=model.reconstruction_covar,
-        reg_covar=config.reg_covar,
-        n_init=config.n_init,
-        max_iter=config.max_iter,
-        tol=config.tol,
-        motion_samples=model.motion_samples,
-        motion_dt=model.motion_dt,
-        input_features=config.input_features,
+        model.reconstruction_covar,
+        rng,
     )
 
 

@@ -298,18 +298,38 @@ def fit_step3(
     ``task_model.max_components`` by ``task_model.selection`` (see
     :func:`tpdrake.task_model.fit_task_model`).
     """
-    config = scenario.task_model
-    return fit_task_model(
+    return fit_task_model_for(
+        scenario,
         dataset,
         encoded.vectors.shape[1],
         encoded.priors,
+        encoded.reconstruction_covar,
+        rng,
+    )
+
+
+def fit_task_model_for(
+    scenario: Scenario,
+    dataset: np.ndarray,
+    n_traj: int,
+    trajectory_priors: np.ndarray,
+    reconstruction_covar: float,
+    rng: np.random.Generator,
+) -> TaskModel:
+    """:func:`tpdrake.task_model.fit_task_model` with every ``task_model.*`` setting of
+    ``scenario`` (and its demonstrations' sampling), on task vectors of N_t = ``n_traj``."""
+    config = scenario.task_model
+    return fit_task_model(
+        dataset,
+        n_traj,
+        trajectory_priors,
         scenario=scenario.name,
         n_components=config.n_components,
         rng=rng,
         max_components=config.max_components,
         selection=config.selection,
         selection_folds=config.selection_folds,
-        reconstruction_covar=encoded.reconstruction_covar,
+        reconstruction_covar=reconstruction_covar,
         reg_covar=config.reg_covar,
         n_init=config.n_init,
         max_iter=config.max_iter,
