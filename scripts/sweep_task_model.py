@@ -98,9 +98,9 @@ def main(argv: list[str] | None = None) -> int:
         scenario = apply_overrides(load_scenario(args.scenario), args.set)
         if args.seed is not None:
             scenario = scenario.replace(seed=args.seed)
+        parsed = [parse_variant(text) for text in args.variant]
         variants = []
-        for text in args.variant:
-            name, overrides = parse_variant(text)
+        for name, overrides in parsed:
             if name == "campaign" or name in dict(variants):
                 raise UserError(f"--variant {name}: the name is taken; use another")
             variants.append((name, apply_overrides(scenario, overrides)))
@@ -141,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
             "scenario": scenario.name,
             "seed": scenario.seed,
             "overrides": list(args.set),
-            "variants": {name: overrides for name, overrides in map(parse_variant, args.variant)},
+            "variants": dict(parsed),
             "runs": runs,
             "trials": trials,
             "tests": tests,

@@ -566,6 +566,13 @@ def test_out_of_distribution_warning_names_the_distance_and_the_threshold():
 # --- quadratic input features ---------------------------------------------------------------
 
 
+def fit_model(task_vectors, n_traj, *, seed=0, **options):
+    """fit_task_model with one trajectory component's priors and scenario "test"."""
+    options.setdefault("n_components", 1)
+    return fit_task_model(task_vectors, n_traj, np.array([1.0]), scenario="test",
+                          rng=np.random.default_rng(seed), **options)  # fmt: skip
+
+
 def quadratic_dataset(rng, n_points=50, n_traj=6, n_params=3):
     """Task vectors whose trajectory part is an exact quadratic of the task parameters."""
     x_p = rng.uniform(0.2, 0.6, size=(n_points, n_params))
@@ -603,25 +610,8 @@ def test_quadratic_task_model_with_one_component_is_least_squares_on_the_monomia
     rng = np.random.default_rng(11)
     task_vectors, truth = quadratic_dataset(rng)
     n_traj = 6
-    quadratic = fit_task_model(
-        task_vectors,
-        n_traj,
-        np.array([1.0]),
-        scenario="test",
-        n_components=1,
-        rng=np.random.default_rng(0),
-        reg_covar=1e-14,
-        input_features="quadratic",
-    )
-    linear = fit_task_model(
-        task_vectors,
-        n_traj,
-        np.array([1.0]),
-        scenario="test",
-        n_components=1,
-        rng=np.random.default_rng(0),
-        reg_covar=1e-14,
-    )
+    quadratic = fit_model(task_vectors, n_traj, reg_covar=1e-14, input_features="quadratic")
+    linear = fit_model(task_vectors, n_traj, reg_covar=1e-14)
     queries = rng.uniform(0.2, 0.6, size=(5, 3))
     # Independent: ordinary least squares on [1, x, x_i x_j] (raw monomials).
     x_p = task_vectors[:, n_traj:]
@@ -647,15 +637,7 @@ def test_quadratic_task_model_with_one_component_is_least_squares_on_the_monomia
 def test_quadratic_model_out_of_distribution_uses_the_task_parameters_only():
     rng = np.random.default_rng(12)
     task_vectors, _ = quadratic_dataset(rng, n_points=200)
-    model = fit_task_model(
-        task_vectors,
-        6,
-        np.array([1.0]),
-        scenario="test",
-        n_components=1,
-        rng=np.random.default_rng(0),
-        input_features="quadratic",
-    )
+    model = fit_model(task_vectors, 6, input_features="quadratic")
     x_p = task_vectors[:, 6:]
     query = np.array([0.5, 0.3, 0.4])
     covariance = np.cov(x_p.T, bias=True) + 1e-6 * np.eye(3)
@@ -671,15 +653,7 @@ def test_quadratic_model_round_trip_and_version_1_files_read_as_linear(
 ):
     rng = np.random.default_rng(13)
     task_vectors, _ = quadratic_dataset(rng)
-    model = fit_task_model(
-        task_vectors,
-        6,
-        np.array([1.0]),
-        scenario="test",
-        n_components=2,
-        rng=np.random.default_rng(0),
-        input_features="quadratic",
-    )
+    model = fit_model(task_vectors, 6, n_components=2, input_features="quadratic")
     path = tmp_path / "quadratic.npz"
     model.save(path)
     loaded = TaskModel.load(path, scenario="test", n_params=3)
@@ -723,22 +697,46 @@ def test_cv_regression_score_of_one_gaussian_is_held_out_least_squares():
 def test_auto_input_features_pick_quadratic_for_a_bend_and_linear_for_few_noisy_points():
     rng = np.random.default_rng(15)
     bent, _ = quadratic_dataset(rng, n_points=60)
-    chosen, scores = choose_input_features(bent, 6, 1, rng=np.random.default_rng(1))
+    chosen, scores, _ = choose_input_features(bent, 6, 1, rng=np.random.default_rng(1))
     assert chosen == "quadratic" and scores["quadratic"] > scores["linear"]
-    model = fit_task_model(bent, 6, np.array([1.0]), scenario="test", n_components=1,
-                           rng=np.random.default_rng(2), input_features="auto")  # fmt: skip
+    model = fit_model(bent, 6, seed=2, input_features="auto")
     assert model.input_features == "quadratic"
     assert set(model.feature_scores) == {"linear", "quadratic"}
     # A linear map seen through noise at 12 points: 10 quadratic coefficients per output
     # on ~10 training points fit the noise.
     flat, _, _ = linear_dataset(rng, n_points=12, n_traj=6, n_params=3)
     flat[:, :6] += rng.normal(scale=0.05, size=(12, 6))
-    chosen, scores = choose_input_features(flat, 6, 1, rng=np.random.default_rng(3))
+    chosen, scores, _ = choose_input_features(flat, 6, 1, rng=np.random.default_rng(3))
     assert chosen == "linear" and scores["linear"] > scores["quadratic"]
-    model = fit_task_model(flat, 6, np.array([1.0]), scenario="test", n_components=1,
-                           rng=np.random.default_rng(4), input_features="auto")  # fmt: skip
+    model = fit_model(flat, 6, seed=4, input_features="auto")
     assert model.input_features == "linear" and model.features is None
     with pytest.raises(ValueError, match="selection cv_regression"):
-        fit_task_model(flat, 6, np.array([1.0]), scenario="test", n_components="auto",
-                       rng=np.random.default_rng(4), input_features="auto",
-                       selection="cv")  # fmt: skip
+        fit_model(flat, 6, n_components="auto", seed=4, input_features="auto", selection="cv")
+
+
+def test_auto_inputs_and_auto_components_choose_k_once_with_the_inputs():
+    rng = np.random.default_rng(16)
+    bent, _ = quadratic_dataset(rng, n_points=80)
+    chosen, scores, selection = choose_input_features(
+        bent,
+        6,
+        "auto",
+        rng=np.random.default_rng(5),
+        max_components=3,
+        fit_options={
+            "n_init": 5,
+            "max_iter": 200,
+            "tol": 1e-8,
+            "reg_covar": 1e-6,
+        },  # fit_task_model's
+    )
+    assert chosen == "quadratic"
+    assert selection is not None and selection.criterion == "cv_regression"
+    assert float(selection.scores.max()) == scores["quadratic"]
+    assert selection.n_components == int(selection.candidates[np.argmax(selection.scores)])
+    model = fit_model(bent, 6, n_components="auto", max_components=3, seed=5,
+                      input_features="auto")  # fmt: skip
+    # The model keeps that selection: K* is not chosen a second time.
+    assert model.selection is not None
+    np.testing.assert_array_equal(model.selection.scores, selection.scores)
+    assert model.mixture.n_components == selection.n_components

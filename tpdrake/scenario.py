@@ -663,10 +663,13 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
         fail("task_model.selection", f"is {task.selection!r}; use cv, cv_regression or bic")
     if task.selection_folds < 2:
         fail("task_model.selection_folds", f"is {task.selection_folds}; use 2 or more")
-    if task.input_features not in ("linear", "quadratic", "auto"):
+    from tpdrake.task_model import INPUT_FEATURES
+
+    if task.input_features not in INPUT_FEATURES:
         fail(
             "task_model.input_features",
-            f"is {task.input_features!r}; use linear, quadratic or auto",
+            f"is {task.input_features!r}; use {', '.join(INPUT_FEATURES[:-1])} or "
+            f"{INPUT_FEATURES[-1]}",
         )
     if (
         task.input_features == "auto"

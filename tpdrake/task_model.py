@@ -30,7 +30,7 @@ from scipy.stats import chi2
 
 from tpdrake.errors import UserError
 from tpdrake.files import read_npz, save_npz_atomic
-from tpdrake.gmm import ConvergenceWarning, GaussianMixture, fit_gmm
+from tpdrake.gmm import ConvergenceWarning, GaussianMixture, _read_only, fit_gmm
 from tpdrake.trajectory import TrajectoryModel
 
 MODEL_FORMAT_VERSION = 2
@@ -210,8 +210,8 @@ class QuadraticFeatures:
             raise ValueError("feature centre and scale must be two arrays of shape (Np,)")
         if not (np.all(np.isfinite(centre)) and np.all(np.isfinite(scale)) and np.all(scale > 0)):
             raise ValueError("feature centre must be finite and scale finite and > 0")
-        object.__setattr__(self, "centre", _read_only_copy(centre))
-        object.__setattr__(self, "scale", _read_only_copy(scale))
+        object.__setattr__(self, "centre", _read_only(centre.copy()))
+        object.__setattr__(self, "scale", _read_only(scale.copy()))
 
     @classmethod
     def fit(cls, task_params: np.ndarray) -> "QuadraticFeatures":
@@ -241,12 +241,6 @@ class QuadraticFeatures:
         z = (task_params - self.centre) / self.scale
         rows, cols = np.triu_indices(self.n_params)
         return np.hstack([task_params, self.weight * z[:, rows] * z[:, cols]])
-
-
-def _read_only_copy(array: np.ndarray) -> np.ndarray:
-    array = np.array(array, dtype=float)
-    array.flags.writeable = False
-    return array
 
 
 SELECTION_CRITERIA = ("cv", "cv_regression", "bic")
@@ -328,7 +322,7 @@ def choose_input_features(
     max_components: int = 4,
     n_folds: int = 5,
     fit_options: dict[str, Any] | None = None,
-) -> tuple[str, dict[str, float]]:
+) -> tuple[str, dict[str, float], ComponentSelection | None]:
     """``input_features: auto``: linear or quadratic inputs, whichever predicts better.
 
     Both are scored by :func:`cv_regression_score` on the same folds (one
@@ -349,6 +343,10 @@ def choose_input_features(
     features : {"linear", "quadratic"}
     scores : dict
         The best score of each.
+    selection : ComponentSelection or None
+        With ``n_components="auto"``: the ``cv_regression`` scores of the chosen
+        inputs for every K tried and the best K (so K* need not be chosen
+        again); None for a fixed K.
     """
     task_vectors = _check_task_vectors(task_vectors, n_traj)
     options = dict(fit_options or {})
@@ -362,7 +360,7 @@ def choose_input_features(
         candidates = list(range(1, min(int(max_components), smallest_training) + 1))
     else:
         candidates = [int(n_components)] if n_components <= smallest_training else []
-    scores: dict[str, float] = {}
+    per_k: dict[str, tuple[list[int], np.ndarray]] = {}
     for name in ("linear", "quadratic"):
         data = task_vectors
         tried = candidates
@@ -370,12 +368,25 @@ def choose_input_features(
             features = QuadraticFeatures.fit(task_vectors[:, n_traj:])
             data = np.hstack([task_vectors[:, :n_traj], features(task_vectors[:, n_traj:])])
             tried = [k for k in candidates if smallest_training > k * (features.n_inputs + 1)]
-        scores[name] = max(
-            (cv_regression_score(data, n_traj, k, folds, rng, options) for k in tried),
-            default=-np.inf,
+        per_k[name] = (
+            tried,
+            np.array([cv_regression_score(data, n_traj, k, folds, rng, options) for k in tried]),
         )
+    scores = {
+        name: float(values.max()) if values.size else -np.inf for name, (_, values) in per_k.items()
+    }
     chosen = "quadratic" if scores["quadratic"] > scores["linear"] else "linear"
-    return chosen, scores
+    selection = None
+    tried, values = per_k[chosen]
+    if isinstance(n_components, str) and tried:
+        selection = ComponentSelection(
+            "cv_regression",
+            np.asarray(tried),
+            values,
+            int(tried[int(np.argmax(values))]),
+            n_folds=n_folds,
+        )
+    return chosen, scores, selection
 
 
 def _fit_or_none(
@@ -984,13 +995,14 @@ def fit_task_model(
         "reg_covar": reg_covar,
     }
     feature_scores = None
+    chosen: ComponentSelection | None = None
     if input_features == "auto":
         if n_components == "auto" and selection != "cv_regression":
             raise ValueError(
                 "task_model.input_features auto compares held-out regression errors; "
                 "with n_components auto use task_model.selection cv_regression"
             )
-        input_features, feature_scores = choose_input_features(
+        input_features, feature_scores, chosen = choose_input_features(
             task_vectors,
             n_traj,
             n_components,
@@ -1003,8 +1015,9 @@ def fit_task_model(
     if input_features == "quadratic":
         features = QuadraticFeatures.fit(task_vectors[:, n_traj:])
         task_vectors = np.hstack([task_vectors[:, :n_traj], features(task_vectors[:, n_traj:])])
-    chosen: ComponentSelection | None = None
-    if isinstance(n_components, str):
+    if chosen is not None:  # input_features auto has chosen K* with the inputs
+        n_components = chosen.n_components
+    elif isinstance(n_components, str):
         if n_components != "auto":
             raise ValueError(
                 f"task_model.n_components is {n_components!r}; use an integer >= 1 or auto"
