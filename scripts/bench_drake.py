@@ -58,7 +58,7 @@ def wam_model(scenario):
     Independent of the planner: the first reach turns the base by +0.6 rad and
     lowers the arm; the second mirrors it. Returns the first one's model.
     """
-    from tpdrake.demonstrations import Demonstrations, minimum_jerk
+    from tpdrake.numerics.demonstrations import Demonstrations, minimum_jerk
     from tpdrake.learner import encode
 
     config = scenario.demonstrations
@@ -74,7 +74,7 @@ def wam_model(scenario):
 def reaching_model(scenario):
     """A reaching trajectory model (the first of 12 minimum-jerk demonstrations, seed 7)
     and its task parameters (6,)."""
-    from tpdrake.demonstrations import generate_reaching
+    from tpdrake.numerics.demonstrations import generate_reaching
     from tpdrake.learner import encode
 
     demos = generate_reaching(scenario.demonstrations, np.random.default_rng(7))
@@ -95,7 +95,7 @@ def build_replay_diagram(
     """The trial's plant and joint control, a C++ TrajectorySource replaying ``desired_states``.
 
     The plant and the control law (``scenario.plant.control``) are those of
-    :func:`tpdrake.diagrams.build_trial_diagram`; only the DS-GMR system is
+    :func:`tpdrake.drake.diagrams.build_trial_diagram`; only the DS-GMR system is
     replaced (and, unless ``loggers``, the state loggers left out).
 
     Parameters
@@ -112,7 +112,7 @@ def build_replay_diagram(
     from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
     from pydrake.trajectories import PiecewisePolynomial
 
-    from tpdrake.diagrams import add_explicit_control, add_implicit_control, add_plant
+    from tpdrake.drake.diagrams import add_explicit_control, add_implicit_control, add_plant
 
     builder = DiagramBuilder()
     plant, _, robot = add_plant(builder, scenario)
@@ -178,13 +178,13 @@ def sampled_trial(executor, model, task_params: np.ndarray, period: float = SAMP
     Returns
     -------
     diagnostics : TrialDiagnostics
-        ``joint_limit_hits`` counted like :func:`tpdrake.simulation.joint_limit_hits`
+        ``joint_limit_hits`` counted like :func:`tpdrake.drake.simulation.joint_limit_hits`
         over the samples.
     times : array, shape (S,)
     joint_positions : array, shape (S, n_dof)
     """
-    from tpdrake.robots import obstacle_distance, tip_frame
-    from tpdrake.simulation import (
+    from tpdrake.drake.robots import obstacle_distance, tip_frame
+    from tpdrake.drake.simulation import (
         JOINT_LIMIT_MARGIN,
         OBSTACLE_QUERY_DISTANCE,
         TrialDiagnostics,
@@ -295,8 +295,8 @@ def bench_drake(quick: bool = False, repeats: int | None = None) -> list[dict]:
     list of dict
         Rows with the keys :data:`ROW_KEYS`; times in seconds, ratio = ours / baseline.
     """
-    from tpdrake.scenario import load_scenario
-    from tpdrake.simulation import DrakeExecutor
+    from tpdrake.config.scenario import load_scenario
+    from tpdrake.drake.simulation import DrakeExecutor
 
     if repeats is None:
         repeats = 2 if quick else 9
@@ -415,8 +415,8 @@ def breakdown(repeats: int = 9) -> list[tuple[str, float]]:
     system instead of the replay (the trial diagram); then the parts of
     ``DrakeExecutor.run`` after the simulation.
     """
-    from tpdrake.scenario import load_scenario
-    from tpdrake.simulation import DrakeExecutor, trial_diagnostics
+    from tpdrake.config.scenario import load_scenario
+    from tpdrake.drake.simulation import DrakeExecutor, trial_diagnostics
 
     scenario = load_scenario("wam")
     model = wam_model(scenario)
@@ -509,8 +509,8 @@ def profile_trial(scenario_name: str = "wam", trials: int = 10, n_lines: int = 1
     import io
     import pstats
 
-    from tpdrake.scenario import load_scenario
-    from tpdrake.simulation import DrakeExecutor
+    from tpdrake.config.scenario import load_scenario
+    from tpdrake.drake.simulation import DrakeExecutor
 
     scenario = load_scenario(scenario_name)
     if scenario_name == "wam":

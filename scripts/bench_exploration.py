@@ -1,6 +1,6 @@
 """Cost of one exploration proposal of every built-in strategy, on the WAM's dimensions.
 
-Each strategy is built by :func:`tpdrake.exploration.make_strategy` from the
+Each strategy is built by :func:`tpdrake.numerics.exploration.make_strategy` from the
 ``wam`` scenario's settings (``exploration.strategies``) and a synthetic
 context with the WAM's sizes: 10 demonstrated targets left and right of the
 pillar (Np = 3), the query mixture fitted to them (2 components, as the
@@ -45,7 +45,7 @@ def trajectory_vectors(task_params: np.ndarray, n_traj: int) -> np.ndarray:
 
 def synthetic_context(scenario, rng: np.random.Generator, n_traj: int = 30):
     """A WAM-sized ExplorationContext and its growing list of dataset rows."""
-    from tpdrake.exploration import ExplorationContext
+    from tpdrake.numerics.exploration import ExplorationContext
     from tpdrake.learner import fit_query_mixture
 
     config = scenario.demonstrations.wam
@@ -72,8 +72,8 @@ def synthetic_context(scenario, rng: np.random.Generator, n_traj: int = 30):
 
 def bench_strategy(name: str, *, trials: int, repeats: int, seed: int = 0) -> dict:
     """Times of one proposal of strategy ``name`` after ``trials`` trials [s]."""
-    from tpdrake.exploration import make_strategy
-    from tpdrake.scenario import load_scenario
+    from tpdrake.numerics.exploration import make_strategy
+    from tpdrake.config.scenario import load_scenario
 
     scenario = load_scenario("wam")
     scenario.exploration.strategy = name
@@ -103,7 +103,7 @@ def bench_strategy(name: str, *, trials: int, repeats: int, seed: int = 0) -> di
 
 def run(*, trials: int, repeats: int) -> list[dict]:
     """One row per built-in strategy."""
-    from tpdrake.exploration import STRATEGY_NAMES
+    from tpdrake.numerics.exploration import STRATEGY_NAMES
 
     return [bench_strategy(name, trials=trials, repeats=repeats) for name in STRATEGY_NAMES]
 

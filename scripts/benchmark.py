@@ -13,7 +13,7 @@ Sections live in the ``SECTIONS`` registry: a section is a function
 ``bench_<name>(config: BenchConfig) -> list[Row]``; add one there to extend
 the benchmark.
 
-- ``numerics``: EM, tensor EM and GMR of :mod:`tpdrake.gmm` against
+- ``numerics``: EM, tensor EM and GMR of :mod:`tpdrake.numerics.gmm` against
   scikit-learn and gmr; aim: the tensor EM in at most 14 ms per 100
   iterations (P = 10, M = 200, D = 5, K = 3).
 - ``drake``: a WAM and a reaching trial through ``DrakeExecutor.run`` against
@@ -142,7 +142,7 @@ def compare(*functions: Callable[[], object], repeat: int) -> list[float]:
 
 
 # ---------------------------------------------------------------------------
-# Section "numerics": tpdrake.gmm against scikit-learn, gmr and PbDlib
+# Section "numerics": tpdrake.numerics.gmm against scikit-learn, gmr and PbDlib
 # ---------------------------------------------------------------------------
 
 
@@ -190,10 +190,10 @@ def _fit_quietly(model, X: np.ndarray) -> None:
 
 
 def bench_numerics(config: BenchConfig) -> list[Row]:
-    """EM (plain and tensor) and GMR of :mod:`tpdrake.gmm` against the baselines."""
+    """EM (plain and tensor) and GMR of :mod:`tpdrake.numerics.gmm` against the baselines."""
     from gmr import GMM
 
-    from tpdrake.gmm import GaussianMixture, fit_gmm, fit_tensor_gmm
+    from tpdrake.numerics.gmm import GaussianMixture, fit_gmm, fit_tensor_gmm
 
     rng = np.random.default_rng(0)
     repeat = config.repeat
@@ -388,7 +388,7 @@ def _blas_threads_of_new_processes(threads: int | None) -> Iterator[None]:
 
 def _campaign(scenario, *, runs: int, trials: int, tests: int, jobs: int) -> dict:
     """``results.json`` of a campaign run into a temporary folder (seed 0, nothing recorded)."""
-    from tpdrake.evaluation import run_campaign
+    from tpdrake.campaign.evaluation import run_campaign
 
     with tempfile.TemporaryDirectory(prefix="tpdrake-benchmark-") as folder:
         return run_campaign(
@@ -416,7 +416,7 @@ def bench_campaign(config: BenchConfig) -> list[Row]:
     error plot), one timing each: a full-size campaign takes minutes. Raises
     RuntimeError if the two campaigns' errors differ in any bit.
     """
-    from tpdrake.scenario import load_scenario
+    from tpdrake.config.scenario import load_scenario
 
     rows = []
     for name in ["reaching"] if config.quick else ["reaching", "wam"]:
@@ -592,7 +592,7 @@ def bench_memory(config: BenchConfig) -> list[Row]:
     scenario's full size (``--quick``: 1 run, 1 trial, 1 test), with this
     process's environment. The baseline is ``python -c "import pydrake.all"``.
     """
-    from tpdrake.scenario import load_scenario
+    from tpdrake.config.scenario import load_scenario
 
     scenario = load_scenario("wam")
     if config.quick:

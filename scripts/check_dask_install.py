@@ -8,7 +8,7 @@ checks that
 - the Dask campaign wrote ``results.json`` with the requested runs, equal to
   the local campaign's errors (the runs are seeded: same numbers wherever
   they run; ``--no-compare`` skips the local campaign);
-- the workers ran tpdrake (``tpdrake.evaluation`` is loaded in them) from the
+- the workers ran tpdrake (``tpdrake.campaign.evaluation`` is loaded in them) from the
   same files as this process, and, with ``--expect-under DIR``, from under
   ``DIR`` (``.ci/run`` passes the site-packages of the venv where it
   installed the wheel, so the check fails if a worker imports a checkout).
@@ -87,14 +87,14 @@ def check(args: argparse.Namespace) -> None:
         )
         files_by_worker = client.run(tpdrake_module_files)
 
-    ran = {w: files for w, files in files_by_worker.items() if "tpdrake.evaluation" in files}
+    ran = {w: files for w, files in files_by_worker.items() if "tpdrake.campaign.evaluation" in files}
     if not ran:
-        raise SystemExit("FAIL: no worker loaded tpdrake.evaluation: the runs did not go to Dask")
+        raise SystemExit("FAIL: no worker loaded tpdrake.campaign.evaluation: the runs did not go to Dask")
     for worker, files in ran.items():
         expected = here / "evaluation.py"
-        if Path(files["tpdrake.evaluation"]) != expected:
+        if Path(files["tpdrake.campaign.evaluation"]) != expected:
             raise SystemExit(
-                f"FAIL: worker {worker} ran {files['tpdrake.evaluation']}, not {expected}"
+                f"FAIL: worker {worker} ran {files['tpdrake.campaign.evaluation']}, not {expected}"
             )
         print(f"worker {worker}: tpdrake from {Path(files['tpdrake']).parent}")
 

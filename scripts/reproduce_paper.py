@@ -15,10 +15,10 @@ import platform
 import time
 from pathlib import Path
 
-from tpdrake.evaluation import run_campaign
+from tpdrake.campaign.evaluation import run_campaign
 from tpdrake.files import write_text_atomic
-from tpdrake.reports import STEPS
-from tpdrake.scenario import load_scenario
+from tpdrake.campaign.reports import STEPS
+from tpdrake.config.scenario import load_scenario
 
 STEP_LABELS = {
     "demonstrations": "1 demonstrations",

@@ -1,6 +1,6 @@
 """Step-3 settings compared on the same explored datasets (paired by construction).
 
-Each run is the campaign's own run (:func:`tpdrake.evaluation.execute_run`,
+Each run is the campaign's own run (:func:`tpdrake.campaign.evaluation.execute_run`,
 the seeds, demonstrations, exploration and test queries of ``tpdrake evaluate``
 with the same scenario, ``--set`` and ``--seed``); then, on the dataset that
 run gathered, the task model is fitted again for every ``--variant`` (task-model
@@ -31,9 +31,9 @@ from pathlib import Path
 import numpy as np
 
 from tpdrake.errors import UserError
-from tpdrake.evaluation import RunSpec, _executor_for, _score, execute_run, write_json_atomic
+from tpdrake.campaign.evaluation import RunSpec, _executor_for, _score, execute_run, write_json_atomic
 from tpdrake.learner import fit_task_model_for
-from tpdrake.scenario import Scenario, apply_overrides, load_scenario
+from tpdrake.config.scenario import Scenario, apply_overrides, load_scenario
 
 
 def parse_variant(text: str) -> tuple[str, list[str]]:

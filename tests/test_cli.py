@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from tpdrake.cli import main
-from tpdrake.demonstrations import Demonstrations, generate_reaching
-from tpdrake.scenario import load_scenario
-from tpdrake.task_model import TaskModel
+from tpdrake.numerics.demonstrations import Demonstrations, generate_reaching
+from tpdrake.config.scenario import load_scenario
+from tpdrake.numerics.task_model import TaskModel
 
 
 def run_cli(capsys, *argv):
@@ -94,7 +94,7 @@ def test_reproduce_records_and_saves_the_trajectory(capsys, reaching_model, tmp_
 
 
 def test_diagram_writes_svg_with_source_digest(capsys, tmp_path):
-    from tpdrake.diagrams import diagram_dot, svg_source_digest
+    from tpdrake.drake.diagrams import diagram_dot, svg_source_digest
 
     path = tmp_path / "d.svg"
     code, _, _ = run_cli(capsys, "diagram", "wam", "-o", path)
@@ -203,7 +203,7 @@ def test_console_script_reports_without_traceback(tmp_path):
 
 
 def test_unplannable_scenario_is_a_one_line_error(capsys, tmp_path):
-    from tpdrake.scenario import DIAGRAMS_DIR
+    from tpdrake.config.scenario import DIAGRAMS_DIR
 
     text = (DIAGRAMS_DIR / "wam.yaml").read_text()
     assert "target_abs_y: [0.2, 0.4]" in text

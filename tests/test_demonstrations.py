@@ -1,16 +1,16 @@
-"""The demonstrations dataset (tpdrake.demonstrations): validation, files, reaching generator."""
+"""The demonstrations dataset (tpdrake.numerics.demonstrations): validation, files, reaching generator."""
 
 import numpy as np
 import pytest
 
-from tpdrake.demonstrations import (
+from tpdrake.numerics.demonstrations import (
     DemonstrationError,
     Demonstrations,
     generate_reaching,
     minimum_jerk,
     reaching_paths,
 )
-from tpdrake.scenario import DemonstrationConfig, ReachingDemoConfig
+from tpdrake.config.scenario import DemonstrationConfig, ReachingDemoConfig
 
 
 def valid_arrays(n_demos=3, n_samples=6, n_dof=2, n_params=4):

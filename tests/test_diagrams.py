@@ -16,14 +16,14 @@ from pydrake.geometry import Box, MeshcatVisualizer, Role
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.controllers import JointStiffnessController
 
-from tpdrake.diagrams import (
+from tpdrake.drake.diagrams import (
     build_trial_diagram,
     diagram_dot,
     normalize_graphviz,
     svg_source_digest,
 )
-from tpdrake.recording import local_meshcat
-from tpdrake.scenario import DIAGRAMS_DIR, load_scenario
+from tpdrake.drake.recording import local_meshcat
+from tpdrake.config.scenario import DIAGRAMS_DIR, load_scenario
 
 SCENARIOS = ["reaching", "wam", "push"]
 

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 import tpdrake.cli as cli
-from tpdrake.demonstrations import DemonstrationError, Demonstrations
+from tpdrake.numerics.demonstrations import DemonstrationError, Demonstrations
 from tpdrake.errors import UsageError, UserError
-from tpdrake.evaluation import CampaignError
-from tpdrake.exploration import ExplorationError
-from tpdrake.export import LimitError
-from tpdrake.gmm import GaussianMixture
-from tpdrake.scenario import DIAGRAMS_DIR, ScenarioError
-from tpdrake.task_model import ModelFileError, TaskModel
+from tpdrake.campaign.evaluation import CampaignError
+from tpdrake.numerics.exploration import ExplorationError
+from tpdrake.drake.export import LimitError
+from tpdrake.numerics.gmm import GaussianMixture
+from tpdrake.config.scenario import DIAGRAMS_DIR, ScenarioError
+from tpdrake.numerics.task_model import ModelFileError, TaskModel
 
 REACHING_PARAMS = ["0.0", "0.0", "0.05", "0.4", "0.0", "0.1"]
 

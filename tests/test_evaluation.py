@@ -11,10 +11,10 @@ import time
 import numpy as np
 import pytest
 
-from tpdrake.evaluation import CampaignError, run_campaign
+from tpdrake.campaign.evaluation import CampaignError, run_campaign
 from tpdrake.files import read_npz
-from tpdrake.reports import STEPS
-from tpdrake.scenario import apply_overrides, load_scenario
+from tpdrake.campaign.reports import STEPS
+from tpdrake.config.scenario import apply_overrides, load_scenario
 
 TINY = dict(runs=2, trials=2, tests=2, seed=5)
 
@@ -75,10 +75,10 @@ def test_learning_curve_ends_at_the_step_errors_and_starts_at_the_demonstrations
 def test_the_campaign_scores_through_the_learners_path(reaching, one_process):
     """Run 0 of the campaign, redone by hand with learner.learn, evaluate_predictor and a
     fresh executor on the same seed streams: the same numbers, bit for bit."""
-    from tpdrake.evaluation import contact_filter, draw_test_queries, run_seeds
+    from tpdrake.campaign.evaluation import contact_filter, draw_test_queries, run_seeds
     from tpdrake.learner import evaluate_predictor, learn
-    from tpdrake.planning import make_demonstrations
-    from tpdrake.simulation import DrakeExecutor
+    from tpdrake.drake.planning import make_demonstrations
+    from tpdrake.drake.simulation import DrakeExecutor
 
     record = one_process["per_run"][0]
     demo_seed, learn_seed, test_seed, _, curve_seed = run_seeds(TINY["seed"], 0)
@@ -220,8 +220,8 @@ def _in_boxes(points, boxes):
 
 
 def test_extended_wam_queries_lie_in_the_grown_region_and_are_reachable():
-    from tpdrake.evaluation import draw_test_queries
-    from tpdrake.reachability import make_reachable
+    from tpdrake.campaign.evaluation import draw_test_queries
+    from tpdrake.drake.reachability import make_reachable
 
     scenario = apply_overrides(load_scenario("wam"), ["evaluation.test_region=extended"])
     # Demonstrated targets as the planner draws them: half left, half right of the pillar.
@@ -251,7 +251,7 @@ def test_extended_wam_queries_lie_in_the_grown_region_and_are_reachable():
 
 
 def test_an_unreachable_extended_region_is_a_clear_error():
-    from tpdrake.evaluation import draw_test_queries
+    from tpdrake.campaign.evaluation import draw_test_queries
 
     scenario = apply_overrides(
         load_scenario("reaching"),
@@ -264,7 +264,7 @@ def test_an_unreachable_extended_region_is_a_clear_error():
 
 
 def test_inside_outside_split_is_exact():
-    from tpdrake.evaluation import split_errors
+    from tpdrake.campaign.evaluation import split_errors
 
     errors = {"demonstrations": [1.0, 2.0, 3.0, 4.0], "task_model": [0.5, 0.1, 0.2, 0.9]}
     inside, outside = split_errors(errors, np.array([True, False, False, True]))
@@ -286,8 +286,8 @@ def test_extended_campaign_scores_inside_and_outside(tmp_path):
     (record,) = results["per_run"]
     queries = np.asarray(record["queries"])
     # The reaching task has one cluster: the demonstrated region is the demos' bounding box.
-    from tpdrake.evaluation import run_seeds
-    from tpdrake.planning import make_demonstrations
+    from tpdrake.campaign.evaluation import run_seeds
+    from tpdrake.drake.planning import make_demonstrations
 
     demos = make_demonstrations(scenario, np.random.default_rng(run_seeds(2, 0)[0]))
     box = [(demos.task_params.min(axis=0), demos.task_params.max(axis=0))]
@@ -305,7 +305,7 @@ def test_extended_campaign_scores_inside_and_outside(tmp_path):
 
 
 def test_progress_shows_runs_rate_and_eta_on_a_terminal_only(capsys):
-    from tpdrake.evaluation import Progress
+    from tpdrake.campaign.evaluation import Progress
 
     bar = Progress(4, 1, trials=3, enabled=True)  # one run resumed
     bar.trial_done(0)

@@ -1,4 +1,4 @@
-"""Query strategies (tpdrake.exploration) on constructed cases and an ideal-executor task."""
+"""Query strategies (tpdrake.numerics.exploration) on constructed cases and an ideal-executor task."""
 
 import dataclasses
 import subprocess
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from tpdrake.demonstrations import Demonstrations, reaching_paths
-from tpdrake.exploration import (
+from tpdrake.numerics.demonstrations import Demonstrations, reaching_paths
+from tpdrake.numerics.exploration import (
     STRATEGY_NAMES,
     DemonstratedStrategy,
     ExplorationContext,
@@ -27,12 +27,12 @@ from tpdrake.exploration import (
     first_reachable,
     make_strategy,
 )
-from tpdrake.gmm import GaussianMixture
+from tpdrake.numerics.gmm import GaussianMixture
 from tpdrake.learner import IdealExecutor, encode
-from tpdrake.regions import Region, demonstrated_region
-from tpdrake.scenario import ScenarioError, load_scenario, validate_scenario
-from tpdrake.task_model import elite_indices, elitist_regression
-from tpdrake.trajectory import TrajectoryModel
+from tpdrake.numerics.regions import Region, demonstrated_region
+from tpdrake.config.scenario import ScenarioError, load_scenario, validate_scenario
+from tpdrake.numerics.task_model import elite_indices, elitist_regression
+from tpdrake.numerics.trajectory import TrajectoryModel
 
 SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
 N_TRAJ = 6  # a short synthetic trajectory vector
@@ -500,7 +500,7 @@ def test_strategy_errors_are_over_the_scenarios_goal_coordinates():
 def test_exploration_and_regions_import_no_drake():
     code = (
         "import sys\n"
-        "import tpdrake.exploration, tpdrake.regions\n"
+        "import tpdrake.numerics.exploration, tpdrake.numerics.regions\n"
         "sys.exit(1 if any(m.split('.')[0] == 'pydrake' for m in sys.modules) else 0)\n"
     )
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0

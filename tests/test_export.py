@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from tpdrake.export import (
+from tpdrake.drake.export import (
     Efforts,
     ExportLimits,
     InverseDynamics,
@@ -15,8 +15,8 @@ from tpdrake.export import (
     smallest_time_scale,
     time_scaled,
 )
-from tpdrake.robots import JointLimits, joint_limits
-from tpdrake.scenario import load_scenario
+from tpdrake.drake.robots import JointLimits, joint_limits
+from tpdrake.config.scenario import load_scenario
 
 DT = 0.002  # the WAM's plant period [s]
 START = np.array([0.0, 0.5, 0.0, 1.5])  # a WAM posture, elbow bent [rad]

@@ -1,4 +1,4 @@
-"""Tests of tpdrake.gmm against independent references.
+"""Tests of tpdrake.numerics.gmm against independent references.
 
 References: scikit-learn's GaussianMixture (EM), scipy.stats (densities and a
 plain-loop tensor EM written here), the gmr library and the closed-form
@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 from sklearn.exceptions import ConvergenceWarning as SklearnConvergenceWarning
 from sklearn.mixture import GaussianMixture as SklearnGaussianMixture
 
-from tpdrake.gmm import (
+from tpdrake.numerics.gmm import (
     ConvergenceWarning,
     GaussianMixture,
     fit_gmm,
@@ -290,7 +290,7 @@ def reference_tensor_em(data, priors, means, covariances, n_iter, reg_covar):
     """Eq. 5-10 with plain loops and scipy.stats densities (no log domain, small P).
 
     The M-step adds reg_covar M / (K N_i) I to the covariances of component i (the
-    MAP M-step, see tpdrake.gmm._run_em). Returns the parameters and the histories
+    MAP M-step, see tpdrake.numerics.gmm._run_em). Returns the parameters and the histories
     of the objective (log-likelihood + log-prior, per time step) and of the
     log-likelihood.
     """
@@ -731,7 +731,7 @@ def test_predict_rejects_bad_queries():
 
 def test_a_degenerate_fit_is_a_user_error_with_the_settings_to_change():
     from tpdrake.errors import UserError
-    from tpdrake.gmm import FitError
+    from tpdrake.numerics.gmm import FitError
 
     rng = np.random.default_rng(0)
     # Two identical points per component and no regularisation: singular covariances.

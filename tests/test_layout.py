@@ -7,8 +7,8 @@ import sys
 def test_numerics_import_no_drake():
     code = (
         "import sys\n"
-        "import tpdrake.gmm, tpdrake.trajectory, tpdrake.task_model, tpdrake.learner\n"
-        "import tpdrake.demonstrations, tpdrake.files\n"
+        "import tpdrake.numerics.gmm, tpdrake.numerics.trajectory, tpdrake.numerics.task_model, tpdrake.learner\n"
+        "import tpdrake.numerics.demonstrations, tpdrake.files\n"
         "loaded = sorted(m for m in sys.modules if m.split('.')[0] == 'pydrake')\n"
         "print(loaded)\n"
         "sys.exit(1 if loaded else 0)\n"

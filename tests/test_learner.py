@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from tpdrake.demonstrations import generate_reaching
+from tpdrake.numerics.demonstrations import generate_reaching
 from tpdrake.learner import IdealExecutor, TrialOutcome, evaluate_predictor, learn
-from tpdrake.scenario import load_scenario
-from tpdrake.task_model import elitist_regression
-from tpdrake.trajectory import TrajectoryModel
+from tpdrake.config.scenario import load_scenario
+from tpdrake.numerics.task_model import elitist_regression
+from tpdrake.numerics.trajectory import TrajectoryModel
 
 N_TRAJ = 32  # K = 4 components over [t, x, y, z]: 2 K D = 32
 
@@ -241,7 +241,7 @@ def test_a_user_strategy_chooses_the_queries_and_hears_every_outcome(
 
 
 def test_the_default_strategy_is_the_scenarios(reaching_scenario, reaching_demos):
-    from tpdrake.exploration import DemonstratedStrategy
+    from tpdrake.numerics.exploration import DemonstratedStrategy
     from tpdrake.learner import encode, fit_query_mixture
 
     executor = IdealExecutor(reaching_scenario, dt=0.01)

@@ -14,7 +14,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
 from pydrake.systems.framework import DiagramBuilder
 
-from tpdrake.robots import (
+from tpdrake.drake.robots import (
     MODELS_DIR,
     ObstacleDistanceBound,
     add_obstacles,
@@ -25,7 +25,7 @@ from tpdrake.robots import (
     obstacle_geometry_ids,
     tip_frame,
 )
-from tpdrake.scenario import BoxObstacle, PlantConfig, ScenarioError
+from tpdrake.config.scenario import BoxObstacle, PlantConfig, ScenarioError
 
 # Standard (Spong) DH rows (alpha, a, d) of joints 1-4 and the tool; theta_i = q_i.
 WAM_DH = [
@@ -257,7 +257,7 @@ def test_obstacles_are_collision_and_visual_boxes():
     assert len(pairs) > 0
 
 
-# --- Lower bounds of the obstacle distance (tpdrake.robots.ObstacleDistanceBound) --------
+# --- Lower bounds of the obstacle distance (tpdrake.drake.robots.ObstacleDistanceBound) --------
 
 
 def shape_points(shape, rng: np.random.Generator, count: int = 400) -> np.ndarray:

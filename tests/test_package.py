@@ -22,8 +22,8 @@ from pydrake.multibody.parsing import PackageMap
 
 import tpdrake
 from tpdrake.resources import builtin_scenarios, diagrams_dir, models_dir
-from tpdrake.robots import PACKAGE_NAME, add_tpdrake_package
-from tpdrake.scenario import load_scenario, scenario_path
+from tpdrake.drake.robots import PACKAGE_NAME, add_tpdrake_package
+from tpdrake.config.scenario import load_scenario, scenario_path
 
 REPO = Path(__file__).resolve().parent.parent
 MODEL_FILES = sorted(p.name for p in (REPO / "models").iterdir() if p.is_file())
@@ -114,10 +114,10 @@ def test_installed_wheel_reads_its_own_models_and_scenarios(wheel, tmp_path):
         from pydrake.multibody.parsing import PackageMap
         from pydrake.multibody.plant import MultibodyPlant
         import tpdrake
-        from tpdrake.objects import add_scene_objects
+        from tpdrake.drake.objects import add_scene_objects
         from tpdrake.resources import builtin_scenarios, models_dir
-        from tpdrake.robots import add_robot, add_tpdrake_package
-        from tpdrake.scenario import load_scenario, scenario_path
+        from tpdrake.drake.robots import add_robot, add_tpdrake_package
+        from tpdrake.config.scenario import load_scenario, scenario_path
 
         package = Path({str(site)!r}) / "tpdrake"
         assert Path(tpdrake.__file__).resolve().parent == package, tpdrake.__file__

@@ -3,7 +3,7 @@
 Distances come from the SceneGraph query object of a plant built here (pairs
 with the world-anchored obstacle geometry), the tip from the plant's forward
 kinematics and the elbow from the published DH parameters
-(``reference/wam4.md``), not from :mod:`tpdrake.planning`'s helpers.
+(``reference/wam4.md``), not from :mod:`tpdrake.drake.planning`'s helpers.
 """
 
 import dataclasses
@@ -15,10 +15,10 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.trajectories import BsplineTrajectory
 
-from tpdrake import planning
-from tpdrake.demonstrations import minimum_jerk
-from tpdrake.robots import add_obstacles, add_robot, tip_frame
-from tpdrake.scenario import WamPlannerConfig, load_scenario
+from tpdrake.drake import planning
+from tpdrake.numerics.demonstrations import minimum_jerk
+from tpdrake.drake.robots import add_obstacles, add_robot, tip_frame
+from tpdrake.config.scenario import WamPlannerConfig, load_scenario
 
 SEED = 7
 COUNT = 4  # two per side

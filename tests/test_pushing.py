@@ -12,13 +12,13 @@ from pydrake.geometry import Role
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from tpdrake.cli import main
-from tpdrake.diagrams import build_trial_diagram
-from tpdrake.evaluation import contact_filter
+from tpdrake.drake.diagrams import build_trial_diagram
+from tpdrake.campaign.evaluation import contact_filter
 from tpdrake.learner import IdealExecutor, Trial, final_point_error
-from tpdrake.objects import MeasuredPoint, check_body
-from tpdrake.pushing import PushTeacherRunner, generate_push_demonstrations, sample_push_goals
-from tpdrake.scenario import ScenarioError, load_scenario, validate_scenario
-from tpdrake.simulation import DrakeExecutor
+from tpdrake.drake.objects import MeasuredPoint, check_body
+from tpdrake.drake.pushing import PushTeacherRunner, generate_push_demonstrations, sample_push_goals
+from tpdrake.config.scenario import ScenarioError, load_scenario, validate_scenario
+from tpdrake.drake.simulation import DrakeExecutor
 
 BOX_START = np.array([0.4, 0.0, 0.05])
 

@@ -1,13 +1,13 @@
-"""Reachability of task parameters (tpdrake.reachability): the WAM by IK, the point by limits."""
+"""Reachability of task parameters (tpdrake.drake.reachability): the WAM by IK, the point by limits."""
 
 import dataclasses
 
 import numpy as np
 import pytest
 
-from tpdrake import planning
-from tpdrake.reachability import ArmReachability, CartesianReachability, make_reachable
-from tpdrake.scenario import BoxObstacle, load_scenario
+from tpdrake.drake import planning
+from tpdrake.drake.reachability import ArmReachability, CartesianReachability, make_reachable
+from tpdrake.config.scenario import BoxObstacle, load_scenario
 
 
 @pytest.fixture(scope="module")
@@ -130,7 +130,7 @@ def test_point_robot_does_not_reach_into_an_obstacle(reaching):
 
 
 def test_push_goals_are_admitted_and_checked_for_shape():
-    from tpdrake.reachability import MeasuredBodyReachability
+    from tpdrake.drake.reachability import MeasuredBodyReachability
 
     push = load_scenario("push")
     reachable = make_reachable(push)

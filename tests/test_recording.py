@@ -17,10 +17,11 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from tpdrake import recording, reports
-from tpdrake.demonstrations import generate_reaching
-from tpdrake.planning import make_demonstrations
-from tpdrake.recording import (
+from tpdrake.campaign import reports
+from tpdrake.drake import recording
+from tpdrake.numerics.demonstrations import generate_reaching
+from tpdrake.drake.planning import make_demonstrations
+from tpdrake.drake.recording import (
     CAMERA_DIRECTION,
     CAMERA_FIELD_OF_VIEW_DEG,
     camera_pose,
@@ -33,8 +34,8 @@ from tpdrake.recording import (
     record_reproductions,
     save_recording_html,
 )
-from tpdrake.robots import add_obstacles, add_robot, tip_frame
-from tpdrake.scenario import BoxObstacle, PlantConfig, Scenario, load_scenario
+from tpdrake.drake.robots import add_obstacles, add_robot, tip_frame
+from tpdrake.config.scenario import BoxObstacle, PlantConfig, Scenario, load_scenario
 
 WAM = PlantConfig(
     model="package://tpdrake/wam4.urdf",

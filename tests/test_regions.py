@@ -1,10 +1,10 @@
-"""Regions of task-parameter space (tpdrake.regions): boxes, growth, membership, sampling."""
+"""Regions of task-parameter space (tpdrake.numerics.regions): boxes, growth, membership, sampling."""
 
 import numpy as np
 import pytest
 
-from tpdrake.gmm import GaussianMixture
-from tpdrake.regions import Region, RegionError, assign_components, demonstrated_region
+from tpdrake.numerics.gmm import GaussianMixture
+from tpdrake.numerics.regions import Region, RegionError, assign_components, demonstrated_region
 
 # Two boxes in 2-D, apart: [0, 1] x [0, 2] and [3, 5] x [1, 2].
 TWO_BOXES = np.array([[[0.0, 0.0], [1.0, 2.0]], [[3.0, 1.0], [5.0, 2.0]]])

@@ -9,7 +9,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from tpdrake.reports import (
+from tpdrake.campaign.reports import (
     STEPS,
     box_faces,
     compare_results,
@@ -20,7 +20,7 @@ from tpdrake.reports import (
     plot_paths,
     summarise,
 )
-from tpdrake.scenario import BoxObstacle, load_scenario
+from tpdrake.config.scenario import BoxObstacle, load_scenario
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -174,8 +174,8 @@ def test_plots_are_written_without_pyplot_or_a_change_of_backend(tmp_path):
         from pathlib import Path
         import matplotlib
         matplotlib.rcParams["backend"] = "pdf"
-        from tpdrake import reports
-        from tpdrake.scenario import load_scenario
+        from tpdrake.campaign import reports
+        from tpdrake.config.scenario import load_scenario
         out = Path({str(tmp_path)!r})
         results = json.loads((out / "results.json").read_text())
         reports.plot_errors(results, out / "errors.png")

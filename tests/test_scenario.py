@@ -1,4 +1,4 @@
-"""Scenario files (tpdrake.scenario): the built-ins, typed loading, validation, resolution."""
+"""Scenario files (tpdrake.config.scenario): the built-ins, typed loading, validation, resolution."""
 
 import json
 import math
@@ -6,7 +6,7 @@ import math
 import pytest
 from pydrake.common.yaml import yaml_load
 
-from tpdrake.scenario import (
+from tpdrake.config.scenario import (
     DIAGRAMS_DIR,
     Scenario,
     ScenarioError,
@@ -139,7 +139,7 @@ def test_unknown_name_lists_the_builtins():
     assert {"reaching", "wam"} <= set(listed)
 
 
-# --set: overrides by dotted path, checked like the YAML (tpdrake.scenario.apply_overrides).
+# --set: overrides by dotted path, checked like the YAML (tpdrake.config.scenario.apply_overrides).
 
 
 def _differences(first, second, where=""):
@@ -158,7 +158,7 @@ def _differences(first, second, where=""):
 def test_overriding_every_field_with_its_own_value_gives_the_same_scenario(name):
     import dataclasses
 
-    from tpdrake.scenario import apply_overrides
+    from tpdrake.config.scenario import apply_overrides
 
     scenario = load_scenario(name)
     leaves = []
@@ -186,7 +186,7 @@ def test_overriding_every_field_with_its_own_value_gives_the_same_scenario(name)
 def test_overrides_change_exactly_the_named_fields():
     import dataclasses
 
-    from tpdrake.scenario import apply_overrides
+    from tpdrake.config.scenario import apply_overrides
 
     scenario = load_scenario("wam")
     changed = apply_overrides(
@@ -251,7 +251,7 @@ def test_overrides_change_exactly_the_named_fields():
     ],
 )
 def test_bad_overrides_are_one_line_errors_naming_the_key(override, match):
-    from tpdrake.scenario import apply_overrides
+    from tpdrake.config.scenario import apply_overrides
 
     with pytest.raises(ScenarioError, match=match) as error:
         apply_overrides(load_scenario("reaching"), [override])
@@ -272,7 +272,7 @@ def test_builtin_scenarios_keep_the_papers_method(name):
 
 
 def test_auto_input_features_need_the_regression_criterion_for_auto_components():
-    from tpdrake.scenario import apply_overrides
+    from tpdrake.config.scenario import apply_overrides
 
     base = ["task_model.input_features=auto", "task_model.n_components=auto"]
     with pytest.raises(ScenarioError, match="compares held-out regression errors") as error:

@@ -21,19 +21,19 @@ import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from tpdrake.demonstrations import Demonstrations, generate_reaching
-from tpdrake.evaluation import contact_filter
+from tpdrake.numerics.demonstrations import Demonstrations, generate_reaching
+from tpdrake.campaign.evaluation import contact_filter
 from tpdrake.learner import Trial, TrialOutcome, encode, spring_damper_of
-from tpdrake.scenario import BoxObstacle, Scenario, load_scenario
-from tpdrake.simulation import (
+from tpdrake.config.scenario import BoxObstacle, Scenario, load_scenario
+from tpdrake.drake.simulation import (
     DrakeExecutor,
     TrialResult,
     joint_limit_hits,
     min_obstacle_distance,
     trial_diagnostics,
 )
-from tpdrake.systems import DsGmrSystem
-from tpdrake.trajectory import TrajectoryModel
+from tpdrake.drake.systems import DsGmrSystem
+from tpdrake.numerics.trajectory import TrajectoryModel
 
 SCRIPTS_DIR = Path(__file__).resolve().parent.parent / "scripts"
 

@@ -4,7 +4,7 @@ The reference for one update is the zero-order-hold step of Eq. 1 derived in
 this file (``A = expm(M h)``, ``B = M^-1 (A - I) [0, Kp]``, a different route
 from the Van Loan block exponential of :meth:`SpringDamper.discretize`), under
 the attractor evaluated by the model's plain GMR (``mixture.predict``), not
-by the system's table or :class:`~tpdrake.trajectory.TimeGMR`.
+by the system's table or :class:`~tpdrake.numerics.trajectory.TimeGMR`.
 """
 
 import dataclasses
@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from tpdrake.demonstrations import generate_reaching
+from tpdrake.numerics.demonstrations import generate_reaching
 from tpdrake.learner import encode, spring_damper_of
-from tpdrake.scenario import Scenario, load_scenario
-from tpdrake.systems import DsGmrParameters, DsGmrSystem
-from tpdrake.trajectory import SpringDamper, TrajectoryModel
+from tpdrake.config.scenario import Scenario, load_scenario
+from tpdrake.drake.systems import DsGmrParameters, DsGmrSystem
+from tpdrake.numerics.trajectory import SpringDamper, TrajectoryModel
 
 PERIOD = 0.01  # the paper's dt [s]; a coarse step makes the ZOH terms large
 

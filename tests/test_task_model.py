@@ -1,4 +1,4 @@
-"""Elitist regression and the task model (tpdrake.task_model) against plain computations."""
+"""Elitist regression and the task model (tpdrake.numerics.task_model) against plain computations."""
 
 import math
 
@@ -7,8 +7,8 @@ import pytest
 from gmr import GMM
 from scipy.stats import multivariate_normal
 
-from tpdrake.gmm import GaussianMixture
-from tpdrake.task_model import (
+from tpdrake.numerics.gmm import GaussianMixture
+from tpdrake.numerics.task_model import (
     MODEL_FORMAT_VERSION,
     OUT_OF_DISTRIBUTION_PROBABILITY,
     ModelFileError,

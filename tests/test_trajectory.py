@@ -1,4 +1,4 @@
-"""DS-GMR trajectories (tpdrake.trajectory) against closed forms, scipy and invariants."""
+"""DS-GMR trajectories (tpdrake.numerics.trajectory) against closed forms, scipy and invariants."""
 
 import itertools
 
@@ -8,9 +8,9 @@ from scipy.integrate import solve_ivp
 from scipy.signal import cont2discrete
 from scipy.stats import norm
 
-from tpdrake.demonstrations import reaching_paths
-from tpdrake.gmm import GaussianMixture
-from tpdrake.trajectory import (
+from tpdrake.numerics.demonstrations import reaching_paths
+from tpdrake.numerics.gmm import GaussianMixture
+from tpdrake.numerics.trajectory import (
     SpringDamper,
     TimeGMR,
     TrajectoryModel,
@@ -374,7 +374,7 @@ def test_encoding_shapes_and_shared_priors(encoded, reaching_demos):
 
 
 def test_encoding_runs_the_em_to_convergence(encoded):
-    # The EM objective (penalised by reg_covar, see tpdrake.gmm.fit_gmm) never
+    # The EM objective (penalised by reg_covar, see tpdrake.numerics.gmm.fit_gmm) never
     # decreases, and the fit runs until its gain is below the tol of 1e-8.
     history = encoded.fit.objective
     assert encoded.fit.converged and history.size > 2

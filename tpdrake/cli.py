@@ -39,10 +39,10 @@ from pathlib import Path
 
 import numpy as np
 
-from tpdrake.demonstrations import Demonstrations
+from tpdrake.numerics.demonstrations import Demonstrations
 from tpdrake.errors import UsageError, UserError
-from tpdrake.exploration import STRATEGY_NAMES
-from tpdrake.scenario import TEST_REGIONS, Scenario, load_scenario
+from tpdrake.numerics.exploration import STRATEGY_NAMES
+from tpdrake.config.scenario import TEST_REGIONS, Scenario, load_scenario
 
 
 def _overrides(args) -> list[str]:
@@ -124,8 +124,8 @@ def _check_output_paths(args) -> None:
 
 def _load(args) -> Scenario:
     """The scenario with the command line's overrides, checked against its model files."""
-    from tpdrake.robots import check_scenario_models
-    from tpdrake.scenario import apply_overrides
+    from tpdrake.drake.robots import check_scenario_models
+    from tpdrake.config.scenario import apply_overrides
 
     scenario = load_scenario(args.scenario)
     overrides = _overrides(args)
@@ -138,8 +138,8 @@ def _load(args) -> Scenario:
 def _load_demos(args, scenario: Scenario) -> Demonstrations | None:
     """The ``--demos`` file, checked against the scenario's robot and task; None if not
     given (then the scenario's generator must fit its task parameters)."""
-    from tpdrake.robots import joint_limits
-    from tpdrake.scenario import check_generator
+    from tpdrake.drake.robots import joint_limits
+    from tpdrake.config.scenario import check_generator
 
     if not getattr(args, "demos", None):
         check_generator(scenario, source=str(args.scenario))
@@ -157,7 +157,7 @@ def _load_demos(args, scenario: Scenario) -> Demonstrations | None:
 
 def _check_sizes(scenario: Scenario, n_demos: int, trials: int) -> None:
     """Refuse settings that need more data than ``n_demos`` demonstrations and ``trials`` give."""
-    from tpdrake.scenario import ScenarioError
+    from tpdrake.config.scenario import ScenarioError
 
     components = scenario.exploration.query_components
     if components > n_demos:
@@ -188,8 +188,8 @@ def _positive(name: str, value: int | None, minimum: int = 1) -> None:
 
 
 def cmd_demos(args) -> int:
-    from tpdrake.planning import make_demonstrations
-    from tpdrake.scenario import check_generator
+    from tpdrake.drake.planning import make_demonstrations
+    from tpdrake.config.scenario import check_generator
 
     _positive("--count", args.count, 2)
     _positive("--seed", args.seed, 0)
@@ -206,10 +206,10 @@ def cmd_demos(args) -> int:
 
 
 def cmd_learn(args) -> int:
-    from tpdrake.evaluation import LazyReachable, contact_filter
+    from tpdrake.campaign.evaluation import LazyReachable, contact_filter
     from tpdrake.learner import learn
-    from tpdrake.planning import make_demonstrations
-    from tpdrake.simulation import DrakeExecutor
+    from tpdrake.drake.planning import make_demonstrations
+    from tpdrake.drake.simulation import DrakeExecutor
 
     _positive("--trials", args.trials, 0)
     _positive("--seed", args.seed, 0)
@@ -253,7 +253,7 @@ def cmd_learn(args) -> int:
 
 def cmd_reproduce(args) -> int:
     from tpdrake.learner import spring_damper_of, start_position, timed
-    from tpdrake.task_model import TaskModel, final_point_error
+    from tpdrake.numerics.task_model import TaskModel, final_point_error
 
     if not (math.isfinite(args.time_scale) and args.time_scale >= 1.0):
         raise UsageError(
@@ -297,7 +297,7 @@ def cmd_reproduce(args) -> int:
         )
         saved = _save_checked_trajectory(args, scenario, times, q_d, v_d)
     if args.record:
-        from tpdrake.recording import record_reproductions
+        from tpdrake.drake.recording import record_reproductions
 
         if demos is None:
             demos = _demos_for_recording(scenario)
@@ -305,7 +305,7 @@ def cmd_reproduce(args) -> int:
             scenario, model, demos, params[None, :], html_path=Path(args.record)
         )
     else:
-        from tpdrake.simulation import DrakeExecutor
+        from tpdrake.drake.simulation import DrakeExecutor
 
         trial = DrakeExecutor(scenario).run(trajectory, params)
     error = final_point_error(params, trial.measured, scenario.n_goal_params)
@@ -329,7 +329,7 @@ def _save_checked_trajectory(args, scenario: Scenario, times, q_d, v_d) -> dict:
 
     Returns the ``saved_trajectory`` entry of ``reproduce``'s report.
     """
-    from tpdrake.export import JointTrajectory, LimitError, prepare_export
+    from tpdrake.drake.export import JointTrajectory, LimitError, prepare_export
     from tpdrake.files import save_npz_atomic
 
     export = prepare_export(JointTrajectory(times, q_d, v_d), scenario, time_scale=args.time_scale)
@@ -357,7 +357,7 @@ def _save_checked_trajectory(args, scenario: Scenario, times, q_d, v_d) -> dict:
 
 
 def _demos_for_recording(scenario: Scenario) -> Demonstrations:
-    from tpdrake.planning import make_demonstrations
+    from tpdrake.drake.planning import make_demonstrations
 
     return make_demonstrations(scenario, np.random.default_rng(scenario.seed))
 
@@ -389,8 +389,8 @@ def _mm(value: float | None) -> str:
 
 
 def cmd_evaluate(args) -> int:
-    from tpdrake.evaluation import run_campaign
-    from tpdrake.reports import STEPS
+    from tpdrake.campaign.evaluation import run_campaign
+    from tpdrake.campaign.reports import STEPS
 
     scenario, demos = _scenario_and_demos(args)
     results = run_campaign(
@@ -437,7 +437,7 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from tpdrake.evaluation import run_comparison
+    from tpdrake.campaign.evaluation import run_comparison
 
     names = [name.strip() for name in args.strategies.split(",")]
     scenario, demos = _scenario_and_demos(args)
@@ -460,7 +460,7 @@ def cmd_compare(args) -> int:
 
 
 def cmd_diagram(args) -> int:
-    from tpdrake.diagrams import diagram_dot, render_svg
+    from tpdrake.drake.diagrams import diagram_dot, render_svg
     from tpdrake.files import write_text_atomic
 
     scenario = _load(args)
@@ -518,7 +518,7 @@ def _campaign_options(parser: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from tpdrake.reports import REFERENCE_STRATEGY
+    from tpdrake.campaign.reports import REFERENCE_STRATEGY
 
     parser = argparse.ArgumentParser(
         prog="tpdrake",

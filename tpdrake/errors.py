@@ -11,21 +11,21 @@ traceback (``tpdrake.cli.main``).
 The subclasses live with the code that raises them and keep ``ValueError`` as
 a second base, so ``except ValueError`` in older callers still catches them:
 
-- :class:`tpdrake.scenario.ScenarioError`: a scenario name, file or value,
+- :class:`tpdrake.config.scenario.ScenarioError`: a scenario name, file or value,
   including its robot and object models (checked on the Drake side by
-  :func:`tpdrake.robots.check_scenario_models`);
-- :class:`tpdrake.demonstrations.DemonstrationError`: a demonstrations file,
+  :func:`tpdrake.drake.robots.check_scenario_models`);
+- :class:`tpdrake.numerics.demonstrations.DemonstrationError`: a demonstrations file,
   or demonstrations that cannot be planned (``PlanningError``);
-- :class:`tpdrake.task_model.ModelFileError`: a model file;
-- :class:`tpdrake.evaluation.CampaignError`: a campaign that cannot run as asked;
-- :class:`tpdrake.exploration.ExplorationError`: settings under which a
+- :class:`tpdrake.numerics.task_model.ModelFileError`: a model file;
+- :class:`tpdrake.campaign.evaluation.CampaignError`: a campaign that cannot run as asked;
+- :class:`tpdrake.numerics.exploration.ExplorationError`: settings under which a
   strategy cannot propose a query (an extended test region that cannot be
   sampled becomes a ``CampaignError``);
-- :class:`tpdrake.gmm.FitError`: a mixture that cannot be fitted to the data
+- :class:`tpdrake.numerics.gmm.FitError`: a mixture that cannot be fitted to the data
   given (degenerate, or more components than datapoints), with the settings
   to change;
 - :class:`UsageError`: a command-line option or an output path;
-- :class:`tpdrake.export.LimitError`: a trajectory for the real arm over the
+- :class:`tpdrake.drake.export.LimitError`: a trajectory for the real arm over the
   robot's limits.
 
 This module imports nothing, so every module (numerics included) can use it.

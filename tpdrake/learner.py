@@ -1,7 +1,7 @@
 """The three steps of the paper over an :class:`Executor` (paper II-B).
 
 1. Demonstrations -> task vectors; elitist regression on them (step-1 predictor).
-2. Exploration: a query strategy (:mod:`tpdrake.exploration`; the paper's
+2. Exploration: a query strategy (:mod:`tpdrake.numerics.exploration`; the paper's
    samples the demonstrated distribution) proposes task parameters, the
    learner regresses a trajectory, *executes* it, measures what it
    achieved, adds ``[x[t], x*[p]]`` to the dataset and tells the strategy
@@ -29,12 +29,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from tpdrake.demonstrations import Demonstrations
-from tpdrake.exploration import ExplorationContext, QueryStrategy, make_strategy
-from tpdrake.gmm import GaussianMixture, fit_gmm
-from tpdrake.scenario import Scenario
-from tpdrake.task_model import TaskModel, elitist_regression, final_point_error, fit_task_model
-from tpdrake.trajectory import (
+from tpdrake.numerics.demonstrations import Demonstrations
+from tpdrake.numerics.exploration import ExplorationContext, QueryStrategy, make_strategy
+from tpdrake.numerics.gmm import GaussianMixture, fit_gmm
+from tpdrake.config.scenario import Scenario
+from tpdrake.numerics.task_model import TaskModel, elitist_regression, final_point_error, fit_task_model
+from tpdrake.numerics.trajectory import (
     EncodedDemonstrations,
     SpringDamper,
     TrajectoryModel,
@@ -53,8 +53,8 @@ class TrialOutcome:
     diagnostics : object
         What else the executor observed. The learner does not read it: it
         hands it on in :attr:`Trial.diagnostics` to ``accept_trial`` and
-        ``on_trial``. :class:`tpdrake.simulation.DrakeExecutor` gives a
-        :class:`tpdrake.simulation.TrialDiagnostics` (contacts, failure, ...);
+        ``on_trial``. :class:`tpdrake.drake.simulation.DrakeExecutor` gives a
+        :class:`tpdrake.drake.simulation.TrialDiagnostics` (contacts, failure, ...);
         :class:`IdealExecutor`, which observes nothing else, None.
     """
 
@@ -296,7 +296,7 @@ def fit_step3(
 
     ``task_model.n_components: auto`` chooses K* between 1 and
     ``task_model.max_components`` by ``task_model.selection`` (see
-    :func:`tpdrake.task_model.fit_task_model`).
+    :func:`tpdrake.numerics.task_model.fit_task_model`).
     """
     return fit_task_model_for(
         scenario,
@@ -316,7 +316,7 @@ def fit_task_model_for(
     reconstruction_covar: float,
     rng: np.random.Generator,
 ) -> TaskModel:
-    """:func:`tpdrake.task_model.fit_task_model` with every ``task_model.*`` setting of
+    """:func:`tpdrake.numerics.task_model.fit_task_model` with every ``task_model.*`` setting of
     ``scenario`` (and its demonstrations' sampling), on task vectors of N_t = ``n_traj``."""
     config = scenario.task_model
     return fit_task_model(
@@ -390,7 +390,7 @@ def learn(
         Chooses the queries: ``propose(rng) -> (Np,)`` before each trial,
         ``observe(query, measured, accepted)`` after it. Default: the
         built-in strategy named by ``scenario.exploration.strategy``, made
-        by :func:`tpdrake.exploration.make_strategy`.
+        by :func:`tpdrake.numerics.exploration.make_strategy`.
     reachable : callable, optional
         ``reachable(task_params (N, Np)) -> bool (N,)``, handed to the
         built-in strategies (those that must not propose what the robot
@@ -566,7 +566,7 @@ def evaluate_predictor(
     """Execute the predictor's trajectory for each query (T, Np).
 
     ``n_goal`` is the scenario's ``n_goal_params`` (see :func:`final_point_error`).
-    The campaign scores its test queries with this (tpdrake.evaluation).
+    The campaign scores its test queries with this (tpdrake.campaign.evaluation).
 
     Returns
     -------

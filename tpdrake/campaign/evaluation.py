@@ -26,8 +26,8 @@ paired comparison), all (strategy, run) pairs in one pool, and writes
 ``comparison.json``, ``learning_curves.png`` and ``summary.md``.
 
 The campaign runs and stores; what it writes besides the run records comes
-from :mod:`tpdrake.reports` (results.json's summary, the comparison, the
-plots) and :mod:`tpdrake.recording` (recording.html and paths.png of run 0).
+from :mod:`tpdrake.campaign.reports` (results.json's summary, the comparison, the
+plots) and :mod:`tpdrake.drake.recording` (recording.html and paths.png of run 0).
 Trials and test queries go through the learner's own path
 (:func:`tpdrake.learner.learn`, :func:`tpdrake.learner.evaluate_predictor`)
 with the Drake executor; the diagnostics come with each outcome.
@@ -48,12 +48,12 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from tpdrake.demonstrations import Demonstrations
+from tpdrake.numerics.demonstrations import Demonstrations
 from tpdrake.errors import UserError
 from tpdrake.files import save_npz_atomic, write_text_atomic
 from tpdrake.learner import Trial, evaluate_predictor, fit_query_mixture, learn, timed_like
-from tpdrake.regions import RegionError, demonstrated_region
-from tpdrake.reports import (
+from tpdrake.numerics.regions import RegionError, demonstrated_region
+from tpdrake.campaign.reports import (
     CURVE_STEPS,
     STEPS,
     check_paired_settings,
@@ -64,7 +64,7 @@ from tpdrake.reports import (
     plot_learning_curves,
     summarise,
 )
-from tpdrake.scenario import (
+from tpdrake.config.scenario import (
     EvaluationConfig,
     ExplorationConfig,
     Scenario,
@@ -72,7 +72,7 @@ from tpdrake.scenario import (
     TaskModelConfig,
     validate_scenario,
 )
-from tpdrake.task_model import TaskModel
+from tpdrake.numerics.task_model import TaskModel
 
 RESULTS_FORMAT_VERSION = 2
 
@@ -104,7 +104,7 @@ def _trial_setup_key(scenario: Scenario, seed: bool = False) -> str:
 
 
 def _executor_for(scenario: Scenario):
-    from tpdrake.simulation import DrakeExecutor
+    from tpdrake.drake.simulation import DrakeExecutor
 
     key = _trial_setup_key(scenario)
     if key not in _EXECUTORS:
@@ -114,8 +114,8 @@ def _executor_for(scenario: Scenario):
 
 
 def reachable_for(scenario: Scenario) -> Callable[[np.ndarray], np.ndarray]:
-    """The scenario's reachability check (tpdrake.reachability), built once per process."""
-    from tpdrake.reachability import make_reachable
+    """The scenario's reachability check (tpdrake.drake.reachability), built once per process."""
+    from tpdrake.drake.reachability import make_reachable
 
     key = _trial_setup_key(scenario, seed=True)
     if key not in _REACHABLE:
@@ -143,7 +143,7 @@ def _demonstrations_for(scenario: Scenario, seed: int, run_index: int, stream) -
     if key not in _DEMOS:
         while len(_DEMOS) >= _DEMOS_KEPT:
             _DEMOS.pop(next(iter(_DEMOS)))
-        from tpdrake.planning import make_demonstrations
+        from tpdrake.drake.planning import make_demonstrations
 
         _DEMOS[key] = make_demonstrations(scenario, np.random.default_rng(stream))
     return _DEMOS[key]
@@ -193,7 +193,7 @@ def draw_test_queries(
 
     ``demonstrated``: ``count`` samples of the GMM over the demonstrated task
     parameters (:func:`tpdrake.learner.fit_query_mixture`). ``extended``:
-    uniform over the demonstrated region (:func:`tpdrake.regions.demonstrated_region`,
+    uniform over the demonstrated region (:func:`tpdrake.numerics.regions.demonstrated_region`,
     one box per cluster of that GMM) grown by ``evaluation.extension`` on every
     side, candidates that ``reachable`` rejects dropped and counted.
 
@@ -619,7 +619,7 @@ class _CampaignFolder:
         plot_errors(results, self.out_dir / "errors.png")
         plot_learning_curve(results, self.out_dir / "learning_curve.png")
         if record:
-            from tpdrake.recording import record_reproductions
+            from tpdrake.drake.recording import record_reproductions
 
             model = (
                 self.first_run["model"]

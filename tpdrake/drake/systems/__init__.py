@@ -1,5 +1,5 @@
 """Drake LeafSystems of tpdrake."""
 
-from tpdrake.systems.ds_gmr import DsGmrParameters, DsGmrSystem
+from tpdrake.drake.systems.ds_gmr import DsGmrParameters, DsGmrSystem
 
 __all__ = ["DsGmrParameters", "DsGmrSystem"]

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tpdrake.gmm import GaussianMixture
+from tpdrake.numerics.gmm import GaussianMixture
 
 Reachable = Callable[[np.ndarray], np.ndarray]
 """``reachable(task_params (N, Np)) -> bool (N,)``: which task parameters the robot can reach."""

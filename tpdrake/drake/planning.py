@@ -34,14 +34,14 @@ allow; ``wam4.urdf`` filters the arm's self-collisions, so they are arm
 versus obstacle.
 
 :func:`min_obstacle_distance` (robot versus the obstacles of
-:func:`tpdrake.robots.add_obstacles`, from a plant context inside any diagram
+:func:`tpdrake.drake.robots.add_obstacles`, from a plant context inside any diagram
 with a SceneGraph) is meant for reuse, e.g. to check a simulated trial.
 
 :func:`make_demonstrations` is the one entry to every scenario's teacher:
-minimum-jerk reaches (:func:`tpdrake.demonstrations.generate_reaching`,
+minimum-jerk reaches (:func:`tpdrake.numerics.demonstrations.generate_reaching`,
 numpy), the WAM reaches planned here, the pushing teacher simulated in Drake
-(:func:`tpdrake.pushing.generate_push_demonstrations`). It lives here rather
-than in :mod:`tpdrake.demonstrations`, which is numerics and loads no Drake.
+(:func:`tpdrake.drake.pushing.generate_push_demonstrations`). It lives here rather
+than in :mod:`tpdrake.numerics.demonstrations`, which is numerics and loads no Drake.
 """
 
 from dataclasses import dataclass
@@ -61,15 +61,15 @@ from pydrake.solvers import SnoptSolver, SnoptSolverDetails, SolverOptions
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.trajectories import BsplineTrajectory
 
-from tpdrake import robots
-from tpdrake.demonstrations import (
+from tpdrake.drake import robots
+from tpdrake.numerics.demonstrations import (
     DemonstrationError,
     Demonstrations,
     generate_reaching,
     minimum_jerk,
 )
-from tpdrake.pushing import generate_push_demonstrations
-from tpdrake.scenario import PlantConfig, Scenario, WamDemoConfig, WamPlannerConfig
+from tpdrake.drake.pushing import generate_push_demonstrations
+from tpdrake.config.scenario import PlantConfig, Scenario, WamDemoConfig, WamPlannerConfig
 
 ELBOW_JOINT = 3
 """Zero-based index, among the robot's one-DOF joints, of the elbow (WAM joint 4)."""
@@ -160,8 +160,8 @@ def elbow_position(scene: PlanningScene, q) -> np.ndarray:
 def min_obstacle_distance(plant: MultibodyPlant, plant_context: Context) -> float:
     """Smallest signed distance [m] between the obstacles and the robot.
 
-    The obstacles are those of :func:`tpdrake.robots.add_obstacles`
-    (:func:`tpdrake.robots.obstacle_geometry_ids`); every pair the collision
+    The obstacles are those of :func:`tpdrake.drake.robots.add_obstacles`
+    (:func:`tpdrake.drake.robots.obstacle_geometry_ids`); every pair the collision
     filters allow counts. Negative means penetration, ``inf`` means no
     obstacle. Works in any diagram whose plant is connected to a SceneGraph
     (the query object is read from the plant's geometry input port), discrete

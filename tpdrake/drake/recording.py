@@ -23,7 +23,7 @@ Recording workflow::
         draw_growing_trace(meshcat, "trial_0", times, tip_positions)
         finish_recording(visualizer, meshcat, "out/recording.html")
 
-The obstacles need no extra drawing: :func:`tpdrake.robots.add_obstacles`
+The obstacles need no extra drawing: :func:`tpdrake.drake.robots.add_obstacles`
 registers them as visual geometry, which the ``MeshcatVisualizer`` shows
 (illustration role) and records like the robot.
 
@@ -36,7 +36,7 @@ otherwise opens 3 m from the origin, the arm small in a grey expanse).
 :func:`record_reproductions` reproduces a task model for test queries in
 Drake, one trial after another, into such a recording (framed on the robot,
 its targets, the paths and the obstacles) and the paths plot
-(:func:`tpdrake.reports.plot_paths`).
+(:func:`tpdrake.campaign.reports.plot_paths`).
 """
 
 import gc
@@ -53,12 +53,12 @@ import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams, MeshcatVisualizer, Rgba, Sphere
 from pydrake.math import RigidTransform
 
-from tpdrake.demonstrations import Demonstrations
+from tpdrake.numerics.demonstrations import Demonstrations
 from tpdrake.files import write_text_atomic
 from tpdrake.learner import Predictor, start_position
-from tpdrake.reports import box_faces, plot_paths
-from tpdrake.scenario import Scenario
-from tpdrake.simulation import DrakeExecutor, TrialResult
+from tpdrake.campaign.reports import box_faces, plot_paths
+from tpdrake.config.scenario import Scenario
+from tpdrake.drake.simulation import DrakeExecutor, TrialResult
 
 TARGET_RGBA = Rgba(0.1, 0.65, 0.2, 1.0)
 """Targets: green spheres."""
@@ -347,7 +347,7 @@ def record_reproductions(
     growing as it plays (the body itself moves in the recording); the camera
     is framed on the robot, the targets, the paths and the obstacles
     (:func:`frame_camera`). ``html_path`` None records nothing (trials only);
-    ``plot_path`` writes the paths plot (:func:`tpdrake.reports.plot_paths`,
+    ``plot_path`` writes the paths plot (:func:`tpdrake.campaign.reports.plot_paths`,
     with the scenario's obstacles). Returns the trial results.
     """
     queries = np.atleast_2d(np.asarray(queries, dtype=float))

@@ -30,8 +30,8 @@ from scipy.stats import chi2
 
 from tpdrake.errors import UserError
 from tpdrake.files import read_npz, save_npz_atomic
-from tpdrake.gmm import ConvergenceWarning, GaussianMixture, _read_only, fit_gmm
-from tpdrake.trajectory import TrajectoryModel
+from tpdrake.numerics.gmm import ConvergenceWarning, GaussianMixture, _read_only, fit_gmm
+from tpdrake.numerics.trajectory import TrajectoryModel
 
 MODEL_FORMAT_VERSION = 2
 """Version of the MODEL.npz layout written by :meth:`TaskModel.save` (2: with
@@ -459,7 +459,7 @@ def select_n_components(
     n_traj : int, optional
         Columns of the trajectory part (needed by ``"cv_regression"``).
     reg_covar, n_init, max_iter, tol
-        EM settings of every fit (see :func:`tpdrake.gmm.fit_gmm`).
+        EM settings of every fit (see :func:`tpdrake.numerics.gmm.fit_gmm`).
 
     Returns
     -------

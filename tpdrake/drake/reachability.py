@@ -13,7 +13,7 @@ task parameters ``(N, Np) -> bool (N,)`` for a scenario:
   ``demonstrations.wam.clearance`` from the obstacles, and the elbow on the
   target's side, as in every demonstration. The IK is the demonstration
   planner's own final-posture solve
-  (:func:`tpdrake.planning.solve_final_posture`) with the posture margin set to
+  (:func:`tpdrake.drake.planning.solve_final_posture`) with the posture margin set to
   0 (the clearance itself), its ``ik_initial_guesses`` initial guesses and the
   same random guesses for every target (a generator seeded with
   ``scenario.seed`` per target), stopping at the first feasible posture, so
@@ -44,8 +44,8 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.multibody.tree import Frame
 from pydrake.systems.framework import DiagramBuilder
 
-from tpdrake import planning, robots
-from tpdrake.scenario import Scenario
+from tpdrake.drake import planning, robots
+from tpdrake.config.scenario import Scenario
 
 CHECK_TOLERANCE = 1e-6
 """Slack of the re-check of an IK posture [m or rad]: SNOPT meets its constraints

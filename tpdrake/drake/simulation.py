@@ -27,10 +27,10 @@ from pydrake.geometry import Meshcat
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import Simulator
 
-from tpdrake.diagrams import TrialDiagram, build_trial_diagram
+from tpdrake.drake.diagrams import TrialDiagram, build_trial_diagram
 from tpdrake.learner import TrialOutcome, measurement, start_position
-from tpdrake.objects import MeasuredPoint
-from tpdrake.robots import (
+from tpdrake.drake.objects import MeasuredPoint
+from tpdrake.drake.robots import (
     ObstacleDistanceBound,
     add_robot,
     geometry_speed_bounds,
@@ -38,8 +38,8 @@ from tpdrake.robots import (
     obstacle_geometry_ids,
     tip_frame,
 )
-from tpdrake.scenario import Scenario
-from tpdrake.trajectory import TrajectoryModel
+from tpdrake.config.scenario import Scenario
+from tpdrake.numerics.trajectory import TrajectoryModel
 
 OBSTACLE_QUERY_DISTANCE = 0.2
 """Distances above this are not reported [m]: a trial whose arm never comes
@@ -88,7 +88,7 @@ class TrialDiagnostics:
         Why the trial is no valid outcome, "" when it is one: ``"obstacle
         contact"``, or for a measured body ``"<body> left the table"``,
         ``"<body> tipped over"``, ``"<body> never touched"``
-        (:func:`tpdrake.objects.check_body`). Failed trials are left out of
+        (:func:`tpdrake.drake.objects.check_body`). Failed trials are left out of
         the dataset.
     body_displacement, body_tilt_deg, body_drop : float
         A measured body's horizontal displacement [m], final tilt [deg] and
@@ -217,11 +217,11 @@ def min_obstacle_distance(
         Joint positions of the states.
     lower_bounds : array, shape (S,)
         Per state, a number <= its signed distance when that is positive and
-        <= 0 when it is not (:class:`tpdrake.robots.ObstacleDistanceBound`).
+        <= 0 when it is not (:class:`tpdrake.drake.robots.ObstacleDistanceBound`).
     distance_at : callable
         ``distance_at(k)``: the signed distance at state ``k`` [m].
     speed_bounds : array, shape (n_dof,)
-        :func:`tpdrake.robots.geometry_speed_bounds`; ``inf`` entries leave
+        :func:`tpdrake.drake.robots.geometry_speed_bounds`; ``inf`` entries leave
         the bounds of other states unchanged.
     cutoff : float
         Distances above it are reported as ``inf`` [m].

@@ -20,8 +20,8 @@ from functools import cached_property
 
 import numpy as np
 
-from tpdrake.demonstrations import Demonstrations
-from tpdrake.gmm import LOG_2PI, GaussianMixture, TensorGMMFitResult, fit_tensor_gmm
+from tpdrake.numerics.demonstrations import Demonstrations
+from tpdrake.numerics.gmm import LOG_2PI, GaussianMixture, TensorGMMFitResult, fit_tensor_gmm
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ and with ``plant.control: implicit``::
     plant --state--> gravity_compensation --> actuation_map --> plant.actuation
 
 The two loggers record the robot's state and the desired state at every
-plant step, for the trial's diagnostics (:mod:`tpdrake.simulation`).
+plant step, for the trial's diagnostics (:mod:`tpdrake.drake.simulation`).
 """
 
 import re
@@ -32,11 +32,11 @@ from pydrake.systems.controllers import InverseDynamics, JointStiffnessControlle
 from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.primitives import LogVectorOutput, MatrixGain, VectorLogSink
 
-from tpdrake.objects import add_scene_objects
-from tpdrake.robots import add_obstacles, add_robot
-from tpdrake.scenario import Scenario
-from tpdrake.systems.ds_gmr import DsGmrSystem
-from tpdrake.trajectory import SpringDamper
+from tpdrake.drake.objects import add_scene_objects
+from tpdrake.drake.robots import add_obstacles, add_robot
+from tpdrake.config.scenario import Scenario
+from tpdrake.drake.systems.ds_gmr import DsGmrSystem
+from tpdrake.numerics.trajectory import SpringDamper
 
 
 @dataclass(frozen=True, eq=False)

@@ -39,7 +39,7 @@ from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import Frame, ModelInstanceIndex
 
 from tpdrake.resources import models_dir
-from tpdrake.scenario import PlantConfig, Scenario, ScenarioError
+from tpdrake.config.scenario import PlantConfig, Scenario, ScenarioError
 
 MODELS_DIR = models_dir()
 """Folder of the robot models, registered as the package ``tpdrake``: the
@@ -681,7 +681,7 @@ def joint_limits(plant_config: PlantConfig) -> JointLimits:
 def check_scenario_models(scenario: Scenario, source: str = "scenario") -> JointLimits:
     """Check a scenario against its model files; return the robot's joint limits.
 
-    What the scenario file alone cannot tell (:func:`tpdrake.scenario.validate_scenario`
+    What the scenario file alone cannot tell (:func:`tpdrake.config.scenario.validate_scenario`
     checks the rest): the robot model reads as one robot of revolute and
     prismatic joints, has the tip frame, one actuator per PD gain and the
     WAM planner's elbow when ``demonstrations.generator`` is ``wam``; the
@@ -703,7 +703,7 @@ def check_scenario_models(scenario: Scenario, source: str = "scenario") -> Joint
         robot = add_robot(plant, config)
     except ScenarioError as error:
         raise fail(str(error)) from None
-    from tpdrake.objects import add_scene_objects
+    from tpdrake.drake.objects import add_scene_objects
 
     try:
         add_scene_objects(plant, config)
@@ -729,7 +729,7 @@ def check_scenario_models(scenario: Scenario, source: str = "scenario") -> Joint
             f"of its frames, e.g. a body: {', '.join(bodies)}"
         )
     if scenario.demonstrations.generator == "wam":
-        from tpdrake.planning import ELBOW_JOINT
+        from tpdrake.drake.planning import ELBOW_JOINT
 
         if limits.n_dof <= ELBOW_JOINT:
             raise fail(

@@ -14,7 +14,7 @@ strategy here is any object with
   of the dataset, e.g. one that touched the obstacle).
 
 Built-in strategies (``exploration.strategy``; settings in
-``exploration.strategies``, :class:`tpdrake.scenario.StrategyConfig`):
+``exploration.strategies``, :class:`tpdrake.config.scenario.StrategyConfig`):
 
 - ``demonstrated`` (:class:`DemonstratedStrategy`): the paper's sampler.
 - ``least_explored`` (:class:`LeastExploredStrategy`): of candidates drawn
@@ -54,10 +54,10 @@ import numpy as np
 from scipy.stats import chi2
 
 from tpdrake.errors import UserError
-from tpdrake.gmm import GaussianMixture
-from tpdrake.regions import Reachable, Region, demonstrated_region
-from tpdrake.scenario import Scenario, StrategyConfig
-from tpdrake.task_model import elite_count, final_point_error
+from tpdrake.numerics.gmm import GaussianMixture
+from tpdrake.numerics.regions import Reachable, Region, demonstrated_region
+from tpdrake.config.scenario import Scenario, StrategyConfig
+from tpdrake.numerics.task_model import elite_count, final_point_error
 
 
 class ExplorationError(UserError, ValueError):
@@ -97,7 +97,7 @@ class ExplorationContext:
         the robot can reach without touching an obstacle; None: all of them.
     region : Region or None
         Target region of ``frontier`` (``exploration.region``); None: the
-        demonstrated region (:func:`tpdrake.regions.demonstrated_region`)
+        demonstrated region (:func:`tpdrake.numerics.regions.demonstrated_region`)
         grown by ``evaluation.extension``.
     """
 
@@ -401,7 +401,7 @@ def elitist_predictive_traces(
     r"""Trace of the elitist regression's predictive covariance of ``x[t]`` at each query.
 
     For a query, the elite are the ``N`` dataset points nearest in task
-    space (as :func:`tpdrake.task_model.elite_indices`: Euclidean, ties by
+    space (as :func:`tpdrake.numerics.task_model.elite_indices`: Euclidean, ties by
     index); their Gaussian (biased covariance, ``Sigma_0 = regularization I``
     on the task block, Eq. 12-13) gives the conditional covariance
     :math:`\Sigma^{[t|p]} = \Sigma^{[t]} - \Sigma^{[tp]} (\Sigma^{[p]})^{-1} \Sigma^{[pt]}`,

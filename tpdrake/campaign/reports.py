@@ -1,6 +1,6 @@
 """Reports of a campaign: results.json summaries, the strategy comparison, plots.
 
-:func:`summarise` turns the run records of :mod:`tpdrake.evaluation` into
+:func:`summarise` turns the run records of :mod:`tpdrake.campaign.evaluation` into
 results.json; :func:`compare_results` and :func:`comparison_markdown` turn
 one results.json per strategy into comparison.json and summary.md. The plots
 (errors per step, learning curves, tip paths with the obstacles) are drawn
@@ -9,7 +9,7 @@ own Agg canvas: pyplot and its process-wide backend are never touched, so a
 caller's interactive session or backend stays as it was. Each ``plot_*``
 writes its file atomically and returns the figure.
 
-No Drake here: the tip paths come from the caller (:mod:`tpdrake.recording`).
+No Drake here: the tip paths come from the caller (:mod:`tpdrake.drake.recording`).
 """
 
 from collections.abc import Iterable, Sequence
@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from tpdrake.files import atomic_path
-from tpdrake.scenario import BoxObstacle, Scenario
+from tpdrake.config.scenario import BoxObstacle, Scenario
 
 if TYPE_CHECKING:  # matplotlib is imported by the plots only (the CLI starts faster)
     from matplotlib.figure import Figure
@@ -31,7 +31,7 @@ CURVE_STEPS = ("exploration", "task_model")
 """Steps measured along the learning curve (step 1 does not change with trials)."""
 
 REFERENCE_STRATEGY = "demonstrated"
-"""The paper's strategy: the comparison (:func:`tpdrake.evaluation.run_comparison`)
+"""The paper's strategy: the comparison (:func:`tpdrake.campaign.evaluation.run_comparison`)
 measures the others against it."""
 
 

@@ -51,10 +51,10 @@ from pydrake.systems.framework import (
 )
 from pydrake.trajectories import PiecewisePolynomial
 
-from tpdrake.demonstrations import DemonstrationError, Demonstrations, minimum_jerk
-from tpdrake.diagrams import add_explicit_control, add_implicit_control, add_plant
-from tpdrake.objects import BodyCheck, MeasuredPoint
-from tpdrake.scenario import PushDemoConfig, Scenario
+from tpdrake.numerics.demonstrations import DemonstrationError, Demonstrations, minimum_jerk
+from tpdrake.drake.diagrams import add_explicit_control, add_implicit_control, add_plant
+from tpdrake.drake.objects import BodyCheck, MeasuredPoint
+from tpdrake.config.scenario import PushDemoConfig, Scenario
 
 
 @dataclass(frozen=True)
@@ -248,7 +248,7 @@ class TeacherDiagram:
 def build_teacher_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> TeacherDiagram:
     """The trial plant (robot, table, box) driven by the pushing teacher.
 
-    As :func:`tpdrake.diagrams.build_trial_diagram` but with the teacher in
+    As :func:`tpdrake.drake.diagrams.build_trial_diagram` but with the teacher in
     place of the DS-GMR system, under the same joint control.
     """
     builder = DiagramBuilder()

@@ -5,7 +5,7 @@ A demonstration set is ``t`` (M,) uniform sample times [s], ``positions``
 (P, Np) the task parameters of each demonstration. Users bring their own
 recorded demonstrations as an ``.npz`` with exactly these three arrays.
 
-The WAM generator needs Drake's planners and lives in :mod:`tpdrake.planning`.
+The WAM generator needs Drake's planners and lives in :mod:`tpdrake.drake.planning`.
 """
 
 import os
@@ -19,7 +19,7 @@ from tpdrake.errors import UserError
 from tpdrake.files import read_npz, save_npz_atomic
 
 if TYPE_CHECKING:
-    from tpdrake.scenario import DemonstrationConfig
+    from tpdrake.config.scenario import DemonstrationConfig
 
 REQUIRED_ARRAYS = ("t", "positions", "task_params")
 
@@ -193,7 +193,7 @@ class Demonstrations:
         ----------
         lower, upper : array, shape (n_dof,)
             Position limits of each joint [rad or m] (``-inf`` / ``inf``: none),
-            e.g. from :func:`tpdrake.robots.joint_limits`.
+            e.g. from :func:`tpdrake.drake.robots.joint_limits`.
         names : sequence of str, length n_dof
             Joint names, for the message.
         revolute : array of bool, shape (n_dof,)

@@ -663,7 +663,7 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
         fail("task_model.selection", f"is {task.selection!r}; use cv, cv_regression or bic")
     if task.selection_folds < 2:
         fail("task_model.selection_folds", f"is {task.selection_folds}; use 2 or more")
-    from tpdrake.task_model import INPUT_FEATURES
+    from tpdrake.numerics.task_model import INPUT_FEATURES
 
     if task.input_features not in INPUT_FEATURES:
         fail(
@@ -691,7 +691,7 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
         fail("task_model", "needs reg_covar >= 0, max_iter >= 0 and tol >= 0")
     if scenario.simulation.settle < 0 or scenario.simulation.ds_period < 0:
         fail("simulation", "needs settle >= 0 and ds_period >= 0")
-    from tpdrake.exploration import STRATEGY_NAMES
+    from tpdrake.numerics.exploration import STRATEGY_NAMES
 
     if explo.strategy not in STRATEGY_NAMES:
         fail(

@@ -7,7 +7,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
 
-from tpdrake.trajectory import SpringDamper, TrajectoryModel, attractor_times
+from tpdrake.numerics.trajectory import SpringDamper, TrajectoryModel, attractor_times
 
 
 @dataclass(frozen=True, eq=False)
