@@ -58,8 +58,8 @@ def wam_model(scenario):
     Independent of the planner: the first reach turns the base by +0.6 rad and
     lowers the arm; the second mirrors it. Returns the first one's model.
     """
-    from tpdrake.numerics.demonstrations import Demonstrations, minimum_jerk
     from tpdrake.learner import encode
+    from tpdrake.numerics.demonstrations import Demonstrations, minimum_jerk
 
     config = scenario.demonstrations
     t = config.dt * np.arange(config.n_samples)
@@ -74,8 +74,8 @@ def wam_model(scenario):
 def reaching_model(scenario):
     """A reaching trajectory model (the first of 12 minimum-jerk demonstrations, seed 7)
     and its task parameters (6,)."""
-    from tpdrake.numerics.demonstrations import generate_reaching
     from tpdrake.learner import encode
+    from tpdrake.numerics.demonstrations import generate_reaching
 
     demos = generate_reaching(scenario.demonstrations, np.random.default_rng(7))
     return encode(demos, scenario).model(0), demos.task_params[0]

@@ -45,8 +45,8 @@ def trajectory_vectors(task_params: np.ndarray, n_traj: int) -> np.ndarray:
 
 def synthetic_context(scenario, rng: np.random.Generator, n_traj: int = 30):
     """A WAM-sized ExplorationContext and its growing list of dataset rows."""
-    from tpdrake.numerics.exploration import ExplorationContext
     from tpdrake.learner import fit_query_mixture
+    from tpdrake.numerics.exploration import ExplorationContext
 
     config = scenario.demonstrations.wam
     count = scenario.demonstrations.count
@@ -65,6 +65,7 @@ def synthetic_context(scenario, rng: np.random.Generator, n_traj: int = 30):
         query_mixture=mixture,
         n_traj=n_traj,
         dataset=lambda: np.asarray(rows),
+        layout=scenario.layout,
         reachable=pillar_reachable,
     )
     return context, rows
@@ -72,8 +73,8 @@ def synthetic_context(scenario, rng: np.random.Generator, n_traj: int = 30):
 
 def bench_strategy(name: str, *, trials: int, repeats: int, seed: int = 0) -> dict:
     """Times of one proposal of strategy ``name`` after ``trials`` trials [s]."""
-    from tpdrake.numerics.exploration import make_strategy
     from tpdrake.config.scenario import load_scenario
+    from tpdrake.numerics.exploration import make_strategy
 
     scenario = load_scenario("wam")
     scenario.exploration.strategy = name

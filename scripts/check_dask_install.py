@@ -87,11 +87,15 @@ def check(args: argparse.Namespace) -> None:
         )
         files_by_worker = client.run(tpdrake_module_files)
 
-    ran = {w: files for w, files in files_by_worker.items() if "tpdrake.campaign.evaluation" in files}
+    ran = {
+        w: files for w, files in files_by_worker.items() if "tpdrake.campaign.evaluation" in files
+    }
     if not ran:
-        raise SystemExit("FAIL: no worker loaded tpdrake.campaign.evaluation: the runs did not go to Dask")
+        raise SystemExit(
+            "FAIL: no worker loaded tpdrake.campaign.evaluation: the runs did not go to Dask"
+        )
     for worker, files in ran.items():
-        expected = here / "evaluation.py"
+        expected = here / "campaign" / "evaluation.py"
         if Path(files["tpdrake.campaign.evaluation"]) != expected:
             raise SystemExit(
                 f"FAIL: worker {worker} ran {files['tpdrake.campaign.evaluation']}, not {expected}"

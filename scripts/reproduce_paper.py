@@ -16,9 +16,9 @@ import time
 from pathlib import Path
 
 from tpdrake.campaign.evaluation import run_campaign
-from tpdrake.files import write_text_atomic
 from tpdrake.campaign.reports import STEPS
 from tpdrake.config.scenario import load_scenario
+from tpdrake.files import write_text_atomic
 
 STEP_LABELS = {
     "demonstrations": "1 demonstrations",

@@ -30,10 +30,16 @@ from pathlib import Path
 
 import numpy as np
 
-from tpdrake.errors import UserError
-from tpdrake.campaign.evaluation import RunSpec, _executor_for, _score, execute_run, write_json_atomic
-from tpdrake.learner import fit_task_model_for
+from tpdrake.campaign.evaluation import (
+    RunSpec,
+    _executor_for,
+    _score,
+    execute_run,
+    write_json_atomic,
+)
 from tpdrake.config.scenario import Scenario, apply_overrides, load_scenario
+from tpdrake.errors import UserError
+from tpdrake.learner import fit_task_model_for
 
 
 def parse_variant(text: str) -> tuple[str, list[str]]:

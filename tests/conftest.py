@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from tpdrake.numerics.demonstrations import Demonstrations, generate_reaching
 from tpdrake.config.scenario import Scenario, load_scenario
+from tpdrake.numerics.demonstrations import Demonstrations, generate_reaching
 
 
 @pytest.fixture

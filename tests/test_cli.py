@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from tpdrake.cli import main
-from tpdrake.numerics.demonstrations import Demonstrations, generate_reaching
 from tpdrake.config.scenario import load_scenario
+from tpdrake.numerics.demonstrations import Demonstrations, generate_reaching
 from tpdrake.numerics.task_model import TaskModel
 
 

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from tpdrake.config.scenario import DemonstrationConfig, ReachingDemoConfig
 from tpdrake.numerics.demonstrations import (
     DemonstrationError,
     Demonstrations,
@@ -10,7 +11,6 @@ from tpdrake.numerics.demonstrations import (
     minimum_jerk,
     reaching_paths,
 )
-from tpdrake.config.scenario import DemonstrationConfig, ReachingDemoConfig
 
 
 def valid_arrays(n_demos=3, n_samples=6, n_dof=2, n_params=4):

@@ -16,6 +16,7 @@ from pydrake.geometry import Box, MeshcatVisualizer, Role
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.controllers import JointStiffnessController
 
+from tpdrake.config.scenario import DIAGRAMS_DIR, load_scenario
 from tpdrake.drake.diagrams import (
     build_trial_diagram,
     diagram_dot,
@@ -23,7 +24,6 @@ from tpdrake.drake.diagrams import (
     svg_source_digest,
 )
 from tpdrake.drake.recording import local_meshcat
-from tpdrake.config.scenario import DIAGRAMS_DIR, load_scenario
 
 SCENARIOS = ["reaching", "wam", "push"]
 

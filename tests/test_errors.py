@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 import tpdrake.cli as cli
-from tpdrake.numerics.demonstrations import DemonstrationError, Demonstrations
-from tpdrake.errors import UsageError, UserError
 from tpdrake.campaign.evaluation import CampaignError
-from tpdrake.numerics.exploration import ExplorationError
-from tpdrake.drake.export import LimitError
-from tpdrake.numerics.gmm import GaussianMixture
 from tpdrake.config.scenario import DIAGRAMS_DIR, ScenarioError
+from tpdrake.drake.export import LimitError
+from tpdrake.errors import UsageError, UserError
+from tpdrake.numerics.demonstrations import DemonstrationError, Demonstrations
+from tpdrake.numerics.exploration import ExplorationError
+from tpdrake.numerics.gmm import GaussianMixture
 from tpdrake.numerics.task_model import ModelFileError, TaskModel
 
 REACHING_PARAMS = ["0.0", "0.0", "0.05", "0.4", "0.0", "0.1"]

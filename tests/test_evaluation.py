@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from tpdrake.campaign.evaluation import CampaignError, run_campaign
-from tpdrake.files import read_npz
 from tpdrake.campaign.reports import STEPS
 from tpdrake.config.scenario import apply_overrides, load_scenario
+from tpdrake.files import read_npz
 
 TINY = dict(runs=2, trials=2, tests=2, seed=5)
 
@@ -76,9 +76,9 @@ def test_the_campaign_scores_through_the_learners_path(reaching, one_process):
     """Run 0 of the campaign, redone by hand with learner.learn, evaluate_predictor and a
     fresh executor on the same seed streams: the same numbers, bit for bit."""
     from tpdrake.campaign.evaluation import contact_filter, draw_test_queries, run_seeds
-    from tpdrake.learner import evaluate_predictor, learn
     from tpdrake.drake.planning import make_demonstrations
     from tpdrake.drake.simulation import DrakeExecutor
+    from tpdrake.learner import evaluate_predictor, learn
 
     record = one_process["per_run"][0]
     demo_seed, learn_seed, test_seed, _, curve_seed = run_seeds(TINY["seed"], 0)
@@ -99,16 +99,16 @@ def test_the_campaign_scores_through_the_learners_path(reaching, one_process):
     )
     assert [trial.error for trial in result.trials] == record["exploration_trial_errors_m"]
     assert [trial.query.tolist() for trial in result.trials] == record["exploration_queries"]
-    n_goal = reaching.n_goal_params
+    layout = reaching.layout
     for step, name in enumerate(STEPS, start=1):
-        errors, _ = evaluate_predictor(result.predictor(step), queries, executor, n_goal)
+        errors, _ = evaluate_predictor(result.predictor(step), queries, executor, layout)
         assert errors.tolist() == record["errors_m"][name]
     # The learning curve's refits at the earlier checkpoints, from their own stream.
     curve_rng = np.random.default_rng(curve_seed)
     for k, checkpoint in enumerate(result.checkpoints[:-1]):
         predictors = result.predictors_at(checkpoint, curve_rng)
         for name, predictor in zip(("exploration", "task_model"), predictors, strict=True):
-            errors, _ = evaluate_predictor(predictor, queries, executor, n_goal)
+            errors, _ = evaluate_predictor(predictor, queries, executor, layout)
             assert float(np.mean(errors)) == record["learning_curve"][name][k]
 
 

@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
+from tpdrake.config.scenario import ScenarioError, load_scenario, validate_scenario
+from tpdrake.learner import IdealExecutor, encode
 from tpdrake.numerics.demonstrations import Demonstrations, reaching_paths
 from tpdrake.numerics.exploration import (
     STRATEGY_NAMES,
@@ -28,9 +30,8 @@ from tpdrake.numerics.exploration import (
     make_strategy,
 )
 from tpdrake.numerics.gmm import GaussianMixture
-from tpdrake.learner import IdealExecutor, encode
+from tpdrake.numerics.layout import TaskLayout
 from tpdrake.numerics.regions import Region, demonstrated_region
-from tpdrake.config.scenario import ScenarioError, load_scenario, validate_scenario
 from tpdrake.numerics.task_model import elite_indices, elitist_regression
 from tpdrake.numerics.trajectory import TrajectoryModel
 
@@ -66,6 +67,7 @@ def synthetic_context(seed=0, reachable=None):
         query_mixture=mixture,
         n_traj=N_TRAJ,
         dataset=lambda: np.asarray(rows),
+        layout=TaskLayout(0, 3),
         reachable=reachable,
     )
     return context, rows
@@ -345,7 +347,12 @@ def test_frontier_moves_outward_on_an_ideal_executor_task_and_never_proposes_the
     rows = [row for row in encoded.task_vectors]
     n_traj = encoded.vectors.shape[1]
     context = ExplorationContext(
-        demos.task_params, mixture, n_traj, lambda: np.asarray(rows), pillar_reachable
+        demos.task_params,
+        mixture,
+        n_traj,
+        lambda: np.asarray(rows),
+        scenario.layout,
+        pillar_reachable,
     )
     strategy = make_strategy(scenario, context)
     assert isinstance(strategy, FrontierStrategy)
@@ -489,11 +496,11 @@ def test_scenario_rejects_bad_strategy_settings(field, value):
 
 def test_strategy_errors_are_over_the_scenarios_goal_coordinates():
     # Reaching: the last 3 of 6 parameters; push: both of its 2 (the box's x, y).
-    history = _History(6, n_goal=3)
+    history = _History(TaskLayout(3, 3))
     history.add(np.array([9.0, 9.0, 9.0, 0.0, 0.0, 0.0]), np.array([0, 0, 0, 3.0, 4.0, 0]), True)
     np.testing.assert_allclose(history.errors, [5.0])
-    history = _History(3, n_goal=2)
-    history.add(np.array([7.0, 0.0, 0.0]), np.array([0.0, 3.0, 4.0]), True)
+    history = _History(TaskLayout(0, 2))
+    history.add(np.array([0.0, 0.0]), np.array([3.0, 4.0]), True)
     np.testing.assert_allclose(history.errors, [5.0])
 
 

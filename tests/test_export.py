@@ -5,6 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from tpdrake.config.scenario import load_scenario
 from tpdrake.drake.export import (
     Efforts,
     ExportLimits,
@@ -16,7 +17,6 @@ from tpdrake.drake.export import (
     time_scaled,
 )
 from tpdrake.drake.robots import JointLimits, joint_limits
-from tpdrake.config.scenario import load_scenario
 
 DT = 0.002  # the WAM's plant period [s]
 START = np.array([0.0, 0.5, 0.0, 1.5])  # a WAM posture, elbow bent [rad]

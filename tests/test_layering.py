@@ -114,7 +114,9 @@ def test_every_module_belongs_to_a_layer():
     top = {p.stem for p in PACKAGE.glob("*.py")} | {p.name for p in PACKAGE.iterdir() if p.is_dir()}
     expected_base = {"__init__", "errors", "files", "resources", "learner", "cli"}
     folders = {"numerics", "config", "drake", "campaign", "_models", "_diagrams", "__pycache__"}
-    assert top <= expected_base | folders, f"a module outside the layers: {top - expected_base - folders}"
+    assert top <= expected_base | folders, (
+        f"a module outside the layers: {top - expected_base - folders}"
+    )
 
 
 def test_no_import_points_up():
@@ -179,4 +181,6 @@ def test_numerics_config_and_learner_load_no_drake(modules):
         "sys.exit(1 if loaded else 0)\n"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert result.returncode == 0, f"{modules} loaded {result.stdout.strip()} {result.stderr[-500:]}"
+    assert result.returncode == 0, (
+        f"{modules} loaded {result.stdout.strip()} {result.stderr[-500:]}"
+    )

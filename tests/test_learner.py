@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from tpdrake.numerics.demonstrations import generate_reaching
-from tpdrake.learner import IdealExecutor, TrialOutcome, evaluate_predictor, learn
 from tpdrake.config.scenario import load_scenario
+from tpdrake.learner import IdealExecutor, TrialOutcome, evaluate_predictor, learn
+from tpdrake.numerics.demonstrations import generate_reaching
 from tpdrake.numerics.task_model import elitist_regression
 from tpdrake.numerics.trajectory import TrajectoryModel
 
@@ -54,7 +54,7 @@ def test_each_step_reduces_the_final_point_error(reaching_scenario, seed):
     result = learn(demos, scenario, executor, np.random.default_rng(seed))
     queries = result.query_mixture.sample(30, np.random.default_rng(300 + seed))
     mean_errors = [
-        evaluate_predictor(result.predictor(step), queries, executor)[0].mean()
+        evaluate_predictor(result.predictor(step), queries, executor, scenario.layout)[0].mean()
         for step in (1, 2, 3)
     ]
     assert mean_errors[0] > mean_errors[1] > mean_errors[2]
@@ -112,7 +112,9 @@ def test_evaluate_predictor_measures_the_final_point_distance(reaching_scenario,
     )
     assert result.dataset.shape == (reaching_demos.n_demos, N_TRAJ + 6)
     queries = result.query_mixture.sample(4, np.random.default_rng(1))
-    errors, outcomes = evaluate_predictor(result.step3, queries, OffsetExecutor(OFFSET))
+    errors, outcomes = evaluate_predictor(
+        result.step3, queries, OffsetExecutor(OFFSET), reaching_scenario.layout
+    )
     np.testing.assert_array_equal([o.measured for o in outcomes], queries + OFFSET)
     assert [o.diagnostics for o in outcomes] == [0, 1, 2, 3]  # in query order
     np.testing.assert_allclose(errors, np.linalg.norm(OFFSET[3:]), rtol=1e-12)
@@ -241,8 +243,8 @@ def test_a_user_strategy_chooses_the_queries_and_hears_every_outcome(
 
 
 def test_the_default_strategy_is_the_scenarios(reaching_scenario, reaching_demos):
-    from tpdrake.numerics.exploration import DemonstratedStrategy
     from tpdrake.learner import encode, fit_query_mixture
+    from tpdrake.numerics.exploration import DemonstratedStrategy
 
     executor = IdealExecutor(reaching_scenario, dt=0.01)
     default = learn(

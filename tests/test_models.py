@@ -14,6 +14,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
 from pydrake.systems.framework import DiagramBuilder
 
+from tpdrake.config.scenario import BoxObstacle, PlantConfig, ScenarioError
 from tpdrake.drake.robots import (
     MODELS_DIR,
     ObstacleDistanceBound,
@@ -25,7 +26,6 @@ from tpdrake.drake.robots import (
     obstacle_geometry_ids,
     tip_frame,
 )
-from tpdrake.config.scenario import BoxObstacle, PlantConfig, ScenarioError
 
 # Standard (Spong) DH rows (alpha, a, d) of joints 1-4 and the tool; theta_i = q_i.
 WAM_DH = [

@@ -21,9 +21,9 @@ import pytest
 from pydrake.multibody.parsing import PackageMap
 
 import tpdrake
-from tpdrake.resources import builtin_scenarios, diagrams_dir, models_dir
-from tpdrake.drake.robots import PACKAGE_NAME, add_tpdrake_package
 from tpdrake.config.scenario import load_scenario, scenario_path
+from tpdrake.drake.robots import PACKAGE_NAME, add_tpdrake_package
+from tpdrake.resources import builtin_scenarios, diagrams_dir, models_dir
 
 REPO = Path(__file__).resolve().parent.parent
 MODEL_FILES = sorted(p.name for p in (REPO / "models").iterdir() if p.is_file())

@@ -15,10 +15,10 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.trajectories import BsplineTrajectory
 
-from tpdrake.drake import planning
-from tpdrake.numerics.demonstrations import minimum_jerk
-from tpdrake.drake.robots import add_obstacles, add_robot, tip_frame
 from tpdrake.config.scenario import WamPlannerConfig, load_scenario
+from tpdrake.drake import planning
+from tpdrake.drake.robots import add_obstacles, add_robot, tip_frame
+from tpdrake.numerics.demonstrations import minimum_jerk
 
 SEED = 7
 COUNT = 4  # two per side

@@ -11,14 +11,15 @@ import pytest
 from pydrake.geometry import Role
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from tpdrake.cli import main
-from tpdrake.drake.diagrams import build_trial_diagram
 from tpdrake.campaign.evaluation import contact_filter
-from tpdrake.learner import IdealExecutor, Trial, final_point_error
+from tpdrake.cli import main
+from tpdrake.config.scenario import ScenarioError, load_scenario, validate_scenario
+from tpdrake.drake.diagrams import build_trial_diagram
 from tpdrake.drake.objects import MeasuredPoint, check_body
 from tpdrake.drake.pushing import PushTeacherRunner, generate_push_demonstrations, sample_push_goals
-from tpdrake.config.scenario import ScenarioError, load_scenario, validate_scenario
 from tpdrake.drake.simulation import DrakeExecutor
+from tpdrake.learner import IdealExecutor, Trial
+from tpdrake.numerics.layout import TaskLayout
 
 BOX_START = np.array([0.4, 0.0, 0.05])
 
@@ -137,16 +138,23 @@ def test_goal_points_put_the_goals_at_the_boxs_height(executor):
 
 def test_the_error_is_over_the_measured_goal_coordinates():
     desired, measured = np.array([9.0, 9.0, 9.0, 0.3, 0.4, 0.5]), np.zeros(6)
-    assert final_point_error(desired, measured) == pytest.approx(np.linalg.norm([0.3, 0.4, 0.5]))
-    assert final_point_error(np.array([0.3, 0.4]), np.zeros(2), 2) == pytest.approx(0.5)
+    assert TaskLayout(3, 3).final_point_error(desired, measured) == pytest.approx(
+        np.linalg.norm([0.3, 0.4, 0.5])
+    )
+    push = TaskLayout(0, 2)
+    assert push.final_point_error(np.array([0.3, 0.4]), np.zeros(2)) == pytest.approx(0.5)
     rows = np.random.default_rng(0).normal(size=(5, 2))
     np.testing.assert_allclose(
-        final_point_error(rows, np.zeros((5, 2)), 2),
-        [final_point_error(row, np.zeros(2), 2) for row in rows],
+        push.final_point_error(rows, np.zeros((5, 2))),
+        [push.final_point_error(row, np.zeros(2)) for row in rows],
         rtol=1e-15,
     )
     sizes = {name: load_scenario(name) for name in ("reaching", "wam", "push")}
-    assert [(s.n_task_params, s.n_goal_params) for s in sizes.values()] == [(6, 3), (3, 3), (2, 2)]
+    assert [s.layout for s in sizes.values()] == [
+        TaskLayout(3, 3),
+        TaskLayout(0, 3),
+        TaskLayout(0, 2),
+    ]
 
 
 def test_the_ideal_executor_refuses_a_measured_body(push):
@@ -242,7 +250,9 @@ def test_failed_trials_are_left_out_of_the_dataset(push, executor):
     accept = contact_filter(push)
     assert accept is not None
     outcome = executor.execute(None, np.zeros(2))  # never touched
-    trial = Trial(np.zeros(2), np.zeros(1), outcome.measured, diagnostics=outcome.diagnostics)
+    trial = Trial(
+        np.zeros(2), np.zeros(1), outcome.measured, push.layout, diagnostics=outcome.diagnostics
+    )
     assert not accept(trial)
     off = push.replace(
         exploration=dataclasses.replace(push.exploration, discard_contact_trials=False)

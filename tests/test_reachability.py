@@ -5,9 +5,9 @@ import dataclasses
 import numpy as np
 import pytest
 
+from tpdrake.config.scenario import BoxObstacle, load_scenario
 from tpdrake.drake import planning
 from tpdrake.drake.reachability import ArmReachability, CartesianReachability, make_reachable
-from tpdrake.config.scenario import BoxObstacle, load_scenario
 
 
 @pytest.fixture(scope="module")

@@ -18,8 +18,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from tpdrake.campaign import reports
+from tpdrake.config.scenario import BoxObstacle, PlantConfig, Scenario, load_scenario
 from tpdrake.drake import recording
-from tpdrake.numerics.demonstrations import generate_reaching
 from tpdrake.drake.planning import make_demonstrations
 from tpdrake.drake.recording import (
     CAMERA_DIRECTION,
@@ -35,7 +35,7 @@ from tpdrake.drake.recording import (
     save_recording_html,
 )
 from tpdrake.drake.robots import add_obstacles, add_robot, tip_frame
-from tpdrake.config.scenario import BoxObstacle, PlantConfig, Scenario, load_scenario
+from tpdrake.numerics.demonstrations import generate_reaching
 
 WAM = PlantConfig(
     model="package://tpdrake/wam4.urdf",

@@ -21,9 +21,7 @@ import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from tpdrake.numerics.demonstrations import Demonstrations, generate_reaching
 from tpdrake.campaign.evaluation import contact_filter
-from tpdrake.learner import Trial, TrialOutcome, encode, spring_damper_of
 from tpdrake.config.scenario import BoxObstacle, Scenario, load_scenario
 from tpdrake.drake.simulation import (
     DrakeExecutor,
@@ -33,6 +31,8 @@ from tpdrake.drake.simulation import (
     trial_diagnostics,
 )
 from tpdrake.drake.systems import DsGmrSystem
+from tpdrake.learner import Trial, TrialOutcome, encode, spring_damper_of
+from tpdrake.numerics.demonstrations import Demonstrations, generate_reaching
 from tpdrake.numerics.trajectory import TrajectoryModel
 
 SCRIPTS_DIR = Path(__file__).resolve().parent.parent / "scripts"
@@ -436,10 +436,15 @@ def test_a_contact_comes_back_from_execute_as_a_failed_outcome(reaching, reachin
     assert outcome.diagnostics.obstacle_contact and outcome.diagnostics.failed
     assert outcome.diagnostics.failure == "obstacle contact"
     accept = contact_filter(blocked)
-    trial = Trial(query, model.to_vector(), outcome.measured, diagnostics=outcome.diagnostics)
+    trial = Trial(
+        query, model.to_vector(), outcome.measured, reaching.layout, diagnostics=outcome.diagnostics
+    )
     assert accept is not None and not accept(trial)
     free = DrakeExecutor(reaching).execute(model, query)
-    assert accept(Trial(query, model.to_vector(), free.measured, diagnostics=free.diagnostics))
+    free_trial = Trial(
+        query, model.to_vector(), free.measured, reaching.layout, diagnostics=free.diagnostics
+    )
+    assert accept(free_trial)
 
 
 def constant_attractor(target) -> TrajectoryModel:

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from tpdrake.numerics.demonstrations import generate_reaching
-from tpdrake.learner import encode, spring_damper_of
 from tpdrake.config.scenario import Scenario, load_scenario
 from tpdrake.drake.systems import DsGmrParameters, DsGmrSystem
+from tpdrake.learner import encode, spring_damper_of
+from tpdrake.numerics.demonstrations import generate_reaching
 from tpdrake.numerics.trajectory import SpringDamper, TrajectoryModel
 
 PERIOD = 0.01  # the paper's dt [s]; a coarse step makes the ZOH terms large

@@ -39,10 +39,10 @@ from pathlib import Path
 
 import numpy as np
 
-from tpdrake.numerics.demonstrations import Demonstrations
-from tpdrake.errors import UsageError, UserError
-from tpdrake.numerics.exploration import STRATEGY_NAMES
 from tpdrake.config.scenario import TEST_REGIONS, Scenario, load_scenario
+from tpdrake.errors import UsageError, UserError
+from tpdrake.numerics.demonstrations import Demonstrations
+from tpdrake.numerics.exploration import STRATEGY_NAMES
 
 
 def _overrides(args) -> list[str]:
@@ -124,8 +124,8 @@ def _check_output_paths(args) -> None:
 
 def _load(args) -> Scenario:
     """The scenario with the command line's overrides, checked against its model files."""
-    from tpdrake.drake.robots import check_scenario_models
     from tpdrake.config.scenario import apply_overrides
+    from tpdrake.drake.robots import check_scenario_models
 
     scenario = load_scenario(args.scenario)
     overrides = _overrides(args)
@@ -138,8 +138,8 @@ def _load(args) -> Scenario:
 def _load_demos(args, scenario: Scenario) -> Demonstrations | None:
     """The ``--demos`` file, checked against the scenario's robot and task; None if not
     given (then the scenario's generator must fit its task parameters)."""
-    from tpdrake.drake.robots import joint_limits
     from tpdrake.config.scenario import check_generator
+    from tpdrake.drake.robots import joint_limits
 
     if not getattr(args, "demos", None):
         check_generator(scenario, source=str(args.scenario))
@@ -188,8 +188,8 @@ def _positive(name: str, value: int | None, minimum: int = 1) -> None:
 
 
 def cmd_demos(args) -> int:
-    from tpdrake.drake.planning import make_demonstrations
     from tpdrake.config.scenario import check_generator
+    from tpdrake.drake.planning import make_demonstrations
 
     _positive("--count", args.count, 2)
     _positive("--seed", args.seed, 0)
@@ -207,9 +207,9 @@ def cmd_demos(args) -> int:
 
 def cmd_learn(args) -> int:
     from tpdrake.campaign.evaluation import LazyReachable, contact_filter
-    from tpdrake.learner import learn
     from tpdrake.drake.planning import make_demonstrations
     from tpdrake.drake.simulation import DrakeExecutor
+    from tpdrake.learner import learn
 
     _positive("--trials", args.trials, 0)
     _positive("--seed", args.seed, 0)
@@ -253,7 +253,7 @@ def cmd_learn(args) -> int:
 
 def cmd_reproduce(args) -> int:
     from tpdrake.learner import spring_damper_of, start_position, timed
-    from tpdrake.numerics.task_model import TaskModel, final_point_error
+    from tpdrake.numerics.task_model import TaskModel
 
     if not (math.isfinite(args.time_scale) and args.time_scale >= 1.0):
         raise UsageError(
@@ -308,7 +308,7 @@ def cmd_reproduce(args) -> int:
         from tpdrake.drake.simulation import DrakeExecutor
 
         trial = DrakeExecutor(scenario).run(trajectory, params)
-    error = final_point_error(params, trial.measured, scenario.n_goal_params)
+    error = scenario.layout.final_point_error(params, trial.measured)
     print(
         json.dumps(
             {

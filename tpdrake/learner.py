@@ -29,11 +29,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from tpdrake.config.scenario import Scenario
 from tpdrake.numerics.demonstrations import Demonstrations
 from tpdrake.numerics.exploration import ExplorationContext, QueryStrategy, make_strategy
 from tpdrake.numerics.gmm import GaussianMixture, fit_gmm
-from tpdrake.config.scenario import Scenario
-from tpdrake.numerics.task_model import TaskModel, elitist_regression, final_point_error, fit_task_model
+from tpdrake.numerics.layout import TaskLayout
+from tpdrake.numerics.task_model import TaskModel, elitist_regression, fit_task_model
 from tpdrake.numerics.trajectory import (
     EncodedDemonstrations,
     SpringDamper,
@@ -101,27 +102,10 @@ def timed_like(scenario: Scenario, demos: Demonstrations) -> Scenario:
 
 
 def start_position(scenario: Scenario, task_params: np.ndarray) -> np.ndarray:
-    """Where a trial starts: the first three task parameters (reaching) or the fixed posture."""
-    if scenario.start_in_task_params:
-        return np.asarray(task_params[:3], dtype=float)
+    """Where a trial starts: the start point of the task parameters (reaching) or the posture."""
+    if scenario.layout.start_in_params:
+        return scenario.layout.start(task_params)
     return np.asarray(scenario.plant.start_posture, dtype=float)
-
-
-def measurement(scenario: Scenario, start_point: np.ndarray, goal: np.ndarray) -> np.ndarray:
-    """The measured task parameters (Np,) of a trial, laid out like the query's.
-
-    Parameters
-    ----------
-    start_point : array, shape (3,)
-        Where the measured point started [m]; part of the measurement only
-        when the start is a task parameter (reaching: Np = 6, start then goal).
-    goal : array, shape (n_goal_params,)
-        The measured goal coordinates at the end of the trial [m].
-    """
-    goal = np.asarray(goal, dtype=float)
-    if scenario.start_in_task_params:
-        return np.concatenate([np.asarray(start_point, dtype=float), goal])
-    return goal
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,17 +139,16 @@ class Trial:
     query: np.ndarray
     vector: np.ndarray
     measured: np.ndarray
+    # Where the start point and the goal sit in query and measured.
+    layout: TaskLayout
     accepted: bool = True
-    # Number of goal coordinates at the end of the task parameters (the
-    # scenario's n_goal_params).
-    n_goal: int = 3
     # The executor's diagnostics of the trial (TrialOutcome.diagnostics).
     diagnostics: Any = field(default=None, repr=False)
 
     @property
     def error(self) -> float:
         """Final-point error of the trial [m]."""
-        return final_point_error(self.query, self.measured, self.n_goal)
+        return self.layout.final_point_error(self.query, self.measured)
 
 
 @dataclass(frozen=True)
@@ -430,8 +413,8 @@ def learn(
             query_mixture=query_mixture,
             n_traj=n_traj,
             dataset=lambda: np.asarray(rows),
+            layout=scenario.layout,
             reachable=reachable,
-            n_goal=scenario.n_goal_params,
         )
         strategy = make_strategy(scenario, context)
     trials: list[Trial] = []
@@ -464,7 +447,7 @@ def learn(
             query,
             model.to_vector(),
             measured,
-            n_goal=scenario.n_goal_params,
+            layout=scenario.layout,
             diagnostics=outcome.diagnostics,
         )
         if accept_trial is not None and not accept_trial(trial):
@@ -515,7 +498,7 @@ def replay_demonstrations(
             query,
             np.asarray(vector),
             np.asarray(outcome.measured, dtype=float),
-            n_goal=scenario.n_goal_params,
+            layout=scenario.layout,
             diagnostics=outcome.diagnostics,
         )
         if accept_trial is not None and not accept_trial(trial):
@@ -530,8 +513,8 @@ class IdealExecutor:
 
     The trial starts at rest at :func:`start_position`, runs for
     ``duration + settle`` seconds at step ``dt``, and measures the start and
-    end point (reaching: Np = 6) or only the end point (Np = 3), see
-    :func:`measurement`; it has no diagnostics (None). Only for tasks whose
+    end point (reaching: Np = 6) or only the end point (Np = 3), laid out by
+    the scenario's :class:`~tpdrake.numerics.layout.TaskLayout`; it has no diagnostics (None). Only for tasks whose
     positions are the tip position (3 DOF).
     """
 
@@ -557,16 +540,16 @@ class IdealExecutor:
     def execute(self, model: TrajectoryModel, task_params: np.ndarray) -> TrialOutcome:
         _, positions = self.rollout(model, task_params)
         goal = positions[-1][self.scenario.measurement.dims]
-        return TrialOutcome(measurement(self.scenario, positions[0], goal), None)
+        return TrialOutcome(self.scenario.layout.compose(positions[0], goal), None)
 
 
 def evaluate_predictor(
-    predictor: Predictor, queries: np.ndarray, executor: Executor, n_goal: int = 3
+    predictor: Predictor, queries: np.ndarray, executor: Executor, layout: TaskLayout
 ) -> tuple[np.ndarray, list[TrialOutcome]]:
     """Execute the predictor's trajectory for each query (T, Np).
 
-    ``n_goal`` is the scenario's ``n_goal_params`` (see :func:`final_point_error`).
-    The campaign scores its test queries with this (tpdrake.campaign.evaluation).
+    ``layout`` says which task parameters are the goal (the final-point error
+    compares those). The campaign scores its test queries with this (tpdrake.campaign.evaluation).
 
     Returns
     -------
@@ -578,7 +561,7 @@ def evaluate_predictor(
     outcomes = [executor.execute(predictor.predict(query), query) for query in queries]
     errors = np.array(
         [
-            final_point_error(query, outcome.measured, n_goal)
+            layout.final_point_error(query, outcome.measured)
             for query, outcome in zip(queries, outcomes, strict=True)
         ],
         dtype=float,

@@ -48,11 +48,6 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from tpdrake.numerics.demonstrations import Demonstrations
-from tpdrake.errors import UserError
-from tpdrake.files import save_npz_atomic, write_text_atomic
-from tpdrake.learner import Trial, evaluate_predictor, fit_query_mixture, learn, timed_like
-from tpdrake.numerics.regions import RegionError, demonstrated_region
 from tpdrake.campaign.reports import (
     CURVE_STEPS,
     STEPS,
@@ -72,6 +67,11 @@ from tpdrake.config.scenario import (
     TaskModelConfig,
     validate_scenario,
 )
+from tpdrake.errors import UserError
+from tpdrake.files import save_npz_atomic, write_text_atomic
+from tpdrake.learner import Trial, evaluate_predictor, fit_query_mixture, learn, timed_like
+from tpdrake.numerics.demonstrations import Demonstrations
+from tpdrake.numerics.regions import RegionError, demonstrated_region
 from tpdrake.numerics.task_model import TaskModel
 
 RESULTS_FORMAT_VERSION = 2
@@ -250,9 +250,7 @@ def _score(
     ones (``diagnostics.failure``) are counted by reason into ``failures`` when
     it is given.
     """
-    errors, outcomes = evaluate_predictor(
-        predictor, queries, executor, executor.scenario.n_goal_params
-    )
+    errors, outcomes = evaluate_predictor(predictor, queries, executor, executor.scenario.layout)
     diagnostics = [outcome.diagnostics for outcome in outcomes]
     if failures is not None:
         for each in diagnostics:

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from tpdrake.errors import UserError
+from tpdrake.numerics.layout import START_DIMS, TaskLayout
 from tpdrake.resources import builtin_scenarios, diagrams_dir
 
 DEMONSTRATION_OUTCOMES = ("recorded", "measured")
@@ -469,22 +470,23 @@ class Scenario:
         return len(self.plant.kp)
 
     @property
-    def start_in_task_params(self) -> bool:
-        """True when the start point is the first part of the task parameters."""
-        return len(self.plant.start_posture) == 0
+    def layout(self) -> TaskLayout:
+        """The task-parameter layout: the start point when no start posture is given, then the goal.
+
+        The goal coordinates are the measured ones (``measurement.dims``).
+        """
+        n_start = 0 if self.plant.start_posture else START_DIMS
+        return TaskLayout(n_start=n_start, n_goal=len(self.measurement.dims))
 
     @property
-    def n_goal_params(self) -> int:
-        """Number of measured goal coordinates, the last task parameters (reaching, WAM: 3)."""
-        return len(self.measurement.dims)
+    def start_in_task_params(self) -> bool:
+        """True when the start point is the first part of the task parameters."""
+        return self.layout.start_in_params
 
     @property
     def n_task_params(self) -> int:
-        """Np: the start point (3, when a task parameter) and the goal coordinates.
-
-        Reaching 3 + 3 = 6, WAM 3, push (the box's final x, y) 2.
-        """
-        return (3 if self.start_in_task_params else 0) + self.n_goal_params
+        """Np, the number of task parameters (:attr:`layout`)."""
+        return self.layout.n_params
 
     def replace(self, **changes) -> "Scenario":
         """A copy with top-level fields replaced (``dataclasses.replace``)."""

@@ -32,9 +32,9 @@ from pydrake.systems.controllers import InverseDynamics, JointStiffnessControlle
 from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.primitives import LogVectorOutput, MatrixGain, VectorLogSink
 
+from tpdrake.config.scenario import Scenario
 from tpdrake.drake.objects import add_scene_objects
 from tpdrake.drake.robots import add_obstacles, add_robot
-from tpdrake.config.scenario import Scenario
 from tpdrake.drake.systems.ds_gmr import DsGmrSystem
 from tpdrake.numerics.trajectory import SpringDamper
 

@@ -28,9 +28,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
-from tpdrake.errors import UserError
-from tpdrake.drake.robots import JointLimits, read_joint_limits, robot_plant
 from tpdrake.config.scenario import Scenario
+from tpdrake.drake.robots import JointLimits, read_joint_limits, robot_plant
+from tpdrake.errors import UserError
 
 QUANTITIES = ("position", "velocity", "acceleration", "effort")
 """The limited quantities, in the order a refusal names them when several are exceeded."""

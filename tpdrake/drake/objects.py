@@ -28,8 +28,8 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, ModelInstanceIndex, RigidBody
 
-from tpdrake.drake.robots import add_tpdrake_package, tip_frame
 from tpdrake.config.scenario import MeasurementConfig, PlantConfig, Scenario, SceneObject
+from tpdrake.drake.robots import add_tpdrake_package, tip_frame
 
 
 def add_scene_objects(plant: MultibodyPlant, plant_config: PlantConfig) -> list[ModelInstanceIndex]:

@@ -61,15 +61,15 @@ from pydrake.solvers import SnoptSolver, SnoptSolverDetails, SolverOptions
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.trajectories import BsplineTrajectory
 
+from tpdrake.config.scenario import PlantConfig, Scenario, WamDemoConfig, WamPlannerConfig
 from tpdrake.drake import robots
+from tpdrake.drake.pushing import generate_push_demonstrations
 from tpdrake.numerics.demonstrations import (
     DemonstrationError,
     Demonstrations,
     generate_reaching,
     minimum_jerk,
 )
-from tpdrake.drake.pushing import generate_push_demonstrations
-from tpdrake.config.scenario import PlantConfig, Scenario, WamDemoConfig, WamPlannerConfig
 
 ELBOW_JOINT = 3
 """Zero-based index, among the robot's one-DOF joints, of the elbow (WAM joint 4)."""

@@ -51,10 +51,10 @@ from pydrake.systems.framework import (
 )
 from pydrake.trajectories import PiecewisePolynomial
 
-from tpdrake.numerics.demonstrations import DemonstrationError, Demonstrations, minimum_jerk
+from tpdrake.config.scenario import PushDemoConfig, Scenario
 from tpdrake.drake.diagrams import add_explicit_control, add_implicit_control, add_plant
 from tpdrake.drake.objects import BodyCheck, MeasuredPoint
-from tpdrake.config.scenario import PushDemoConfig, Scenario
+from tpdrake.numerics.demonstrations import DemonstrationError, Demonstrations, minimum_jerk
 
 
 @dataclass(frozen=True)

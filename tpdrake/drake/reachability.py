@@ -44,8 +44,8 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.multibody.tree import Frame
 from pydrake.systems.framework import DiagramBuilder
 
-from tpdrake.drake import planning, robots
 from tpdrake.config.scenario import Scenario
+from tpdrake.drake import planning, robots
 
 CHECK_TOLERANCE = 1e-6
 """Slack of the re-check of an IK posture [m or rad]: SNOPT meets its constraints

@@ -53,12 +53,12 @@ import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams, MeshcatVisualizer, Rgba, Sphere
 from pydrake.math import RigidTransform
 
-from tpdrake.numerics.demonstrations import Demonstrations
-from tpdrake.files import write_text_atomic
-from tpdrake.learner import Predictor, start_position
 from tpdrake.campaign.reports import box_faces, plot_paths
 from tpdrake.config.scenario import Scenario
 from tpdrake.drake.simulation import DrakeExecutor, TrialResult
+from tpdrake.files import write_text_atomic
+from tpdrake.learner import Predictor, start_position
+from tpdrake.numerics.demonstrations import Demonstrations
 
 TARGET_RGBA = Rgba(0.1, 0.65, 0.2, 1.0)
 """Targets: green spheres."""

@@ -38,8 +38,8 @@ from pydrake.multibody.parsing import PackageMap, Parser
 from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import Frame, ModelInstanceIndex
 
-from tpdrake.resources import models_dir
 from tpdrake.config.scenario import PlantConfig, Scenario, ScenarioError
+from tpdrake.resources import models_dir
 
 MODELS_DIR = models_dir()
 """Folder of the robot models, registered as the package ``tpdrake``: the

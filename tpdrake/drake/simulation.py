@@ -27,8 +27,8 @@ from pydrake.geometry import Meshcat
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import Simulator
 
+from tpdrake.config.scenario import Scenario
 from tpdrake.drake.diagrams import TrialDiagram, build_trial_diagram
-from tpdrake.learner import TrialOutcome, measurement, start_position
 from tpdrake.drake.objects import MeasuredPoint
 from tpdrake.drake.robots import (
     ObstacleDistanceBound,
@@ -38,7 +38,7 @@ from tpdrake.drake.robots import (
     obstacle_geometry_ids,
     tip_frame,
 )
-from tpdrake.config.scenario import Scenario
+from tpdrake.learner import TrialOutcome, start_position
 from tpdrake.numerics.trajectory import TrajectoryModel
 
 OBSTACLE_QUERY_DISTANCE = 0.2
@@ -433,7 +433,7 @@ class DrakeExecutor:
         if diagnostics.obstacle_contact:
             diagnostics = dataclasses.replace(diagnostics, failure="obstacle contact")
         return TrialResult(
-            measurement(self.scenario, self.tip_path(joints[:1])[0], goal),
+            self.scenario.layout.compose(self.tip_path(joints[:1])[0], goal),
             diagnostics,
             times[samples],
             joints,
@@ -485,7 +485,7 @@ class DrakeExecutor:
             plant_context, trial.robot, start_position(self.scenario, params[0])
         )
         reference = self._point.position(plant_context)
-        return self._point.goal_points(reference, params[:, -self.scenario.n_goal_params :])
+        return self._point.goal_points(reference, self.scenario.layout.goal(params))
 
     def _logged_states(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Times (S,), robot states (S, 2 n_dof) and desired states (S, 2 n_dof) of the trial.

@@ -53,11 +53,12 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from scipy.stats import chi2
 
+from tpdrake.config.scenario import Scenario, StrategyConfig
 from tpdrake.errors import UserError
 from tpdrake.numerics.gmm import GaussianMixture
+from tpdrake.numerics.layout import TaskLayout
 from tpdrake.numerics.regions import Reachable, Region, demonstrated_region
-from tpdrake.config.scenario import Scenario, StrategyConfig
-from tpdrake.numerics.task_model import elite_count, final_point_error
+from tpdrake.numerics.task_model import elite_count
 
 
 class ExplorationError(UserError, ValueError):
@@ -92,6 +93,8 @@ class ExplorationContext:
     dataset : callable
         ``dataset() -> (P', N_t + Np)``: the learner's current dataset of task
         vectors (demonstrations and accepted trials), read when needed.
+    layout : TaskLayout
+        Where the start point and the goal sit in the task parameters.
     reachable : callable or None
         ``reachable(task_params (N, Np)) -> bool (N,)``: which task parameters
         the robot can reach without touching an obstacle; None: all of them.
@@ -105,9 +108,9 @@ class ExplorationContext:
     query_mixture: GaussianMixture
     n_traj: int
     dataset: Callable[[], np.ndarray]
+    layout: TaskLayout
     reachable: Callable[[np.ndarray], np.ndarray] | None = None
     region: Region | None = None
-    n_goal: int = 3
 
 
 def _squared_distances(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
@@ -202,8 +205,9 @@ CANDIDATE_ROUNDS = 10
 class _History:
     """The trials seen by ``observe``: queries, measured, accepted, errors (growing arrays)."""
 
-    def __init__(self, n_params: int, n_goal: int = 3):
-        self.n_goal = n_goal
+    def __init__(self, layout: TaskLayout):
+        self.layout = layout
+        n_params = layout.n_params
         self.queries = np.empty((0, n_params))
         self.measured = np.empty((0, n_params))
         self.accepted = np.empty(0, dtype=bool)
@@ -220,7 +224,7 @@ class _History:
         self.queries = np.vstack([self.queries, query])
         self.measured = np.vstack([self.measured, measured])
         self.accepted = np.append(self.accepted, bool(accepted))
-        self.errors = np.append(self.errors, final_point_error(query, measured, self.n_goal))
+        self.errors = np.append(self.errors, self.layout.final_point_error(query, measured))
 
     def __len__(self) -> int:
         return self.errors.size
@@ -255,7 +259,7 @@ class _CandidateStrategy:
         candidates: int = 10,
         coverage: float = 0.95,
         reachable: Reachable | None = None,
-        n_goal: int = 3,
+        layout: TaskLayout,
     ):
         if candidates < 1:
             raise ValueError(f"candidates must be >= 1, got {candidates}")
@@ -271,7 +275,7 @@ class _CandidateStrategy:
         self.n_candidates = int(candidates)
         self.coverage = float(coverage)
         self.reachable = reachable
-        self.history = _History(mixture.n_features, n_goal)
+        self.history = _History(layout)
 
     def draw_candidates(self, rng: np.random.Generator) -> np.ndarray:
         """Candidates from the demonstrated distribution, shape (C, Np)."""
@@ -358,7 +362,7 @@ class MaxErrorStrategy(_CandidateStrategy):
         coverage: float = 0.95,
         neighbours: int = 3,
         reachable: Reachable | None = None,
-        n_goal: int = 3,
+        layout: TaskLayout,
     ):
         super().__init__(
             mixture,
@@ -366,7 +370,7 @@ class MaxErrorStrategy(_CandidateStrategy):
             candidates=candidates,
             coverage=coverage,
             reachable=reachable,
-            n_goal=n_goal,
+            layout=layout,
         )
         if neighbours < 1:
             raise ValueError(f"neighbours must be >= 1, got {neighbours}")
@@ -499,7 +503,7 @@ class UncertaintyStrategy(_CandidateStrategy):
         elite_fraction: float = 0.5,
         regularization: float = 1e-6,
         reachable: Reachable | None = None,
-        n_goal: int = 3,
+        layout: TaskLayout,
     ):
         super().__init__(
             mixture,
@@ -507,7 +511,7 @@ class UncertaintyStrategy(_CandidateStrategy):
             candidates=candidates,
             coverage=coverage,
             reachable=reachable,
-            n_goal=n_goal,
+            layout=layout,
         )
         self.dataset = dataset
         self.n_traj = int(n_traj)
@@ -588,7 +592,7 @@ class LearningProgressStrategy:
         margin: float = 0.1,
         draws: int = 200,
         reachable: Reachable | None = None,
-        n_goal: int = 3,
+        layout: TaskLayout,
     ):
         if capacity < 2 or window < 2 or draws < 1:
             raise ValueError("learning progress needs capacity >= 2, window >= 2 and draws >= 1")
@@ -607,7 +611,7 @@ class LearningProgressStrategy:
         self.lower, self.upper = lower - margin * width, upper + margin * width
         self.scale = np.where(width > 0, width, 1.0)
         self.cells = [Cell(self.lower.copy(), self.upper.copy(), [])]
-        self.history = _History(mixture.n_features, n_goal)
+        self.history = _History(layout)
 
     def _cell_of(self, point: np.ndarray) -> int:
         point = np.clip(point, self.lower, self.upper)[None]
@@ -734,7 +738,7 @@ class FrontierStrategy:
         miss_error: float = 0.05,
         targets: int = 20,
         reachable: Reachable | None = None,
-        n_goal: int = 3,
+        layout: TaskLayout,
     ):
         if not 0 < min_step <= step <= max_step:
             raise ValueError("frontier needs 0 < min_step <= step <= max_step")
@@ -759,7 +763,7 @@ class FrontierStrategy:
         self._anchors = demo_task_params[inside].copy()
         self._steps = np.full(self._anchors.shape[0], float(step))
         self._pending: tuple[np.ndarray, int] | None = None
-        self.history = _History(target.n_params, n_goal)
+        self.history = _History(layout)
 
     @property
     def anchors(self) -> np.ndarray:
@@ -897,7 +901,7 @@ def make_frontier(
         miss_error=config.miss_error,
         targets=config.frontier_targets,
         reachable=context.reachable,
-        n_goal=context.n_goal,
+        layout=context.layout,
     )
 
 
@@ -925,7 +929,7 @@ def make_strategy(scenario: Scenario, context: ExplorationContext) -> QueryStrat
             candidates=config.candidates,
             coverage=config.candidate_coverage,
             reachable=reachable,
-            n_goal=context.n_goal,
+            layout=context.layout,
         )
     if name == "max_error":
         return MaxErrorStrategy(
@@ -935,7 +939,7 @@ def make_strategy(scenario: Scenario, context: ExplorationContext) -> QueryStrat
             coverage=config.candidate_coverage,
             neighbours=config.neighbours,
             reachable=reachable,
-            n_goal=context.n_goal,
+            layout=context.layout,
         )
     if name == "uncertainty":
         return UncertaintyStrategy(
@@ -948,7 +952,7 @@ def make_strategy(scenario: Scenario, context: ExplorationContext) -> QueryStrat
             elite_fraction=scenario.exploration.elite_fraction,
             regularization=scenario.exploration.elite_regularization,
             reachable=reachable,
-            n_goal=context.n_goal,
+            layout=context.layout,
         )
     if name == "learning_progress":
         return LearningProgressStrategy(
@@ -961,7 +965,7 @@ def make_strategy(scenario: Scenario, context: ExplorationContext) -> QueryStrat
             margin=config.cell_margin,
             draws=config.cell_draws,
             reachable=reachable,
-            n_goal=context.n_goal,
+            layout=context.layout,
         )
     if name == "frontier":
         return make_frontier(context, config, scenario.evaluation.extension)

@@ -81,19 +81,6 @@ def _check_task_vectors(task_vectors: np.ndarray, n_traj: int) -> np.ndarray:
     return task_vectors
 
 
-def final_point_error(desired: np.ndarray, measured: np.ndarray, n_goal: int = 3):
-    """Distance between desired and achieved goal, the last ``n_goal`` task parameters [m].
-
-    ``n_goal`` is the scenario's ``n_goal_params`` (reaching, WAM: 3, the final
-    tip position; push: 2, the box's final x, y). For task parameters (Np,)
-    the distance is a float; for (T, Np) an array (T,).
-    """
-    difference = np.asarray(measured)[..., -n_goal:] - np.asarray(desired)[..., -n_goal:]
-    if difference.ndim == 1:
-        return float(np.linalg.norm(difference))
-    return np.linalg.norm(difference, axis=-1)
-
-
 def elite_count(n_points: int, fraction: float) -> int:
     """Elite size ``N = max(2, floor(fraction P))``, at most ``P`` (Eq. 12: N = P/2)."""
     return min(n_points, max(2, int(fraction * n_points)))
