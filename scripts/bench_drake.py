@@ -295,7 +295,7 @@ def bench_drake(quick: bool = False, repeats: int | None = None) -> list[dict]:
     list of dict
         Rows with the keys :data:`ROW_KEYS`; times in seconds, ratio = ours / baseline.
     """
-    from tpdrake.config.scenario import load_scenario
+    from tpdrake.config import load_scenario
     from tpdrake.drake.simulation import DrakeExecutor
 
     if repeats is None:
@@ -415,7 +415,7 @@ def breakdown(repeats: int = 9) -> list[tuple[str, float]]:
     system instead of the replay (the trial diagram); then the parts of
     ``DrakeExecutor.run`` after the simulation.
     """
-    from tpdrake.config.scenario import load_scenario
+    from tpdrake.config import load_scenario
     from tpdrake.drake.simulation import DrakeExecutor, trial_diagnostics
 
     scenario = load_scenario("wam")
@@ -509,7 +509,7 @@ def profile_trial(scenario_name: str = "wam", trials: int = 10, n_lines: int = 1
     import io
     import pstats
 
-    from tpdrake.config.scenario import load_scenario
+    from tpdrake.config import load_scenario
     from tpdrake.drake.simulation import DrakeExecutor
 
     scenario = load_scenario(scenario_name)

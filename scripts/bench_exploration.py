@@ -73,7 +73,7 @@ def synthetic_context(scenario, rng: np.random.Generator, n_traj: int = 30):
 
 def bench_strategy(name: str, *, trials: int, repeats: int, seed: int = 0) -> dict:
     """Times of one proposal of strategy ``name`` after ``trials`` trials [s]."""
-    from tpdrake.config.scenario import load_scenario
+    from tpdrake.config import load_scenario
     from tpdrake.numerics.exploration import make_strategy
 
     scenario = load_scenario("wam")

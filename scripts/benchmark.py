@@ -416,7 +416,7 @@ def bench_campaign(config: BenchConfig) -> list[Row]:
     error plot), one timing each: a full-size campaign takes minutes. Raises
     RuntimeError if the two campaigns' errors differ in any bit.
     """
-    from tpdrake.config.scenario import load_scenario
+    from tpdrake.config import load_scenario
 
     rows = []
     for name in ["reaching"] if config.quick else ["reaching", "wam"]:
@@ -592,7 +592,7 @@ def bench_memory(config: BenchConfig) -> list[Row]:
     scenario's full size (``--quick``: 1 run, 1 trial, 1 test), with this
     process's environment. The baseline is ``python -c "import pydrake.all"``.
     """
-    from tpdrake.config.scenario import load_scenario
+    from tpdrake.config import load_scenario
 
     scenario = load_scenario("wam")
     if config.quick:

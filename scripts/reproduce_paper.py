@@ -17,7 +17,7 @@ from pathlib import Path
 
 from tpdrake.campaign.evaluation import run_campaign
 from tpdrake.campaign.reports import STEPS
-from tpdrake.config.scenario import load_scenario
+from tpdrake.config import load_scenario
 from tpdrake.files import write_text_atomic
 
 STEP_LABELS = {

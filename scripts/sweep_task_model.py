@@ -37,7 +37,7 @@ from tpdrake.campaign.evaluation import (
     execute_run,
     write_json_atomic,
 )
-from tpdrake.config.scenario import Scenario, apply_overrides, load_scenario
+from tpdrake.config import Scenario, apply_overrides, load_scenario
 from tpdrake.errors import UserError
 from tpdrake.learner import fit_task_model_for
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from tpdrake.config.scenario import Scenario, load_scenario
+from tpdrake.config import Scenario, load_scenario
 from tpdrake.numerics.demonstrations import Demonstrations, generate_reaching
 
 

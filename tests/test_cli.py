@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from tpdrake.cli import main
-from tpdrake.config.scenario import load_scenario
+from tpdrake.config import load_scenario
 from tpdrake.numerics.demonstrations import Demonstrations, generate_reaching
 from tpdrake.numerics.task_model import TaskModel
 
@@ -203,9 +203,9 @@ def test_console_script_reports_without_traceback(tmp_path):
 
 
 def test_unplannable_scenario_is_a_one_line_error(capsys, tmp_path):
-    from tpdrake.config.scenario import DIAGRAMS_DIR
+    from tpdrake.config import SCENARIOS_DIR
 
-    text = (DIAGRAMS_DIR / "wam.yaml").read_text()
+    text = (SCENARIOS_DIR / "wam.yaml").read_text()
     assert "target_abs_y: [0.2, 0.4]" in text
     scenario = tmp_path / "inside.yaml"
     # Targets inside the pillar (|y| <= 0.05 m): no collision-free reach exists.

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from tpdrake.config.scenario import DemonstrationConfig, ReachingDemoConfig
+from tpdrake.config import DemonstrationConfig, ReachingDemoConfig
 from tpdrake.numerics.demonstrations import (
     DemonstrationError,
     Demonstrations,

@@ -16,7 +16,7 @@ from pydrake.geometry import Box, MeshcatVisualizer, Role
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.controllers import JointStiffnessController
 
-from tpdrake.config.scenario import DIAGRAMS_DIR, load_scenario
+from tpdrake.config import SCENARIOS_DIR, load_scenario
 from tpdrake.drake.diagrams import (
     build_trial_diagram,
     diagram_dot,
@@ -261,7 +261,7 @@ def test_normalize_graphviz_renumbers_ids_and_sorts_edges():
 
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_committed_svg_matches_the_code(name):
-    svg_path = DIAGRAMS_DIR / f"{name}.svg"
+    svg_path = SCENARIOS_DIR / f"{name}.svg"
     assert svg_path.is_file(), (
         f"{svg_path} is missing: run `tpdrake diagram {name} -o diagrams/{name}.svg` and commit it"
     )

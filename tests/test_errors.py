@@ -9,7 +9,7 @@ import pytest
 
 import tpdrake.cli as cli
 from tpdrake.campaign.evaluation import CampaignError
-from tpdrake.config.scenario import DIAGRAMS_DIR, ScenarioError
+from tpdrake.config import SCENARIOS_DIR, ScenarioError
 from tpdrake.drake.export import LimitError
 from tpdrake.errors import UsageError, UserError
 from tpdrake.numerics.demonstrations import DemonstrationError, Demonstrations
@@ -90,7 +90,7 @@ def test_keyboard_interrupt_is_130(capsys, monkeypatch, tmp_path):
 
 
 def _scenario_file(tmp_path, name, old, new):
-    text = (DIAGRAMS_DIR / f"{name}.yaml").read_text()
+    text = (SCENARIOS_DIR / f"{name}.yaml").read_text()
     assert old in text
     path = tmp_path / f"bad_{name}.yaml"
     path.write_text(text.replace(old, new))

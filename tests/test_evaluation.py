@@ -13,7 +13,7 @@ import pytest
 
 from tpdrake.campaign.evaluation import CampaignError, run_campaign
 from tpdrake.campaign.reports import STEPS
-from tpdrake.config.scenario import apply_overrides, load_scenario
+from tpdrake.config import apply_overrides, load_scenario
 from tpdrake.files import read_npz
 
 TINY = dict(runs=2, trials=2, tests=2, seed=5)

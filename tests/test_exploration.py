@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from tpdrake.config.scenario import ScenarioError, load_scenario, validate_scenario
+from tpdrake.config import ScenarioError, load_scenario, validate_scenario
 from tpdrake.learner import IdealExecutor, encode
 from tpdrake.numerics.demonstrations import Demonstrations, reaching_paths
 from tpdrake.numerics.exploration import (

@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from tpdrake.config.scenario import load_scenario
+from tpdrake.config import load_scenario
 from tpdrake.drake.export import (
     Efforts,
     ExportLimits,

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from tpdrake.config.scenario import load_scenario
+from tpdrake.config import load_scenario
 from tpdrake.learner import IdealExecutor, TrialOutcome, evaluate_predictor, learn
 from tpdrake.numerics.demonstrations import generate_reaching
 from tpdrake.numerics.task_model import elitist_regression

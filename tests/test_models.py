@@ -14,7 +14,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
 from pydrake.systems.framework import DiagramBuilder
 
-from tpdrake.config.scenario import BoxObstacle, PlantConfig, ScenarioError
+from tpdrake.config import BoxObstacle, PlantConfig, ScenarioError
 from tpdrake.drake.robots import (
     MODELS_DIR,
     ObstacleDistanceBound,

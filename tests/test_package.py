@@ -21,7 +21,7 @@ import pytest
 from pydrake.multibody.parsing import PackageMap
 
 import tpdrake
-from tpdrake.config.scenario import load_scenario, scenario_path
+from tpdrake.config import load_scenario, scenario_path
 from tpdrake.drake.robots import PACKAGE_NAME, add_tpdrake_package
 from tpdrake.resources import builtin_scenarios, diagrams_dir, models_dir
 
@@ -117,7 +117,7 @@ def test_installed_wheel_reads_its_own_models_and_scenarios(wheel, tmp_path):
         from tpdrake.drake.objects import add_scene_objects
         from tpdrake.resources import builtin_scenarios, models_dir
         from tpdrake.drake.robots import add_robot, add_tpdrake_package
-        from tpdrake.config.scenario import load_scenario, scenario_path
+        from tpdrake.config import load_scenario, scenario_path
 
         package = Path({str(site)!r}) / "tpdrake"
         assert Path(tpdrake.__file__).resolve().parent == package, tpdrake.__file__

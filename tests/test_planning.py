@@ -15,7 +15,7 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.trajectories import BsplineTrajectory
 
-from tpdrake.config.scenario import WamPlannerConfig, load_scenario
+from tpdrake.config import WamPlannerConfig, load_scenario
 from tpdrake.drake import planning
 from tpdrake.drake.robots import add_obstacles, add_robot, tip_frame
 from tpdrake.numerics.demonstrations import minimum_jerk

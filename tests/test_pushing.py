@@ -13,7 +13,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 
 from tpdrake.campaign.evaluation import contact_filter
 from tpdrake.cli import main
-from tpdrake.config.scenario import ScenarioError, load_scenario, validate_scenario
+from tpdrake.config import ScenarioError, load_scenario, validate_scenario
 from tpdrake.drake.diagrams import build_trial_diagram
 from tpdrake.drake.objects import MeasuredPoint, check_body
 from tpdrake.drake.pushing import PushTeacherRunner, generate_push_demonstrations, sample_push_goals

@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from tpdrake.config.scenario import BoxObstacle, load_scenario
+from tpdrake.config import BoxObstacle, load_scenario
 from tpdrake.drake import planning
 from tpdrake.drake.reachability import ArmReachability, CartesianReachability, make_reachable
 

@@ -18,7 +18,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from tpdrake.campaign import reports
-from tpdrake.config.scenario import BoxObstacle, PlantConfig, Scenario, load_scenario
+from tpdrake.config import BoxObstacle, PlantConfig, Scenario, load_scenario
 from tpdrake.drake import recording
 from tpdrake.drake.planning import make_demonstrations
 from tpdrake.drake.recording import (

@@ -20,7 +20,7 @@ from tpdrake.campaign.reports import (
     plot_paths,
     summarise,
 )
-from tpdrake.config.scenario import BoxObstacle, load_scenario
+from tpdrake.config import BoxObstacle, load_scenario
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -175,7 +175,7 @@ def test_plots_are_written_without_pyplot_or_a_change_of_backend(tmp_path):
         import matplotlib
         matplotlib.rcParams["backend"] = "pdf"
         from tpdrake.campaign import reports
-        from tpdrake.config.scenario import load_scenario
+        from tpdrake.config import load_scenario
         out = Path({str(tmp_path)!r})
         results = json.loads((out / "results.json").read_text())
         reports.plot_errors(results, out / "errors.png")

@@ -1,4 +1,4 @@
-"""Scenario files (tpdrake.config.scenario): the built-ins, typed loading, validation, resolution."""
+"""Scenario files (tpdrake.config): the built-ins, typed loading, validation, resolution."""
 
 import json
 import math
@@ -6,8 +6,8 @@ import math
 import pytest
 from pydrake.common.yaml import yaml_load
 
-from tpdrake.config.scenario import (
-    DIAGRAMS_DIR,
+from tpdrake.config import (
+    SCENARIOS_DIR,
     Scenario,
     ScenarioError,
     load_scenario,
@@ -15,7 +15,7 @@ from tpdrake.config.scenario import (
     validate_scenario,
 )
 
-REACHING_YAML = (DIAGRAMS_DIR / "reaching.yaml").read_text()
+REACHING_YAML = (SCENARIOS_DIR / "reaching.yaml").read_text()
 
 
 def write_variant(tmp_path, old, new, name="variant.yaml"):
@@ -52,7 +52,7 @@ def test_wam_scenario_matches_the_paper_setup():
 @pytest.mark.parametrize("name", ["reaching", "wam", "push"])
 def test_builtin_scenario_values_are_the_files_values(name):
     # Every number of the typed load equals the untyped YAML (nothing dropped or defaulted).
-    raw = yaml_load(filename=str(DIAGRAMS_DIR / f"{name}.yaml"))
+    raw = yaml_load(filename=str(SCENARIOS_DIR / f"{name}.yaml"))
     scenario = load_scenario(name)
 
     def compare(typed, data, where):
@@ -120,8 +120,8 @@ def test_a_scenario_loads_from_a_path(tmp_path):
 
 
 def test_scenario_path_resolves_names_and_paths(tmp_path):
-    assert scenario_path("reaching") == DIAGRAMS_DIR / "reaching.yaml"
-    assert scenario_path("wam") == DIAGRAMS_DIR / "wam.yaml"
+    assert scenario_path("reaching") == SCENARIOS_DIR / "reaching.yaml"
+    assert scenario_path("wam") == SCENARIOS_DIR / "wam.yaml"
     own = tmp_path / "own.yaml"
     own.write_text(REACHING_YAML)
     assert scenario_path(own) == own
@@ -139,7 +139,7 @@ def test_unknown_name_lists_the_builtins():
     assert {"reaching", "wam"} <= set(listed)
 
 
-# --set: overrides by dotted path, checked like the YAML (tpdrake.config.scenario.apply_overrides).
+# --set: overrides by dotted path, checked like the YAML (tpdrake.config.apply_overrides).
 
 
 def _differences(first, second, where=""):
@@ -158,7 +158,7 @@ def _differences(first, second, where=""):
 def test_overriding_every_field_with_its_own_value_gives_the_same_scenario(name):
     import dataclasses
 
-    from tpdrake.config.scenario import apply_overrides
+    from tpdrake.config import apply_overrides
 
     scenario = load_scenario(name)
     leaves = []
@@ -186,7 +186,7 @@ def test_overriding_every_field_with_its_own_value_gives_the_same_scenario(name)
 def test_overrides_change_exactly_the_named_fields():
     import dataclasses
 
-    from tpdrake.config.scenario import apply_overrides
+    from tpdrake.config import apply_overrides
 
     scenario = load_scenario("wam")
     changed = apply_overrides(
@@ -251,7 +251,7 @@ def test_overrides_change_exactly_the_named_fields():
     ],
 )
 def test_bad_overrides_are_one_line_errors_naming_the_key(override, match):
-    from tpdrake.config.scenario import apply_overrides
+    from tpdrake.config import apply_overrides
 
     with pytest.raises(ScenarioError, match=match) as error:
         apply_overrides(load_scenario("reaching"), [override])
@@ -272,7 +272,7 @@ def test_builtin_scenarios_keep_the_papers_method(name):
 
 
 def test_auto_input_features_need_the_regression_criterion_for_auto_components():
-    from tpdrake.config.scenario import apply_overrides
+    from tpdrake.config import apply_overrides
 
     base = ["task_model.input_features=auto", "task_model.n_components=auto"]
     with pytest.raises(ScenarioError, match="compares held-out regression errors") as error:

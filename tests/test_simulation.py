@@ -22,7 +22,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from tpdrake.campaign.evaluation import contact_filter
-from tpdrake.config.scenario import BoxObstacle, Scenario, load_scenario
+from tpdrake.config import BoxObstacle, Scenario, load_scenario
 from tpdrake.drake.simulation import (
     DrakeExecutor,
     TrialResult,

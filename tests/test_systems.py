@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from tpdrake.config.scenario import Scenario, load_scenario
+from tpdrake.config import Scenario, load_scenario
 from tpdrake.drake.systems import DsGmrParameters, DsGmrSystem
 from tpdrake.learner import encode, spring_damper_of
 from tpdrake.numerics.demonstrations import generate_reaching

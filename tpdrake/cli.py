@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tpdrake.config.scenario import TEST_REGIONS, Scenario, load_scenario
+from tpdrake.config import TEST_REGIONS, Scenario, load_scenario
 from tpdrake.errors import UsageError, UserError
 from tpdrake.numerics.demonstrations import Demonstrations
 from tpdrake.numerics.exploration import STRATEGY_NAMES
@@ -124,7 +124,7 @@ def _check_output_paths(args) -> None:
 
 def _load(args) -> Scenario:
     """The scenario with the command line's overrides, checked against its model files."""
-    from tpdrake.config.scenario import apply_overrides
+    from tpdrake.config import apply_overrides
     from tpdrake.drake.robots import check_scenario_models
 
     scenario = load_scenario(args.scenario)
@@ -138,7 +138,7 @@ def _load(args) -> Scenario:
 def _load_demos(args, scenario: Scenario) -> Demonstrations | None:
     """The ``--demos`` file, checked against the scenario's robot and task; None if not
     given (then the scenario's generator must fit its task parameters)."""
-    from tpdrake.config.scenario import check_generator
+    from tpdrake.config import check_generator
     from tpdrake.drake.robots import joint_limits
 
     if not getattr(args, "demos", None):
@@ -157,7 +157,7 @@ def _load_demos(args, scenario: Scenario) -> Demonstrations | None:
 
 def _check_sizes(scenario: Scenario, n_demos: int, trials: int) -> None:
     """Refuse settings that need more data than ``n_demos`` demonstrations and ``trials`` give."""
-    from tpdrake.config.scenario import ScenarioError
+    from tpdrake.config import ScenarioError
 
     components = scenario.exploration.query_components
     if components > n_demos:
@@ -188,7 +188,7 @@ def _positive(name: str, value: int | None, minimum: int = 1) -> None:
 
 
 def cmd_demos(args) -> int:
-    from tpdrake.config.scenario import check_generator
+    from tpdrake.config import check_generator
     from tpdrake.drake.planning import make_demonstrations
 
     _positive("--count", args.count, 2)

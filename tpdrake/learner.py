@@ -29,7 +29,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from tpdrake.config.scenario import Scenario
+from tpdrake.config import Scenario
 from tpdrake.numerics.demonstrations import Demonstrations
 from tpdrake.numerics.exploration import ExplorationContext, QueryStrategy, make_strategy
 from tpdrake.numerics.gmm import GaussianMixture, fit_gmm

@@ -59,7 +59,7 @@ from tpdrake.campaign.reports import (
     plot_learning_curves,
     summarise,
 )
-from tpdrake.config.scenario import (
+from tpdrake.config import (
     EvaluationConfig,
     ExplorationConfig,
     Scenario,

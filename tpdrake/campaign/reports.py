@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tpdrake.config.scenario import BoxObstacle, Scenario
+from tpdrake.config import BoxObstacle, Scenario
 from tpdrake.files import atomic_path
 
 if TYPE_CHECKING:  # matplotlib is imported by the plots only (the CLI starts faster)

@@ -4,4 +4,70 @@ A scenario (``diagrams/*.yaml``) describes one experiment: the robot and its
 scene, the demonstrations, the method's settings and the evaluation. The
 schema embeds the numerics' own settings and validates its choices against
 the numerics' registries, so this layer sits above :mod:`tpdrake.numerics`.
+
+- :mod:`tpdrake.config.schema`: the typed dataclasses (:class:`Scenario` and
+  its parts), each field with its unit and meaning;
+- :mod:`tpdrake.config.validation`: :func:`validate_scenario` and
+  :func:`check_generator`, the checks a type cannot express;
+- :mod:`tpdrake.config.loading`: :func:`scenario_path`, :func:`load_scenario`
+  and :func:`apply_overrides` (``--set``).
+
+Import the public names from here (``from tpdrake.config import Scenario``).
 """
+
+from tpdrake.config.loading import SCENARIOS_DIR, apply_overrides, load_scenario, scenario_path
+from tpdrake.config.schema import (
+    CONTROL_MODES,
+    DEMONSTRATION_OUTCOMES,
+    GENERATORS,
+    TEST_REGIONS,
+    BoxObstacle,
+    DemonstrationConfig,
+    EvaluationConfig,
+    ExplorationConfig,
+    MeasurementConfig,
+    PlantConfig,
+    PushDemoConfig,
+    ReachingDemoConfig,
+    Scenario,
+    ScenarioError,
+    SceneObject,
+    SimulationConfig,
+    StrategyConfig,
+    TaskModelConfig,
+    TrajectoryConfig,
+    WamDemoConfig,
+    WamPlannerConfig,
+)
+from tpdrake.config.validation import DIAGNOSTICS_PERIOD, check_generator, validate_scenario
+
+__all__ = [
+    "CONTROL_MODES",
+    "DEMONSTRATION_OUTCOMES",
+    "DIAGNOSTICS_PERIOD",
+    "GENERATORS",
+    "SCENARIOS_DIR",
+    "TEST_REGIONS",
+    "BoxObstacle",
+    "DemonstrationConfig",
+    "EvaluationConfig",
+    "ExplorationConfig",
+    "MeasurementConfig",
+    "PlantConfig",
+    "PushDemoConfig",
+    "ReachingDemoConfig",
+    "Scenario",
+    "ScenarioError",
+    "SceneObject",
+    "SimulationConfig",
+    "StrategyConfig",
+    "TaskModelConfig",
+    "TrajectoryConfig",
+    "WamDemoConfig",
+    "WamPlannerConfig",
+    "apply_overrides",
+    "check_generator",
+    "load_scenario",
+    "scenario_path",
+    "validate_scenario",
+]

@@ -32,7 +32,7 @@ from pydrake.systems.controllers import InverseDynamics, JointStiffnessControlle
 from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.primitives import LogVectorOutput, MatrixGain, VectorLogSink
 
-from tpdrake.config.scenario import Scenario
+from tpdrake.config import Scenario
 from tpdrake.drake.objects import add_scene_objects
 from tpdrake.drake.robots import add_obstacles, add_robot
 from tpdrake.drake.systems.ds_gmr import DsGmrSystem

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
-from tpdrake.config.scenario import Scenario
+from tpdrake.config import Scenario
 from tpdrake.drake.robots import JointLimits, read_joint_limits, robot_plant
 from tpdrake.errors import UserError
 

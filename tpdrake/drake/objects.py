@@ -28,7 +28,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, ModelInstanceIndex, RigidBody
 
-from tpdrake.config.scenario import MeasurementConfig, PlantConfig, Scenario, SceneObject
+from tpdrake.config import MeasurementConfig, PlantConfig, Scenario, SceneObject
 from tpdrake.drake.robots import add_tpdrake_package, tip_frame
 
 

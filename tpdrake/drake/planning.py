@@ -61,7 +61,7 @@ from pydrake.solvers import SnoptSolver, SnoptSolverDetails, SolverOptions
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.trajectories import BsplineTrajectory
 
-from tpdrake.config.scenario import PlantConfig, Scenario, WamDemoConfig, WamPlannerConfig
+from tpdrake.config import PlantConfig, Scenario, WamDemoConfig, WamPlannerConfig
 from tpdrake.drake import robots
 from tpdrake.drake.pushing import generate_push_demonstrations
 from tpdrake.numerics.demonstrations import (

@@ -51,7 +51,7 @@ from pydrake.systems.framework import (
 )
 from pydrake.trajectories import PiecewisePolynomial
 
-from tpdrake.config.scenario import PushDemoConfig, Scenario
+from tpdrake.config import PushDemoConfig, Scenario
 from tpdrake.drake.diagrams import add_explicit_control, add_implicit_control, add_plant
 from tpdrake.drake.objects import BodyCheck, MeasuredPoint
 from tpdrake.numerics.demonstrations import DemonstrationError, Demonstrations, minimum_jerk

@@ -44,7 +44,7 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.multibody.tree import Frame
 from pydrake.systems.framework import DiagramBuilder
 
-from tpdrake.config.scenario import Scenario
+from tpdrake.config import Scenario
 from tpdrake.drake import planning, robots
 
 CHECK_TOLERANCE = 1e-6

@@ -54,7 +54,7 @@ from pydrake.geometry import Meshcat, MeshcatParams, MeshcatVisualizer, Rgba, Sp
 from pydrake.math import RigidTransform
 
 from tpdrake.campaign.reports import box_faces, plot_paths
-from tpdrake.config.scenario import Scenario
+from tpdrake.config import Scenario
 from tpdrake.drake.simulation import DrakeExecutor, TrialResult
 from tpdrake.files import write_text_atomic
 from tpdrake.learner import Predictor, start_position

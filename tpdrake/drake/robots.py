@@ -38,7 +38,7 @@ from pydrake.multibody.parsing import PackageMap, Parser
 from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import Frame, ModelInstanceIndex
 
-from tpdrake.config.scenario import PlantConfig, Scenario, ScenarioError
+from tpdrake.config import PlantConfig, Scenario, ScenarioError
 from tpdrake.resources import models_dir
 
 MODELS_DIR = models_dir()

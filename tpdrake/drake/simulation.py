@@ -27,7 +27,7 @@ from pydrake.geometry import Meshcat
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import Simulator
 
-from tpdrake.config.scenario import Scenario
+from tpdrake.config import Scenario
 from tpdrake.drake.diagrams import TrialDiagram, build_trial_diagram
 from tpdrake.drake.objects import MeasuredPoint
 from tpdrake.drake.robots import (

@@ -19,7 +19,7 @@ from tpdrake.errors import UserError
 from tpdrake.files import read_npz, save_npz_atomic
 
 if TYPE_CHECKING:
-    from tpdrake.config.scenario import DemonstrationConfig
+    from tpdrake.config import DemonstrationConfig
 
 REQUIRED_ARRAYS = ("t", "positions", "task_params")
 

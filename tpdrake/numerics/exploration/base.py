@@ -53,7 +53,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from scipy.stats import chi2
 
-from tpdrake.config.scenario import Scenario, StrategyConfig
+from tpdrake.config import Scenario, StrategyConfig
 from tpdrake.errors import UserError
 from tpdrake.numerics.gmm import GaussianMixture
 from tpdrake.numerics.layout import TaskLayout

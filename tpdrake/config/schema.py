@@ -1,0 +1,510 @@
+"""The scenario schema: typed dataclasses of every setting of an experiment.
+
+A :class:`Scenario` holds every number of an experiment: the plant, the
+scene, the demonstrations, the DS-GMR trajectory encoding, the exploration,
+the task model and the evaluation protocol. The dataclasses are read from
+``diagrams/*.yaml`` by :func:`pydrake.common.yaml.yaml_load_typed`
+(:mod:`tpdrake.config.loading`), so every field's type is its YAML type and
+an unknown key is an error. "The seed is always deterministic in the
+Scenario; a caller who wants randomness must populate this value."
+
+Each field carries a comment with its unit and meaning; the checks a type
+cannot express (signs, lengths, names) are :mod:`tpdrake.config.validation`.
+"""
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+from tpdrake.errors import UserError
+from tpdrake.numerics.layout import START_DIMS, TaskLayout
+
+CONTROL_MODES = ("explicit", "implicit")
+"""Values of ``plant.control``."""
+
+GENERATORS = ("reaching", "wam", "push")
+"""Values of ``demonstrations.generator``."""
+
+DEMONSTRATION_OUTCOMES = ("recorded", "measured")
+"""Values of ``exploration.demonstration_outcomes``."""
+
+TEST_REGIONS = ("demonstrated", "extended")
+"""Values of ``evaluation.test_region``."""
+
+
+class ScenarioError(UserError, ValueError):
+    """A scenario file or name that cannot be used (the message says why)."""
+
+
+@dataclass
+class BoxObstacle:
+    """An axis-aligned box fixed in the world, used as collision geometry."""
+
+    # Centre of the box in the world frame [m].
+    center: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    # Full edge lengths along world x, y, z [m].
+    size: list[float] = field(default_factory=lambda: [0.1, 0.1, 0.1])
+
+
+@dataclass
+class SceneObject:
+    """A model added to the world beside the robot: a fixed table, a box to push."""
+
+    # SDFormat or URDF file of exactly one model, a package:// URL (package
+    # "tpdrake" = models/) or a path.
+    model: str = ""
+    # Position of the model's root body origin in the world: where it is welded
+    # (fixed) or where it rests at the start of every trial (free) [m].
+    position: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    # Weld the model to the world (True) or leave its root body free to move.
+    fixed: bool = False
+
+
+@dataclass
+class PlantConfig:
+    """The simulated robot: a URDF under PD joint-position control."""
+
+    # URDF of the robot, a package:// URL (package "tpdrake" = models/) or a path.
+    model: str = "package://tpdrake/point3.urdf"
+    # Name of the frame whose origin is the measured tip.
+    tip_frame: str = "point_tool"
+    # Discrete time step of the MultibodyPlant, also the joint controller's
+    # period [s]; it divides the period of the trials' diagnostics.
+    time_step: float = 0.001
+    # Proportional gain of each joint's PD controller, one per joint
+    # [N/m for a prismatic joint, N·m/rad for a revolute one].
+    kp: list[float] = field(default_factory=lambda: [400.0, 400.0, 400.0])
+    # Derivative gain of each joint's PD controller, one per joint
+    # [N·s/m or N·m·s/rad].
+    kd: list[float] = field(default_factory=lambda: [40.0, 40.0, 40.0])
+    # Largest acceleration of each joint in a trajectory sent to the real robot:
+    # `tpdrake reproduce --save-trajectory` refuses one beyond it unless slowed
+    # down, since URDF carries no acceleration limits [m/s^2 for a prismatic
+    # joint, rad/s^2 for a revolute one].
+    acceleration_limits: list[float] = field(default_factory=lambda: [10.0, 10.0, 10.0])
+    # Gravity on (True) or off.
+    gravity: bool = True
+    # Feed the plant's gravity torques forward to the actuators (Drake's
+    # InverseDynamics in gravity-compensation mode), as a real WAM controller does.
+    gravity_compensation: bool = True
+    # Joint PD law (CONTROL_MODES): "explicit" (computed from the state at the
+    # start of each time_step and held over it, as libbarrett's joint loop does;
+    # Drake's JointStiffnessController) or "implicit" (Drake's PD-controlled
+    # actuators, solved together with the step: stable for any gains, and
+    # costlier).
+    control: str = "explicit"
+    # Joint-space posture the trials start from, one entry per joint [rad or m];
+    # empty when the start is a task parameter (reaching task: the first three
+    # task parameters).
+    start_posture: list[float] = field(default_factory=list)
+    # Axis-aligned boxes in the world, modelled as collision geometry.
+    obstacles: list[BoxObstacle] = field(default_factory=list)
+    # Other models in the world (tpdrake.drake.objects): tables, objects to
+    # manipulate.
+    objects: list[SceneObject] = field(default_factory=list)
+
+
+@dataclass
+class ReachingDemoConfig:
+    """Bell-shaped (minimum-jerk) 3D reaches between random start and end points."""
+
+    # Lower corner of the box start points are drawn from [m].
+    start_low: list[float] = field(default_factory=lambda: [-0.1, -0.1, 0.0])
+    # Upper corner of the box start points are drawn from [m].
+    start_high: list[float] = field(default_factory=lambda: [0.1, 0.1, 0.1])
+    # Lower corner of the box end points are drawn from [m].
+    end_low: list[float] = field(default_factory=lambda: [0.3, -0.2, 0.0])
+    # Upper corner of the box end points are drawn from [m].
+    end_high: list[float] = field(default_factory=lambda: [0.5, 0.2, 0.2])
+    # Peak upward lift of the path per squared reach distance [1/m]
+    # (lift = gain * |p1 - p0|^2 at mid-motion): it makes the task family
+    # non-linear in the task parameters.
+    lift_gain: float = 1.0
+
+
+@dataclass
+class WamPlannerConfig:
+    """Settings of the WAM demonstration planner (IK, then trajectory optimisation)."""
+
+    # Smallest |y| of the elbow (joint-4 origin) on the target's side at the
+    # final posture [m].
+    elbow_side_margin: float = 0.05
+    # Extra distance added to the scenario's clearance while planning the path,
+    # so that the samples between the constrained path parameters keep the
+    # clearance [m].
+    planning_margin: float = 0.005
+    # Extra distance added to the clearance for the final posture [m]: the goal
+    # lies strictly inside the path's distance constraint, and the arm rests
+    # further from the obstacle than it passes it.
+    posture_margin: float = 0.015
+    # Influence distance offset of the minimum-distance constraints [m].
+    influence_distance: float = 0.05
+    # Number of initial guesses of the final-posture IK (the aimed start
+    # posture, the start posture, then uniform within the joint limits).
+    ik_initial_guesses: int = 6
+    # Control points of the cubic B-spline path (at least 4).
+    control_points: int = 10
+    # Path parameters s in (0, 1) where the minimum distance is constrained.
+    collision_samples: int = 24
+    # Fine samples used to re-parameterise the path by arc length: enough that
+    # the finite-difference accelerations of the re-timed path have converged.
+    arc_length_samples: int = 20001
+    # Targets tried per demonstration before giving up.
+    max_attempts: int = 5
+    # SNOPT major iteration limit of each solve.
+    major_iterations: int = 300
+    # SNOPT major optimality tolerance (dimensionless): a feasible, nearly
+    # optimal path is enough, and SNOPT's tighter default is much slower.
+    optimality_tolerance: float = 1e-3
+
+
+@dataclass
+class WamDemoConfig:
+    """Collision-free WAM reaches to targets left and right of the obstacle."""
+
+    # Target x range (ahead of the robot), [low, high] [m].
+    target_x: list[float] = field(default_factory=lambda: [0.5, 0.7])
+    # Target |y| range (to either side; half the targets left, half right),
+    # [low, high] [m].
+    target_abs_y: list[float] = field(default_factory=lambda: [0.2, 0.4])
+    # Target z range, [low, high] [m].
+    target_z: list[float] = field(default_factory=lambda: [0.3, 0.5])
+    # Minimum distance of every arm link to the obstacle along the path [m].
+    clearance: float = 0.03
+    # Maximum distance of the planned final tip from its target [m].
+    target_tolerance: float = 1e-3
+    # Settings of the IK + trajectory-optimisation planner.
+    planner: WamPlannerConfig = field(default_factory=WamPlannerConfig)
+
+
+@dataclass
+class PushDemoConfig:
+    """The pushing teacher (tpdrake.drake.pushing): goals and its closed-loop controller."""
+
+    # Range of the goal's offset from the box's start straight ahead (world +x),
+    # [low, high] [m].
+    goal_forward: list[float] = field(default_factory=lambda: [0.12, 0.28])
+    # Range of the goal's offset from the box's start sideways (world +y),
+    # [low, high] [m].
+    goal_sideways: list[float] = field(default_factory=lambda: [-0.06, 0.06])
+    # Duration of the approach, from the start posture to behind the box [s].
+    approach_time: float = 0.3
+    # Gap between the fingertips and the box's back face at the end of the approach [m].
+    approach_gap: float = 0.01
+    # Height of the fingertips' centres in the world while pushing [m].
+    push_height: float = 0.04
+    # Duration of the push, a minimum-jerk motion from the approach's end to
+    # behind the goal (the same for every distance) [s].
+    push_time: float = 1.2
+    # Integral feedback: the fingertips' reference moves on at this rate times
+    # the box's lag (x, y) behind where the planned push would put it (the
+    # compliant pusher lags while the box slides, the box slips sideways
+    # along the fork) [1/s].
+    feedback_gain: float = 10.0
+    # Goals tried per demonstration before giving up (a failed push is redone
+    # with a new goal).
+    max_attempts: int = 5
+
+
+@dataclass
+class DemonstrationConfig:
+    """How demonstrations are generated when the user brings none."""
+
+    # Number of demonstrations P.
+    count: int = 12
+    # Number of samples M per demonstration.
+    n_samples: int = 200
+    # Sampling period of the demonstrations (and the paper's dt) [s].
+    dt: float = 0.01
+    # Generator (GENERATORS): "reaching" (minimum-jerk 3D paths), "wam"
+    # (planned in Drake) or "push" (a closed-loop pushing teacher in Drake).
+    generator: str = "reaching"
+    # Parameters of the reaching generator.
+    reaching: ReachingDemoConfig = field(default_factory=ReachingDemoConfig)
+    # Parameters of the WAM generator.
+    wam: WamDemoConfig = field(default_factory=WamDemoConfig)
+    # Parameters of the pushing teacher.
+    push: PushDemoConfig = field(default_factory=PushDemoConfig)
+
+
+@dataclass
+class TrajectoryConfig:
+    """DS-GMR encoding of each demonstration (paper II-C)."""
+
+    # Number of Gaussian components K of the tensor GMM over [t, y].
+    n_components: int = 4
+    # Spring stiffness Kp of the virtual spring-damper (Eq. 1) [1/s^2].
+    stiffness: float = 100.0
+    # Damping Kv [1/s]; 0 selects the authors' sqrt(2 Kp).
+    damping: float = 0.0
+    # Strength of the tensor GMM's covariance prior (MAP EM,
+    # tpdrake.numerics.gmm): reg_covar * I is added to a covariance holding an
+    # equal share of the data [units of the data squared].
+    reg_covar: float = 1e-4
+    # sigma_rec: isotropic term added to w w^T when a covariance is rebuilt
+    # from a trajectory-model vector [units of the data squared].
+    reconstruction_covar: float = 1e-4
+    # EM iteration cap of the tensor GMM.
+    max_iter: int = 200
+    # EM stops when the gain of its objective (log-likelihood plus log-prior,
+    # per datapoint) falls below this [nats].
+    tol: float = 1e-8
+
+    @property
+    def damping_gain(self) -> float:
+        """Kv actually used: ``damping`` or sqrt(2 Kp) when it is 0 [1/s]."""
+        return self.damping if self.damping > 0 else math.sqrt(2.0 * self.stiffness)
+
+
+@dataclass
+class StrategyConfig:
+    """Settings of the active-exploration strategies (tpdrake.numerics.exploration)."""
+
+    # Candidates drawn from the demonstrated distribution per proposal
+    # (least_explored, max_error, uncertainty); the best-scoring one that
+    # `reachable` accepts is proposed. Few candidates keep the proposals spread
+    # over the distribution: with many, the best score sits on the edge of the
+    # coverage ellipsoid.
+    candidates: int = 10
+    # Candidates are kept only inside the ellipsoid holding this probability
+    # mass of their component of the demonstrated distribution, in (0, 1]
+    # (1: no limit): far-tail queries extrapolate and miss badly
+    # (least_explored, max_error, uncertainty).
+    candidate_coverage: float = 0.95
+    # Nearest past trials whose mean final-point error predicts a candidate's
+    # error (max_error; with fewer trials it proposes the least explored one).
+    neighbours: int = 3
+    # Trials a cell holds before it splits in two, along its widest dimension
+    # at the trials' median (learning_progress).
+    cell_capacity: int = 8
+    # Recent trials of a cell whose older and newer halves are compared: the
+    # progress is |mean error (older) - mean error (newer)| [m] (learning_progress).
+    progress_window: int = 8
+    # Share of picks of a uniformly random cell instead of one by progress,
+    # in [0, 1] (learning_progress).
+    random_share: float = 0.2
+    # Softmax temperature over the cells' progress, relative to the largest
+    # progress (dimensionless, > 0; smaller: greedier) (learning_progress).
+    progress_temperature: float = 0.25
+    # Growth of the demonstrated task parameters' bounding box the cells tile,
+    # on every side, as a fraction of its width per dimension (learning_progress).
+    cell_margin: float = 0.1
+    # Draws of the demonstrated distribution per proposal, the first inside
+    # the picked cell taken; none inside: uniform in the cell (learning_progress).
+    cell_draws: int = 200
+    # Initial step from a reached point toward a target, in widths of the
+    # demonstrated region per dimension (frontier; its target region is the
+    # demonstrated region grown by evaluation.extension).
+    frontier_step: float = 0.25
+    # Smallest step after shrinking [demonstrated widths] (frontier).
+    frontier_min_step: float = 0.02
+    # Largest step after growing [demonstrated widths] (frontier).
+    frontier_max_step: float = 1.0
+    # Factor on an anchor's step after a bad miss, a contact or an unreachable
+    # proposal, in (0, 1] (frontier).
+    frontier_shrink: float = 0.5
+    # Factor on an anchor's step after a trial within miss_error, >= 1 (frontier).
+    frontier_grow: float = 1.5
+    # Final-point error above which a trial misses badly [m] (frontier); a
+    # trial within it adds its measured point to the reached ones.
+    miss_error: float = 0.05
+    # Targets drawn in the target region per proposal; each gives one step
+    # from its nearest reached point, the first reachable one is proposed (frontier).
+    frontier_targets: int = 20
+
+
+@dataclass
+class ExplorationConfig:
+    """Step 2: elitist regression and self-guided exploration (paper II-D)."""
+
+    # Number of exploration trials.
+    n_trials: int = 50
+    # Fraction of the current dataset used by elitist regression (N = P/2),
+    # in (0, 1].
+    elite_fraction: float = 0.5
+    # Sigma_0 = elite_regularization * I added to the elite covariance
+    # [units of the task vectors squared].
+    elite_regularization: float = 1e-6
+    # Components of the GMM over demonstrated task parameters queries are
+    # sampled from: one per cluster of demonstrated tasks (the WAM's targets
+    # lie left and right of the obstacle).
+    query_components: int = 1
+    # Regularisation of that query GMM [task-parameter units squared].
+    query_reg_covar: float = 1e-6
+    # Leave out of the dataset the trials whose arm touched an obstacle (a real
+    # arm would be stopped there; its resting point teaches a colliding motion).
+    discard_contact_trials: bool = True
+    # How queries are chosen, a name of tpdrake.numerics.exploration's
+    # STRATEGY_NAMES: "demonstrated" is the paper's (sampled from the GMM over
+    # the demonstrated task parameters).
+    strategy: str = "demonstrated"
+    # What the demonstrations' rows of the dataset store as achieved task
+    # parameters (DEMONSTRATION_OUTCOMES): "recorded" (the paper's: the task
+    # parameters they were recorded for) or "measured" (each demonstration's
+    # own DS-GMR model is run once, like an exploration trial, and what it
+    # achieved is stored).
+    demonstration_outcomes: str = "recorded"
+    # Settings of the strategies (each used only by the strategies that say so).
+    strategies: StrategyConfig = field(default_factory=StrategyConfig)
+
+
+@dataclass
+class TaskModelConfig:
+    """Step 3: GMM over task vectors and GMR x[p] -> x[t] (paper II-E)."""
+
+    # Number of components K* of the task-space GMM, or "auto": chosen per
+    # run between 1 and max_components.
+    n_components: int | str = 1
+    # Largest K* tried by n_components: auto.
+    max_components: int = 4
+    # How n_components: auto chooses K* (tpdrake.numerics' SELECTION_CRITERIA):
+    # "cv_regression" (held-out GMR error of the trajectory vector given the
+    # task parameters, over selection_folds folds: the criterion that scores
+    # what the task model is used for), "cv" (held-out log-likelihood) or
+    # "bic" (Bayesian information criterion of a fit on all task vectors).
+    selection: str = "cv_regression"
+    # Folds of the cross-validated choices (K*, input features), >= 2.
+    selection_folds: int = 5
+    # What GMR conditions on (tpdrake.numerics' INPUT_FEATURES): "linear" (the
+    # paper's: the task parameters), "quadratic" (the task parameters and their
+    # second-order monomials, so each component's regression bends with the
+    # task) or "auto" (per fit, whichever of the two has the smaller
+    # cross-validated regression error, over selection_folds folds).
+    input_features: str = "linear"
+    # Strength of the covariance prior (MAP EM, tpdrake.numerics.gmm):
+    # reg_covar * I is added to a covariance holding an equal share of the
+    # data [units of the task vectors squared].
+    reg_covar: float = 1e-6
+    # Number of EM restarts (k-means++ initialisations); the best is kept.
+    n_init: int = 5
+    # EM iteration cap.
+    max_iter: int = 200
+    # EM stops when the gain of its objective (log-likelihood plus log-prior,
+    # per datapoint) falls below this [nats].
+    tol: float = 1e-8
+
+
+@dataclass
+class SimulationConfig:
+    """How one trial is run and measured."""
+
+    # Time the arm is left to settle after the motion before measuring [s]:
+    # an arm still lagging its attractor at the motion's end would hide the
+    # model's error.
+    settle: float = 0.5
+    # Update period of the DS-GMR system (0 = the plant's time step) [s].
+    ds_period: float = 0.0
+
+
+@dataclass
+class MeasurementConfig:
+    """What a trial measures: the goal part of the task parameters it achieved.
+
+    The task parameters are ``[start (3), goal]`` when the start is a task
+    parameter (``plant.start_posture`` empty: the reaching task) and
+    ``[goal]`` otherwise; the goal is the measured point's world coordinates
+    ``dims`` after the motion and the settling. Errors are distances over the
+    goal part only. A measured free body is checked at the end of each trial:
+    a trial that did not move it, tipped it over or dropped it fails
+    (``TrialDiagnostics.failure``) and is left out of the dataset.
+    """
+
+    # Body whose origin is measured; "" measures the robot's tip frame
+    # (plant.tip_frame).
+    body: str = ""
+    # World coordinates of the measured point that are the goal (0 = x, 1 = y, 2 = z).
+    dims: list[int] = field(default_factory=lambda: [0, 1, 2])
+    # A measured body that moved less than this in the horizontal plane was
+    # never pushed (never touched) [m].
+    min_displacement: float = 0.002
+    # A measured body whose z axis ends tilted more than this from the world's
+    # tipped over [deg].
+    max_tilt: float = 20.0
+    # A measured body that ends lower than its start by more than this left
+    # the table [m].
+    max_drop: float = 0.02
+
+
+@dataclass
+class EvaluationConfig:
+    """The paper's campaign (section III)."""
+
+    # Number of independent runs of the whole procedure.
+    runs: int = 30
+    # Number of test queries per run and step.
+    tests: int = 10
+    # Number of step-3 reproductions drawn in the recording.
+    recorded_reproductions: int = 3
+    # Trial counts at which the learning curve is measured (steps 2 and 3 on
+    # the run's test queries); the final trial count is always added.
+    checkpoints: list[int] = field(default_factory=list)
+    # Where test queries come from (TEST_REGIONS): "demonstrated" (the
+    # demonstrated distribution) or "extended" (the demonstrated region grown
+    # by `extension` on every side, reachable targets only).
+    test_region: str = "demonstrated"
+    # Growth of the demonstrated region on every side, as a fraction of its
+    # width per task dimension (0.5: half its width).
+    extension: float = 0.5
+    # Extended test region: candidates drawn per test query at most, before
+    # giving up (unreachable candidates are dropped and counted).
+    max_candidates_per_test: int = 50
+
+
+@dataclass
+class Scenario:
+    """One experiment, every number of it."""
+
+    # Scenario name; a model file records it and refuses to load into another
+    # scenario.
+    name: str = "reaching"
+    # Base random seed (>= 0); runs derive their own seeds from it.
+    seed: int = 0
+    # The robot, its controller and the scene around it.
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    # How demonstrations are generated when the user brings none.
+    demonstrations: DemonstrationConfig = field(default_factory=DemonstrationConfig)
+    # The DS-GMR encoding of each demonstration (step 1's trajectory models).
+    trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
+    # Step 2: elitist regression and the exploration trials.
+    exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
+    # Step 3: the task-space GMM and its GMR.
+    task_model: TaskModelConfig = field(default_factory=TaskModelConfig)
+    # How one trial is run before it is measured.
+    simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    # The campaign: runs, test queries and learning-curve checkpoints.
+    evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
+    # What a trial measures as the task parameters it achieved.
+    measurement: MeasurementConfig = field(default_factory=MeasurementConfig)
+
+    @property
+    def duration(self) -> float:
+        """Length of the motion, (M - 1) dt [s]."""
+        return (self.demonstrations.n_samples - 1) * self.demonstrations.dt
+
+    @property
+    def n_dof(self) -> int:
+        """Number of actuated joints (= length of the PD gain lists)."""
+        return len(self.plant.kp)
+
+    @property
+    def layout(self) -> TaskLayout:
+        """The task-parameter layout: the start point when no start posture is given, then the goal.
+
+        The goal coordinates are the measured ones (``measurement.dims``).
+        """
+        n_start = 0 if self.plant.start_posture else START_DIMS
+        return TaskLayout(n_start=n_start, n_goal=len(self.measurement.dims))
+
+    @property
+    def start_in_task_params(self) -> bool:
+        """True when the start point is the first part of the task parameters."""
+        return self.layout.start_in_params
+
+    @property
+    def n_task_params(self) -> int:
+        """Np, the number of task parameters (:attr:`layout`)."""
+        return self.layout.n_params
+
+    def replace(self, **changes) -> "Scenario":
+        """A copy with top-level fields replaced (``dataclasses.replace``)."""
+        return dataclasses.replace(self, **changes)

@@ -1,0 +1,405 @@
+"""Scenario validation: the checks a YAML schema cannot express.
+
+The typed loader already rejects unknown keys and wrong types; here the
+values are checked against each other and against the choices the numerics
+offer (signs, lengths, ranges, names). Every failure is a
+:class:`~tpdrake.config.schema.ScenarioError` whose one-line message names
+the source, the dotted key and what to give instead. Names are checked
+against the numerics' own registries, so a strategy or input-feature map
+added there is accepted here without a second list.
+"""
+
+import dataclasses
+import math
+from collections.abc import Callable
+
+from tpdrake.config.schema import (
+    CONTROL_MODES,
+    DEMONSTRATION_OUTCOMES,
+    GENERATORS,
+    TEST_REGIONS,
+    Scenario,
+    ScenarioError,
+)
+
+DIAGNOSTICS_PERIOD = 0.01
+"""Period of a trial's diagnostic samples [s], ``DrakeExecutor``'s default
+``sample_period``: ``plant.time_step`` must divide it."""
+
+Fail = Callable[[str, str], None]
+"""``fail(key, what)`` raises a :class:`ScenarioError` naming the source and ``key``."""
+
+
+def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
+    """Check the values a YAML schema cannot (lengths, signs, ranges, names).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario to check, e.g. as loaded from a file.
+    source : str
+        Where the scenario comes from (a file path, ``--set ...``): the
+        first word of every message.
+
+    Raises
+    ------
+    ScenarioError
+        The first value that cannot be used; the message names the key.
+    """
+
+    def fail(key: str, what: str) -> None:
+        raise ScenarioError(f"{source}: {key} {what}")
+
+    not_finite = _non_finite_field(scenario)
+    if not_finite is not None:
+        fail(not_finite, "is not a finite number (NaN or inf); give a number")
+    if not scenario.name:
+        fail("name", "is empty; name the scenario (a model file records it)")
+    if scenario.seed < 0:
+        fail("seed", f"is {scenario.seed}; give an integer >= 0")
+    _validate_plant(scenario, fail)
+    _validate_demonstrations(scenario, fail)
+    _validate_generators(scenario, fail)
+    _validate_trajectory(scenario, fail)
+    _validate_exploration(scenario, fail)
+    _validate_strategies(scenario, fail)
+    _validate_task_model(scenario, fail)
+    if scenario.simulation.settle < 0 or scenario.simulation.ds_period < 0:
+        fail("simulation", "needs settle >= 0 and ds_period >= 0")
+    _validate_evaluation(scenario, fail)
+    _validate_objects_and_measurement(scenario, fail)
+
+
+def _non_finite_field(node, path: str = "") -> str | None:
+    """The dotted path of the first NaN or infinite number in a scenario, or None."""
+    if dataclasses.is_dataclass(node):
+        for item in dataclasses.fields(node):
+            found = _non_finite_field(getattr(node, item.name), f"{path}.{item.name}".lstrip("."))
+            if found is not None:
+                return found
+    elif isinstance(node, list):
+        for index, value in enumerate(node):
+            found = _non_finite_field(value, f"{path}[{index}]")
+            if found is not None:
+                return found
+    elif isinstance(node, float) and not math.isfinite(node):
+        return path
+    return None
+
+
+def _check_range(fail: Fail, key: str, values: list[float], minimum: float | None = None) -> None:
+    """``values`` must be ``[low, high]`` with ``low <= high`` (and ``low >= minimum``)."""
+    if len(values) != 2 or values[0] > values[1]:
+        fail(key, f"is {values}; give [low, high] with low <= high")
+    if minimum is not None and values[0] < minimum:
+        fail(key, f"is {values}; its low end must be >= {minimum}")
+
+
+def _validate_plant(scenario: Scenario, fail: Fail) -> None:
+    """The robot's model, gains, time step, control law, start and obstacles."""
+    plant = scenario.plant
+    if not plant.model or not plant.tip_frame:
+        fail("plant", "needs a model (a URDF or SDFormat file) and its tip_frame")
+    if not plant.kp or min(plant.kp) <= 0 or min(plant.kd, default=0.0) < 0:
+        fail("plant.kp", "needs one gain > 0 per joint, and plant.kd one gain >= 0 per joint")
+    if len(plant.acceleration_limits) != len(plant.kp) or min(plant.acceleration_limits) <= 0:
+        fail(
+            "plant.acceleration_limits",
+            f"needs {len(plant.kp)} entries > 0, one per joint [rad/s^2 or m/s^2]",
+        )
+    if len(plant.kd) != len(plant.kp):
+        fail("plant.kd", f"has {len(plant.kd)} entries but plant.kp has {len(plant.kp)}")
+    if plant.time_step <= 0:
+        fail("plant.time_step", "must be > 0 (PD-controlled actuators need a discrete plant)")
+    steps = round(DIAGNOSTICS_PERIOD / plant.time_step)
+    if steps < 1 or not math.isclose(steps * plant.time_step, DIAGNOSTICS_PERIOD):
+        fail(
+            "plant.time_step",
+            f"is {plant.time_step} s; give one that divides {DIAGNOSTICS_PERIOD} s "
+            "(the period of the trials' diagnostics), e.g. 0.002 or 0.005",
+        )
+    if plant.control not in CONTROL_MODES:
+        fail(
+            "plant.control", f"is {plant.control!r}; use {_alternatives(CONTROL_MODES, quote=True)}"
+        )
+    if plant.start_posture and len(plant.start_posture) != len(plant.kp):
+        fail("plant.start_posture", f"must have {len(plant.kp)} entries (one per joint)")
+    if not plant.start_posture and len(plant.kp) != 3:
+        fail("plant.start_posture", "may be empty only for a 3-DOF Cartesian point robot")
+    for i, box in enumerate(plant.obstacles):
+        if len(box.center) != 3 or len(box.size) != 3 or min(box.size) <= 0:
+            fail(f"plant.obstacles[{i}]", "needs a 3-vector center and a positive 3-vector size")
+
+
+def _validate_demonstrations(scenario: Scenario, fail: Fail) -> None:
+    """The demonstrations' count, sampling and generator name."""
+    demos = scenario.demonstrations
+    if demos.count < 2:
+        fail("demonstrations.count", "must be at least 2")
+    if demos.n_samples < 3 or demos.dt <= 0:
+        fail("demonstrations", "needs n_samples >= 3 and dt > 0")
+    if demos.generator not in GENERATORS:
+        fail(
+            "demonstrations.generator",
+            f"is {demos.generator!r}; use {_alternatives(GENERATORS, quote=True)}",
+        )
+
+
+def _validate_generators(scenario: Scenario, fail: Fail) -> None:
+    """The demonstration generator's settings."""
+    demos = scenario.demonstrations
+    if demos.generator == "reaching":
+        ranges = demos.reaching
+        corners = (ranges.start_low, ranges.start_high, ranges.end_low, ranges.end_high)
+        if any(len(c) != 3 for c in corners) or any(
+            low > high
+            for pair in ((ranges.start_low, ranges.start_high), (ranges.end_low, ranges.end_high))
+            for low, high in zip(*pair, strict=True)
+        ):
+            fail(
+                "demonstrations.reaching",
+                "needs 3-vector start_low <= start_high and end_low <= end_high",
+            )
+    if demos.generator == "wam":
+        wam = demos.wam
+        _check_range(fail, "demonstrations.wam.target_x", wam.target_x)
+        _check_range(fail, "demonstrations.wam.target_abs_y", wam.target_abs_y, minimum=0.0)
+        _check_range(fail, "demonstrations.wam.target_z", wam.target_z)
+        if wam.clearance < 0 or not wam.target_tolerance > 0:
+            fail("demonstrations.wam", "needs clearance >= 0 and target_tolerance > 0 [m]")
+        planner = wam.planner
+        margins = (planner.elbow_side_margin, planner.planning_margin, planner.posture_margin)
+        if min(margins) < 0 or not planner.influence_distance > 0:
+            fail(
+                "demonstrations.wam.planner",
+                "needs elbow_side_margin, planning_margin, posture_margin >= 0 and "
+                "influence_distance > 0 [m]",
+            )
+        counts = {
+            "ik_initial_guesses": (planner.ik_initial_guesses, 1),
+            "control_points": (planner.control_points, 4),  # a cubic B-spline needs 4
+            "collision_samples": (planner.collision_samples, 1),
+            "arc_length_samples": (planner.arc_length_samples, 2),
+            "max_attempts": (planner.max_attempts, 1),
+            "major_iterations": (planner.major_iterations, 1),
+        }
+        for name, (value, minimum) in counts.items():
+            if value < minimum:
+                fail(f"demonstrations.wam.planner.{name}", f"is {value}; use {minimum} or more")
+        if not planner.optimality_tolerance > 0:
+            fail("demonstrations.wam.planner.optimality_tolerance", "must be > 0")
+    if demos.generator == "push":
+        push = demos.push
+        if push.approach_gap < 0 or push.feedback_gain < 0:
+            fail("demonstrations.push", "needs approach_gap >= 0 [m] and feedback_gain >= 0 [1/s]")
+
+
+def _validate_trajectory(scenario: Scenario, fail: Fail) -> None:
+    """The DS-GMR encoding: K, the spring-damper and the tensor EM."""
+    traj = scenario.trajectory
+    if traj.n_components < 1 or traj.stiffness <= 0 or traj.damping < 0:
+        fail("trajectory", "needs n_components >= 1, stiffness > 0 and damping >= 0")
+    if traj.reg_covar < 0 or traj.reconstruction_covar <= 0:
+        fail("trajectory", "needs reg_covar >= 0 and reconstruction_covar > 0")
+    if traj.max_iter < 0 or traj.tol < 0:
+        fail("trajectory", "needs max_iter >= 0 and tol >= 0")
+    n_samples = scenario.demonstrations.n_samples
+    if traj.n_components > n_samples:
+        fail(
+            "trajectory.n_components",
+            f"is {traj.n_components}, more than the {n_samples} samples of a "
+            "demonstration (demonstrations.n_samples)",
+        )
+
+
+def _validate_exploration(scenario: Scenario, fail: Fail) -> None:
+    """Step 2: trial count, elitist regression, query GMM, strategy and outcomes."""
+    from tpdrake.numerics.exploration import STRATEGY_NAMES
+
+    explo = scenario.exploration
+    count = scenario.demonstrations.count
+    if explo.n_trials < 0:
+        fail("exploration.n_trials", "must be >= 0")
+    if not 0 < explo.elite_fraction <= 1:
+        fail("exploration.elite_fraction", "must be in (0, 1]")
+    if explo.query_components < 1:
+        fail("exploration.query_components", "must be >= 1")
+    if explo.query_components > count:
+        fail(
+            "exploration.query_components",
+            f"is {explo.query_components}, more than the {count} demonstrations "
+            "(demonstrations.count)",
+        )
+    if not explo.elite_regularization > 0 or explo.query_reg_covar < 0:
+        fail("exploration", "needs elite_regularization > 0 and query_reg_covar >= 0")
+    if explo.strategy not in STRATEGY_NAMES:
+        fail(
+            "exploration.strategy", f"is {explo.strategy!r}; use one of {', '.join(STRATEGY_NAMES)}"
+        )
+    if explo.demonstration_outcomes not in DEMONSTRATION_OUTCOMES:
+        fail(
+            "exploration.demonstration_outcomes",
+            f"is {explo.demonstration_outcomes!r}; use one of {', '.join(DEMONSTRATION_OUTCOMES)}",
+        )
+
+
+def _validate_strategies(scenario: Scenario, fail: Fail) -> None:
+    """The strategies' settings (``exploration.strategies``)."""
+    strat = scenario.exploration.strategies
+    if strat.candidates < 1:
+        fail("exploration.strategies.candidates", "must be >= 1")
+    if not 0 < strat.candidate_coverage <= 1:
+        fail("exploration.strategies.candidate_coverage", "must be in (0, 1]")
+    if strat.neighbours < 1:
+        fail("exploration.strategies.neighbours", "must be >= 1")
+    if strat.cell_capacity < 2:
+        fail("exploration.strategies.cell_capacity", "must be >= 2 (a cell splits its trials)")
+    if strat.progress_window < 2:
+        fail("exploration.strategies.progress_window", "must be >= 2 (two halves are compared)")
+    if not 0 <= strat.random_share <= 1:
+        fail("exploration.strategies.random_share", "must be in [0, 1]")
+    if not strat.progress_temperature > 0:
+        fail("exploration.strategies.progress_temperature", "must be > 0")
+    if not strat.cell_margin >= 0:
+        fail("exploration.strategies.cell_margin", "must be >= 0")
+    if strat.cell_draws < 1:
+        fail("exploration.strategies.cell_draws", "must be >= 1")
+    if not 0 < strat.frontier_min_step <= strat.frontier_step <= strat.frontier_max_step:
+        fail("exploration.strategies.frontier_step", "needs 0 < frontier_min_step <= it <= max")
+    if not 0 < strat.frontier_shrink <= 1:
+        fail("exploration.strategies.frontier_shrink", "must be in (0, 1]")
+    if not strat.frontier_grow >= 1:
+        fail("exploration.strategies.frontier_grow", "must be >= 1")
+    if not strat.miss_error > 0:
+        fail("exploration.strategies.miss_error", "must be > 0 (metres)")
+    if strat.frontier_targets < 1:
+        fail("exploration.strategies.frontier_targets", "must be >= 1")
+
+
+def _validate_task_model(scenario: Scenario, fail: Fail) -> None:
+    """Step 3: K* (or auto and its criterion), input features and the EM."""
+    from tpdrake.numerics.task_model import INPUT_FEATURES, SELECTION_CRITERIA
+
+    task = scenario.task_model
+    if isinstance(task.n_components, str):
+        if task.n_components != "auto":
+            fail(
+                "task_model.n_components", f"is {task.n_components!r}; use an integer >= 1 or auto"
+            )
+    elif task.n_components < 1:
+        fail("task_model.n_components", f"is {task.n_components}; use an integer >= 1 or auto")
+    if task.max_components < 1 or task.n_init < 1:
+        fail("task_model", "needs max_components >= 1 and n_init >= 1")
+    if task.selection not in SELECTION_CRITERIA:
+        fail(
+            "task_model.selection",
+            f"is {task.selection!r}; use {_alternatives(SELECTION_CRITERIA)}",
+        )
+    if task.selection_folds < 2:
+        fail("task_model.selection_folds", f"is {task.selection_folds}; use 2 or more")
+    if task.input_features not in INPUT_FEATURES:
+        fail(
+            "task_model.input_features",
+            f"is {task.input_features!r}; use {_alternatives(INPUT_FEATURES)}",
+        )
+    if (
+        task.input_features == "auto"
+        and task.n_components == "auto"
+        and task.selection != "cv_regression"
+    ):
+        fail(
+            "task_model.input_features",
+            "is auto, which compares held-out regression errors; with n_components auto "
+            "set task_model.selection to cv_regression",
+        )
+    vectors = scenario.demonstrations.count + scenario.exploration.n_trials
+    if isinstance(task.n_components, int) and task.n_components > vectors:
+        fail(
+            "task_model.n_components",
+            f"is {task.n_components}, more than the {vectors} task "
+            "vectors (demonstrations.count + exploration.n_trials)",
+        )
+    if task.reg_covar < 0 or task.max_iter < 0 or task.tol < 0:
+        fail("task_model", "needs reg_covar >= 0, max_iter >= 0 and tol >= 0")
+
+
+def _validate_evaluation(scenario: Scenario, fail: Fail) -> None:
+    """The campaign: run and test counts, checkpoints and the test region."""
+    evaluation = scenario.evaluation
+    if evaluation.runs < 1 or evaluation.tests < 1 or evaluation.recorded_reproductions < 0:
+        fail("evaluation", "needs runs >= 1, tests >= 1 and recorded_reproductions >= 0")
+    if any(n < 0 for n in evaluation.checkpoints):
+        fail("evaluation.checkpoints", f"are {evaluation.checkpoints}; trial counts must be >= 0")
+    if evaluation.test_region not in TEST_REGIONS:
+        fail(
+            "evaluation.test_region",
+            f"is {evaluation.test_region!r}; use one of {', '.join(TEST_REGIONS)}",
+        )
+    if not (math.isfinite(evaluation.extension) and evaluation.extension >= 0):
+        fail("evaluation.extension", f"is {evaluation.extension}; use a fraction >= 0")
+    if evaluation.max_candidates_per_test < 1:
+        fail("evaluation.max_candidates_per_test", "must be >= 1")
+
+
+def _validate_objects_and_measurement(scenario: Scenario, fail: Fail) -> None:
+    """Scene objects, the measured coordinates and the pushing teacher."""
+    for i, item in enumerate(scenario.plant.objects):
+        if not item.model or len(item.position) != 3:
+            fail(f"plant.objects[{i}]", "needs a model file and a 3-vector position")
+    dims = scenario.measurement.dims
+    if not dims or len(set(dims)) != len(dims) or not set(dims) <= {0, 1, 2}:
+        fail("measurement.dims", f"is {dims}; give distinct world coordinates among 0, 1, 2")
+    measurement = scenario.measurement
+    if min(measurement.min_displacement, measurement.max_tilt, measurement.max_drop) < 0:
+        fail("measurement", "needs min_displacement, max_tilt and max_drop >= 0")
+    if scenario.demonstrations.generator == "push":
+        push = scenario.demonstrations.push
+        if not measurement.body or scenario.start_in_task_params:
+            fail(
+                "demonstrations.generator",
+                "push needs measurement.body (the box) and a plant.start_posture",
+            )
+        if len(push.goal_forward) != 2 or not 0 < push.goal_forward[0] <= push.goal_forward[1]:
+            fail("demonstrations.push.goal_forward", "must be [low, high] with 0 < low <= high")
+        if len(push.goal_sideways) != 2 or not push.goal_sideways[0] <= push.goal_sideways[1]:
+            fail("demonstrations.push.goal_sideways", "must be [low, high] with low <= high")
+        positive = (push.approach_time, push.push_time, push.max_attempts)
+        if min(positive) <= 0 or push.approach_time + push.push_time > scenario.duration:
+            fail(
+                "demonstrations.push",
+                "needs approach_time, push_time and max_attempts > 0, and "
+                "approach_time + push_time within the motion's duration",
+            )
+
+
+def _alternatives(names: tuple[str, ...], quote: bool = False) -> str:
+    """``"a, b or c"`` (``"'a', 'b' or 'c'"`` with ``quote``) for an error message."""
+    shown = [repr(name) if quote else name for name in names]
+    return shown[0] if len(shown) == 1 else f"{', '.join(shown[:-1])} or {shown[-1]}"
+
+
+def check_generator(scenario: Scenario, source: str = "scenario") -> None:
+    """Raise unless ``demonstrations.generator`` makes the scenario's task parameters.
+
+    Checked only where demonstrations are generated: a scenario whose user
+    brings recorded demonstrations may leave the generator at any value.
+    (The push generator's needs are checked by :func:`validate_scenario`.)
+
+    Raises
+    ------
+    ScenarioError
+    """
+    generator = scenario.demonstrations.generator
+    tip_xyz = not scenario.measurement.body and list(scenario.measurement.dims) == [0, 1, 2]
+    if generator == "reaching" and not (scenario.start_in_task_params and tip_xyz):
+        raise ScenarioError(
+            f"{source}: demonstrations.generator reaching makes task parameters [start (3), "
+            "end (3)]: it needs an empty plant.start_posture, no measurement.body and "
+            "measurement.dims [0, 1, 2] (or bring demonstrations with --demos)"
+        )
+    if generator == "wam" and (scenario.start_in_task_params or not tip_xyz):
+        raise ScenarioError(
+            f"{source}: demonstrations.generator wam makes task parameters [target (3)]: it "
+            "needs a plant.start_posture, no measurement.body and measurement.dims [0, 1, 2] "
+            "(or bring demonstrations with --demos)"
+        )
