@@ -1,7 +1,12 @@
 """Scenario files (tpdrake.config): the built-ins, typed loading, validation, resolution."""
 
+import ast
+import dataclasses
+import inspect
 import json
 import math
+import subprocess
+import sys
 
 import pytest
 from pydrake.common.yaml import yaml_load
@@ -10,10 +15,15 @@ from tpdrake.config import (
     SCENARIOS_DIR,
     Scenario,
     ScenarioError,
+    apply_overrides,
     load_scenario,
     scenario_path,
+    schema,
     validate_scenario,
 )
+from tpdrake.numerics.exploration import STRATEGY_NAMES, StrategyConfig
+from tpdrake.numerics.task_model import INPUT_FEATURES, SELECTION_CRITERIA
+from tpdrake.resources import builtin_scenarios, diagrams_dir
 
 REACHING_YAML = (SCENARIOS_DIR / "reaching.yaml").read_text()
 
@@ -77,15 +87,39 @@ def test_unknown_key_is_an_error_naming_the_file(tmp_path):
 
 
 @pytest.mark.parametrize(
-    ("old", "new"),
-    [("count: 12", "count: twelve"), ("gravity: true", "gravity: 3"), ("kp: [", "kp: 7 #[")],
+    ("old", "new", "shown"),
+    [
+        ("count: 12", "count: twelve", "'twelve'"),  # the loader names the value
+        ("gravity: true", "gravity: 3", "'gravity'"),  # ... or the key
+        ("kp: [", "kp: 7 #[", "not iterable"),
+    ],
     ids=["int", "bool", "list"],
 )
-def test_wrong_type_is_an_error_naming_the_file(tmp_path, old, new):
+def test_wrong_type_is_an_error_naming_the_file(tmp_path, old, new, shown):
     path = write_variant(tmp_path, old, new)
     with pytest.raises(ScenarioError) as error:
         load_scenario(path)
-    assert str(error.value).startswith(f"{path}: ")
+    message = str(error.value)
+    assert message.startswith(f"{path}: ") and shown in message and "\n" not in message
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "unknown"),
+    [
+        ("name: reaching\n", "name: reaching\nextra: 1\n", "extra"),
+        (
+            # Inside the numerics' own dataclass embedded in the schema.
+            "  discard_contact_trials: true\n",
+            "  discard_contact_trials: true\n  strategies:\n    candidates: 5\n    candidatez: 3\n",
+            "candidatez",
+        ),
+    ],
+    ids=["top_level", "strategies"],
+)
+def test_unknown_key_fails_at_any_depth(tmp_path, old, new, unknown):
+    path = write_variant(tmp_path, old, new)
+    with pytest.raises(ScenarioError, match=rf"\['{unknown}'\] were unknown"):
+        load_scenario(path)
 
 
 @pytest.mark.parametrize(
@@ -156,10 +190,6 @@ def _differences(first, second, where=""):
 
 @pytest.mark.parametrize("name", ["reaching", "wam"])
 def test_overriding_every_field_with_its_own_value_gives_the_same_scenario(name):
-    import dataclasses
-
-    from tpdrake.config import apply_overrides
-
     scenario = load_scenario(name)
     leaves = []
 
@@ -184,10 +214,6 @@ def test_overriding_every_field_with_its_own_value_gives_the_same_scenario(name)
 
 
 def test_overrides_change_exactly_the_named_fields():
-    import dataclasses
-
-    from tpdrake.config import apply_overrides
-
     scenario = load_scenario("wam")
     changed = apply_overrides(
         scenario,
@@ -251,8 +277,6 @@ def test_overrides_change_exactly_the_named_fields():
     ],
 )
 def test_bad_overrides_are_one_line_errors_naming_the_key(override, match):
-    from tpdrake.config import apply_overrides
-
     with pytest.raises(ScenarioError, match=match) as error:
         apply_overrides(load_scenario("reaching"), [override])
     message = str(error.value)
@@ -272,11 +296,114 @@ def test_builtin_scenarios_keep_the_papers_method(name):
 
 
 def test_auto_input_features_need_the_regression_criterion_for_auto_components():
-    from tpdrake.config import apply_overrides
-
     base = ["task_model.input_features=auto", "task_model.n_components=auto"]
     with pytest.raises(ScenarioError, match="compares held-out regression errors") as error:
         apply_overrides(load_scenario("wam"), [*base, "task_model.selection=cv"])
     assert "\n" not in str(error.value)
     scenario = apply_overrides(load_scenario("wam"), [*base, "task_model.selection=cv_regression"])
     assert scenario.task_model.input_features == "auto"
+
+
+def _listed(message: str, after: str) -> list[str]:
+    """The comma-separated names an error message lists after ``after`` ("a, b or c" too)."""
+    text = message.split(after, 1)[1].replace(" or ", ", ")
+    return [name.strip() for name in text.split(",")]
+
+
+def test_unknown_strategy_lists_the_registrys_names():
+    with pytest.raises(ScenarioError) as error:
+        apply_overrides(load_scenario("reaching"), ["exploration.strategy=curious"])
+    assert _listed(str(error.value), "use one of ") == list(STRATEGY_NAMES)
+
+
+def test_unknown_input_features_list_the_registrys_names():
+    with pytest.raises(ScenarioError) as error:
+        apply_overrides(load_scenario("reaching"), ["task_model.input_features=cubic"])
+    assert _listed(str(error.value), "; use ") == list(INPUT_FEATURES)
+
+
+def test_unknown_selection_criterion_lists_the_registrys_names():
+    with pytest.raises(ScenarioError) as error:
+        apply_overrides(load_scenario("reaching"), ["task_model.selection=aic"])
+    assert _listed(str(error.value), "; use ") == list(SELECTION_CRITERIA)
+
+
+@pytest.mark.parametrize(
+    ("key", "names"),
+    [
+        ("exploration.strategy", STRATEGY_NAMES),
+        ("task_model.input_features", INPUT_FEATURES),
+        ("task_model.selection", SELECTION_CRITERIA),
+    ],
+)
+def test_every_registered_name_is_accepted(key, names):
+    # The validation takes its choices from the numerics' registries, not from a copy.
+    section, name = key.split(".")
+    for value in names:
+        scenario = apply_overrides(load_scenario("reaching"), [f"{key}={value}"])
+        assert getattr(getattr(scenario, section), name) == value
+
+
+def test_set_reaches_the_fields_of_the_embedded_strategy_settings():
+    scenario = load_scenario("wam")
+    changed = apply_overrides(
+        scenario,
+        ["exploration.strategies.candidates=500", "exploration.strategies.frontier_step=0.5"],
+    )
+    strategies = changed.exploration.strategies
+    assert type(strategies) is StrategyConfig  # the numerics' dataclass, not a copy
+    assert strategies.candidates == 500
+    assert strategies.frontier_step == 0.5 and isinstance(strategies.frontier_step, float)
+    assert dataclasses.replace(strategies, candidates=10, frontier_step=0.25) == StrategyConfig()
+    with pytest.raises(ScenarioError, match=r"exploration.strategies.candidates must be >= 1"):
+        apply_overrides(scenario, ["exploration.strategies.candidates=0"])
+    with pytest.raises(ScenarioError, match=r"unknown scenario field"):
+        apply_overrides(scenario, ["exploration.strategies.candidatez=3"])
+
+
+@pytest.mark.parametrize(
+    ("name", "n_start", "n_goal"), [("reaching", 3, 3), ("wam", 0, 3), ("push", 0, 2)]
+)
+def test_layout_follows_the_start_posture_and_the_measured_dims(name, n_start, n_goal):
+    scenario = load_scenario(name)
+    layout = scenario.layout
+    assert (layout.n_start, layout.n_goal) == (n_start, n_goal)
+    assert n_goal == len(scenario.measurement.dims)
+    assert scenario.n_task_params == n_start + n_goal
+    assert scenario.start_in_task_params == (not scenario.plant.start_posture)
+
+
+def test_scenarios_dir_holds_the_builtin_scenarios():
+    assert SCENARIOS_DIR == diagrams_dir()
+    assert {"reaching", "wam", "push"} <= set(builtin_scenarios())
+    for name in builtin_scenarios():
+        assert scenario_path(name) == SCENARIOS_DIR / f"{name}.yaml"
+
+
+def test_every_schema_field_has_a_comment():
+    # A comment line right above every field: a reader of a scenario file finds the
+    # unit and the meaning of each key in the schema.
+    lines = inspect.getsource(schema).splitlines()
+    tree = ast.parse("\n".join(lines))
+    classes = [node for node in tree.body if isinstance(node, ast.ClassDef)]
+    fields = [
+        (cls.name, item.target.id, item.lineno)
+        for cls in classes
+        for item in cls.body
+        if isinstance(item, ast.AnnAssign) and isinstance(item.target, ast.Name)
+    ]
+    assert len(fields) > 80
+    uncommented = [
+        f"{c}.{f}" for c, f, line in fields if not lines[line - 2].strip().startswith("#")
+    ]
+    assert uncommented == []
+
+
+def test_importing_the_config_loads_no_pydrake():
+    # The CLI imports the config to build --help; pydrake's YAML reader is loaded
+    # only when a scenario is read.
+    code = "import sys, tpdrake.config; print(sorted({m.split('.')[0] for m in sys.modules}))"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    loaded = set(ast.literal_eval(result.stdout))
+    assert "tpdrake" in loaded and "pydrake" not in loaded

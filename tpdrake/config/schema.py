@@ -10,6 +10,9 @@ Scenario; a caller who wants randomness must populate this value."
 
 Each field carries a comment with its unit and meaning; the checks a type
 cannot express (signs, lengths, names) are :mod:`tpdrake.config.validation`.
+Settings that belong to the numerics are their dataclasses, embedded here
+(``exploration.strategies`` is
+:class:`tpdrake.numerics.exploration.StrategyConfig`).
 """
 
 import dataclasses
@@ -17,6 +20,7 @@ import math
 from dataclasses import dataclass, field
 
 from tpdrake.errors import UserError
+from tpdrake.numerics.exploration import StrategyConfig
 from tpdrake.numerics.layout import START_DIMS, TaskLayout
 
 CONTROL_MODES = ("explicit", "implicit")
@@ -257,63 +261,6 @@ class TrajectoryConfig:
 
 
 @dataclass
-class StrategyConfig:
-    """Settings of the active-exploration strategies (tpdrake.numerics.exploration)."""
-
-    # Candidates drawn from the demonstrated distribution per proposal
-    # (least_explored, max_error, uncertainty); the best-scoring one that
-    # `reachable` accepts is proposed. Few candidates keep the proposals spread
-    # over the distribution: with many, the best score sits on the edge of the
-    # coverage ellipsoid.
-    candidates: int = 10
-    # Candidates are kept only inside the ellipsoid holding this probability
-    # mass of their component of the demonstrated distribution, in (0, 1]
-    # (1: no limit): far-tail queries extrapolate and miss badly
-    # (least_explored, max_error, uncertainty).
-    candidate_coverage: float = 0.95
-    # Nearest past trials whose mean final-point error predicts a candidate's
-    # error (max_error; with fewer trials it proposes the least explored one).
-    neighbours: int = 3
-    # Trials a cell holds before it splits in two, along its widest dimension
-    # at the trials' median (learning_progress).
-    cell_capacity: int = 8
-    # Recent trials of a cell whose older and newer halves are compared: the
-    # progress is |mean error (older) - mean error (newer)| [m] (learning_progress).
-    progress_window: int = 8
-    # Share of picks of a uniformly random cell instead of one by progress,
-    # in [0, 1] (learning_progress).
-    random_share: float = 0.2
-    # Softmax temperature over the cells' progress, relative to the largest
-    # progress (dimensionless, > 0; smaller: greedier) (learning_progress).
-    progress_temperature: float = 0.25
-    # Growth of the demonstrated task parameters' bounding box the cells tile,
-    # on every side, as a fraction of its width per dimension (learning_progress).
-    cell_margin: float = 0.1
-    # Draws of the demonstrated distribution per proposal, the first inside
-    # the picked cell taken; none inside: uniform in the cell (learning_progress).
-    cell_draws: int = 200
-    # Initial step from a reached point toward a target, in widths of the
-    # demonstrated region per dimension (frontier; its target region is the
-    # demonstrated region grown by evaluation.extension).
-    frontier_step: float = 0.25
-    # Smallest step after shrinking [demonstrated widths] (frontier).
-    frontier_min_step: float = 0.02
-    # Largest step after growing [demonstrated widths] (frontier).
-    frontier_max_step: float = 1.0
-    # Factor on an anchor's step after a bad miss, a contact or an unreachable
-    # proposal, in (0, 1] (frontier).
-    frontier_shrink: float = 0.5
-    # Factor on an anchor's step after a trial within miss_error, >= 1 (frontier).
-    frontier_grow: float = 1.5
-    # Final-point error above which a trial misses badly [m] (frontier); a
-    # trial within it adds its measured point to the reached ones.
-    miss_error: float = 0.05
-    # Targets drawn in the target region per proposal; each gives one step
-    # from its nearest reached point, the first reachable one is proposed (frontier).
-    frontier_targets: int = 20
-
-
-@dataclass
 class ExplorationConfig:
     """Step 2: elitist regression and self-guided exploration (paper II-D)."""
 
@@ -344,7 +291,8 @@ class ExplorationConfig:
     # own DS-GMR model is run once, like an exploration trial, and what it
     # achieved is stored).
     demonstration_outcomes: str = "recorded"
-    # Settings of the strategies (each used only by the strategies that say so).
+    # Settings of the strategies, the numerics' own dataclass (each field is
+    # used only by the strategies its comment names).
     strategies: StrategyConfig = field(default_factory=StrategyConfig)
 
 

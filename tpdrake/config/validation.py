@@ -21,6 +21,8 @@ from tpdrake.config.schema import (
     Scenario,
     ScenarioError,
 )
+from tpdrake.numerics.exploration import STRATEGY_NAMES
+from tpdrake.numerics.task_model import INPUT_FEATURES, SELECTION_CRITERIA
 
 DIAGNOSTICS_PERIOD = 0.01
 """Period of a trial's diagnostic samples [s], ``DrakeExecutor``'s default
@@ -214,8 +216,6 @@ def _validate_trajectory(scenario: Scenario, fail: Fail) -> None:
 
 def _validate_exploration(scenario: Scenario, fail: Fail) -> None:
     """Step 2: trial count, elitist regression, query GMM, strategy and outcomes."""
-    from tpdrake.numerics.exploration import STRATEGY_NAMES
-
     explo = scenario.exploration
     count = scenario.demonstrations.count
     if explo.n_trials < 0:
@@ -278,8 +278,6 @@ def _validate_strategies(scenario: Scenario, fail: Fail) -> None:
 
 def _validate_task_model(scenario: Scenario, fail: Fail) -> None:
     """Step 3: K* (or auto and its criterion), input features and the EM."""
-    from tpdrake.numerics.task_model import INPUT_FEATURES, SELECTION_CRITERIA
-
     task = scenario.task_model
     if isinstance(task.n_components, str):
         if task.n_components != "auto":
