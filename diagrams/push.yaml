@@ -1,4 +1,4 @@
-# Pushing a box to a goal on a table (issue 12): the learner of the two
+# Pushing a box to a goal on a table: the learner of the two
 # reaching tasks, unchanged, on a task whose measured parameters are an
 # object's final position, the outcome of contact and friction. The pusher is
 # the reaching task's point robot carrying a fork of two spherical fingertips
@@ -11,21 +11,21 @@ seed: 0
 plant:
   model: package://tpdrake/pusher3.urdf
   tip_frame: pusher_tool
-  # 5 ms: a teacher's push ends within 0.03 mm of where it ends at 2 ms, at
-  # 0.4 times the cost (measured on three pushes).
+  # 5 ms: a teacher's push ends where it ends at a finer step, to far less than
+  # the task's errors, at a fraction of the cost.
   time_step: 0.005
   # A compliant position controller (100 N/m, critically damped for the 1 kg
   # fork), as an impedance-controlled arm in contact: while the box slides,
   # the fork lags its reference by friction / kp (2.45 N / 100 N/m = 2.5 cm).
   # The teacher closes the loop on the box, but its demonstration records the
   # fork's actual path, and a reproduction of that path lags again: a
-  # demonstration reproduced from its own DS-GMR model leaves the box 6.5 mm
-  # short on average (3.8-13.6 mm, 10 demonstrations, measured). Exploration
-  # measures where the box goes and learns to push further.
+  # demonstration reproduced from its own DS-GMR model leaves the box short of
+  # its goal. Exploration measures where the box goes and learns to push
+  # further.
   kp: [100.0, 100.0, 100.0]
   kd: [20.0, 20.0, 20.0]
   # Largest acceleration of an exported trajectory (`reproduce --save-trajectory`)
-  # [m/s^2]: about 1 g, 3x the peak of this scenario's reproductions (3.2 m/s^2).
+  # [m/s^2]: about 1 g, well above what this scenario's reproductions need.
   acceleration_limits: [10.0, 10.0, 10.0]
   gravity: true
   gravity_compensation: true
@@ -69,9 +69,8 @@ demonstrations:
     # about 30 degrees. Why a rectangle, not a wedge of 0.1-0.3 m and +-30
     # degrees: one Gaussian over a wedge puts queries at short pushes 40-50
     # degrees to the side, which no demonstration shows. Why +-0.05 m: the
-    # fork moves the box sideways only through friction; the shortest,
-    # widest push (0.12 m ahead, 0.06 m aside, 27 degrees) already turns the
-    # box by 9 degrees (measured; 0.03 m aside: 0 degrees).
+    # fork moves the box sideways only through friction, and a short push far
+    # to the side turns the box.
     goal_forward: [0.12, 0.28]
     goal_sideways: [-0.05, 0.05]
     approach_time: 0.3
@@ -89,8 +88,8 @@ trajectory:
   max_iter: 200
   tol: 1.0e-8
 exploration:
-  # 40 trials: 70 trials in all per run (with the 30 test reproductions) keep
-  # the 30-run campaign near 2.5 CPU-minutes.
+  # 40 trials: with the 30 test reproductions, 70 trials per run keep the
+  # 30-run campaign short.
   n_trials: 40
   elite_fraction: 0.5
   elite_regularization: 1.0e-6
@@ -102,16 +101,12 @@ exploration:
 task_model:
   # K* = 2, as the WAM's. In this 2-D task space the step-3 model and step 2's
   # elitist regression over the nearest half of the data are about equally
-  # accurate, whatever K* (measured on 12 learning runs of 40 trials, seeds
-  # 8-19, the same 10 test queries for every model: step 3 beat step 2,
-  # median 2.13 mm, in 6 runs with K* = 1 (median 2.28 mm), 4 with K* = 2
-  # (2.17), 8 with K* = 3 (1.95), 8 with K* = 4 (2.01), 10 with K* = 6
-  # (1.75); over the 30-run campaign K* = 6 made step 3 worse, 2.2 mm, with
-  # a few runs at 12-52 mm).
+  # accurate whatever K* (docs/task_model.md gives the study); many
+  # components make a few runs' step 3 much worse.
   n_components: 2
   # What GMR conditions on: linear (the paper's: the task parameters),
-  # quadratic (also their second-order monomials; README, "A task model that
-  # bends") or auto (per fit, by cross-validated regression error).
+  # quadratic (also their second-order monomials) or auto (per fit, by
+  # cross-validated regression error).
   input_features: linear
   reg_covar: 1.0e-6
   n_init: 5

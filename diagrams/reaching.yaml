@@ -15,12 +15,12 @@ plant:
   kd: [100.0, 100.0, 100.0]
   # The point's weight (9.8 N on the vertical joint) is fed forward.
   # Largest acceleration of an exported trajectory (`reproduce --save-trajectory`)
-  # [m/s^2]: about 1 g, 3x the peak of this scenario's reproductions (3.2 m/s^2).
+  # [m/s^2]: about 1 g, well above what this scenario's reproductions need.
   acceleration_limits: [10.0, 10.0, 10.0]
   gravity: true
   gravity_compensation: true
-  # Explicit PD at the 2 ms step, as for the WAM (see README, "Where this departs
-  # from the paper").
+  # Explicit PD at the 2 ms step, as for the WAM (docs/method.md, "Where
+  # tpdrake departs from the paper", says why).
   control: explicit
   start_posture: []
   obstacles: []
@@ -50,18 +50,17 @@ exploration:
   query_components: 1
   query_reg_covar: 1.0e-6
   discard_contact_trials: true
-  # How queries are chosen (tpdrake/exploration.py): demonstrated (the
+  # How queries are chosen (tpdrake.numerics.exploration): demonstrated (the
   # paper's: drawn from the GMM over the demonstrated task parameters),
   # least_explored, max_error, uncertainty, learning_progress or frontier.
   # `tpdrake ... --strategy NAME` overrides it. Their settings are
-  # exploration.strategies (tpdrake/scenario.py, StrategyConfig, each field with
-  # its unit); left out here, so the defaults apply (e.g. --set
+  # exploration.strategies (StrategyConfig, each field with its unit); left
+  # out here, so the defaults apply (e.g. --set
   # exploration.strategies.candidates=500).
   strategy: demonstrated
   # What the demonstrations' rows store as achieved task parameters: recorded
   # (the paper's: what they were recorded for) or measured (each one's own
-  # DS-GMR model is run once before exploration and what it reached is stored;
-  # README "Demonstrations stored with what they achieve").
+  # DS-GMR model is run once before exploration and what it reached is stored).
   demonstration_outcomes: recorded
 task_model:
   # K*: a number (the paper's 1), or auto: chosen per run between 1 and
@@ -73,8 +72,8 @@ task_model:
   selection: cv_regression
   # What GMR conditions on: linear (the paper's: the task parameters),
   # quadratic (also their second-order monomials: each component's regression
-  # bends with the task; README, "A task model that bends") or auto (per fit,
-  # the one with the smaller cross-validated regression error).
+  # bends with the task) or auto (per fit, the one with the smaller
+  # cross-validated regression error).
   input_features: linear
   selection_folds: 5
   reg_covar: 1.0e-6

@@ -7,21 +7,21 @@ plant:
   model: package://tpdrake/wam4.urdf
   tip_frame: wam_tool
   # 2 ms: the period of the WAM's own joint controller (libbarrett runs at 500 Hz);
-  # 1 ms gives the same errors to 0.01 mm (measured) at twice the cost.
+  # a finer step costs more and changes the errors by far less than they are.
   time_step: 0.002
   # libbarrett's own joint PD gains (its PID without the integral term).
   kp: [900.0, 2500.0, 600.0, 500.0]
   kd: [10.0, 20.0, 10.0, 2.5]
   # Largest joint acceleration `tpdrake reproduce --save-trajectory` lets leave for the
   # real arm [rad/s^2]. Barrett publishes none (URDF has no acceleration limits);
-  # 10 rad/s^2 is 2.3x the peak of this scenario's reproductions (4.4 rad/s^2, joint 2,
-  # over 200 queries of a learnt model), and reaches the 1.7 rad/s that libbarrett's
-  # 1.5 m/s tool-speed limit allows at the 0.9 m reach in 0.17 s.
+  # 10 rad/s^2 leaves the reproductions of this scenario a wide margin and reaches
+  # the 1.7 rad/s that libbarrett's 1.5 m/s tool-speed limit allows at the 0.9 m
+  # reach in 0.17 s.
   acceleration_limits: [10.0, 10.0, 10.0, 10.0]
   gravity: true
   gravity_compensation: true
-  # Explicit PD at the 2 ms step, as libbarrett runs it (see README, "Where this
-  # departs from the paper"); "implicit" for Drake's PD-controlled actuators.
+  # Explicit PD at the 2 ms step, as libbarrett runs it (docs/method.md says
+  # why); "implicit" for Drake's PD-controlled actuators.
   control: explicit
   # Start: upper arm upright (tilted 0.2 rad back), elbow bent 1.5 rad so the
   # forearm points forward: tip at (0.26, 0, 1.03) m, 0.13 m above the pillar's
@@ -32,11 +32,10 @@ plant:
   # 0.05 m, top at 0.9 m (0.55 m above the shoulder): it splits the target box
   # (x 0.5-0.7 m) in two, so a reach passes it with the upper arm and elbow on
   # the target's side (the elbow ends 0.12-0.30 m to that side, beside the
-  # pillar). On a 3x3x3 grid of targets per side, IK finds no collision-free
-  # posture with the elbow on the other side, and the straight joint-space
-  # line from the start to every planned goal passes through the pillar (the
-  # tip descends before the base has turned): the demonstrations need the
-  # planner (tpdrake/planning.py).
+  # pillar). IK finds no collision-free posture with the elbow on the other
+  # side, and the straight joint-space line from the start to a planned goal
+  # passes through the pillar (the tip descends before the base has turned):
+  # the demonstrations need the planner (tpdrake.drake.planning).
   obstacles:
     - center: [0.5, 0.0, 0.45]
       size: [0.2, 0.1, 0.9]
@@ -56,7 +55,7 @@ demonstrations:
     target_z: [0.3, 0.5]
     clearance: 0.03
     target_tolerance: 1.0e-3
-    # Planner settings (see tpdrake/scenario.py, WamPlannerConfig).
+    # Planner settings (WamPlannerConfig in tpdrake.config.schema).
     planner:
       elbow_side_margin: 0.05
       planning_margin: 0.005
@@ -84,18 +83,17 @@ exploration:
   query_components: 2
   query_reg_covar: 1.0e-6
   discard_contact_trials: true
-  # How queries are chosen (tpdrake/exploration.py): demonstrated (the
+  # How queries are chosen (tpdrake.numerics.exploration): demonstrated (the
   # paper's: drawn from the GMM over the demonstrated task parameters),
   # least_explored, max_error, uncertainty, learning_progress or frontier.
   # `tpdrake ... --strategy NAME` overrides it. Their settings are
-  # exploration.strategies (tpdrake/scenario.py, StrategyConfig, each field with
-  # its unit); left out here, so the defaults apply (e.g. --set
+  # exploration.strategies (StrategyConfig, each field with its unit); left
+  # out here, so the defaults apply (e.g. --set
   # exploration.strategies.candidates=500).
   strategy: demonstrated
   # What the demonstrations' rows store as achieved task parameters: recorded
   # (the paper's: what they were recorded for) or measured (each one's own
-  # DS-GMR model is run once before exploration and what it reached is stored;
-  # README "Demonstrations stored with what they achieve").
+  # DS-GMR model is run once before exploration and what it reached is stored).
   demonstration_outcomes: recorded
 task_model:
   # K*: a number (the paper's 2), or auto: chosen per run between 1 and
@@ -107,8 +105,8 @@ task_model:
   selection: cv_regression
   # What GMR conditions on: linear (the paper's: the task parameters),
   # quadratic (also their second-order monomials: each component's regression
-  # bends with the task; README, "A task model that bends") or auto (per fit,
-  # the one with the smaller cross-validated regression error).
+  # bends with the task) or auto (per fit, the one with the smaller
+  # cross-validated regression error).
   input_features: linear
   selection_folds: 5
   reg_covar: 1.0e-6
