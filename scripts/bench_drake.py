@@ -74,10 +74,9 @@ def wam_model(scenario):
 def reaching_model(scenario):
     """A reaching trajectory model (the first of 12 minimum-jerk demonstrations, seed 7)
     and its task parameters (6,)."""
-    from tpdrake.learner import encode
-    from tpdrake.numerics.demonstrations import generate_reaching
+    from tpdrake.learner import encode, reaching_demonstrations
 
-    demos = generate_reaching(scenario.demonstrations, np.random.default_rng(7))
+    demos = reaching_demonstrations(scenario.demonstrations, np.random.default_rng(7))
     return encode(demos, scenario).model(0), demos.task_params[0]
 
 
@@ -138,11 +137,11 @@ class Replay:
     def __init__(self, scenario, model, start: np.ndarray, duration: float, loggers=False):
         from pydrake.systems.analysis import Simulator
 
-        from tpdrake.learner import spring_damper_of
+        from tpdrake.learner import spring_damper_for
 
         period = scenario.simulation.ds_period or scenario.plant.time_step
         times, positions, velocities = model.rollout(
-            spring_damper_of(scenario), start, duration, period, hold_after=scenario.duration
+            spring_damper_for(scenario), start, duration, period, hold_after=scenario.duration
         )
         self.diagram, self.plant, self.robot = build_replay_diagram(
             scenario, times, np.hstack([positions, velocities]), loggers

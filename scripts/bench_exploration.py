@@ -1,8 +1,9 @@
 """Cost of one exploration proposal of every built-in strategy, on the WAM's dimensions.
 
-Each strategy is built by :func:`tpdrake.numerics.exploration.make_strategy` from the
-``wam`` scenario's settings (``exploration.strategies``) and a synthetic
-context with the WAM's sizes: 10 demonstrated targets left and right of the
+Each strategy is built by :func:`tpdrake.learner.scenario_strategy` (the
+registry's :func:`tpdrake.numerics.exploration.make_strategy` with the ``wam``
+scenario's ``exploration.strategies``) on a synthetic context with the WAM's
+sizes (:func:`tpdrake.learner.exploration_context`): 10 demonstrated targets left and right of the
 pillar (Np = 3), the query mixture fitted to them (2 components, as the
 scenario), and task vectors of N_t = 30 (K = 3 over [t, q1..q4]) that are a
 smooth function of the targets. The strategy is then driven through
@@ -14,7 +15,8 @@ footprint, so the time is the strategy's own computation (the WAM's Drake IK
 check is the caller's cost, one call per proposal when the first choice is
 reachable). BLAS runs on one thread (``threadpoolctl``), as in a campaign
 worker: on 2 shared cores its threads only add contention to these small
-products. The aim (issue 8): under 5 ms per proposal with 100 trials.
+products. The aim: under 5 ms per proposal with 100 trials, small beside
+one simulated trial.
 
 Usage::
 
@@ -28,7 +30,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 AIM_MS = 5.0
-"""Per-proposal budget of issue 8 [ms]."""
+"""Per-proposal budget [ms]."""
 
 
 def pillar_reachable(task_params: np.ndarray) -> np.ndarray:
@@ -45,8 +47,7 @@ def trajectory_vectors(task_params: np.ndarray, n_traj: int) -> np.ndarray:
 
 def synthetic_context(scenario, rng: np.random.Generator, n_traj: int = 30):
     """A WAM-sized ExplorationContext and its growing list of dataset rows."""
-    from tpdrake.learner import fit_query_mixture
-    from tpdrake.numerics.exploration import ExplorationContext
+    from tpdrake.learner import exploration_context, fit_query_mixture
 
     config = scenario.demonstrations.wam
     count = scenario.demonstrations.count
@@ -60,13 +61,8 @@ def synthetic_context(scenario, rng: np.random.Generator, n_traj: int = 30):
     )
     mixture = fit_query_mixture(demos, scenario, rng)
     rows = list(np.hstack([trajectory_vectors(demos, n_traj), demos]))
-    context = ExplorationContext(
-        demo_task_params=demos,
-        query_mixture=mixture,
-        n_traj=n_traj,
-        dataset=lambda: np.asarray(rows),
-        layout=scenario.layout,
-        reachable=pillar_reachable,
+    context = exploration_context(
+        scenario, demos, mixture, n_traj, lambda: np.asarray(rows), pillar_reachable
     )
     return context, rows
 
@@ -74,13 +70,13 @@ def synthetic_context(scenario, rng: np.random.Generator, n_traj: int = 30):
 def bench_strategy(name: str, *, trials: int, repeats: int, seed: int = 0) -> dict:
     """Times of one proposal of strategy ``name`` after ``trials`` trials [s]."""
     from tpdrake.config import load_scenario
-    from tpdrake.numerics.exploration import make_strategy
+    from tpdrake.learner import scenario_strategy
 
     scenario = load_scenario("wam")
     scenario.exploration.strategy = name
     rng = np.random.default_rng(seed)
     context, rows = synthetic_context(scenario, rng)
-    strategy = make_strategy(scenario, context)
+    strategy = scenario_strategy(scenario, context)
     for _ in range(trials):
         query = strategy.propose(rng)
         measured = query + rng.normal(0.0, 0.005, size=query.shape)

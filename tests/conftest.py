@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from tpdrake.config import Scenario, load_scenario
-from tpdrake.numerics.demonstrations import Demonstrations, generate_reaching
+from tpdrake.learner import reaching_demonstrations
+from tpdrake.numerics.demonstrations import Demonstrations
 
 
 @pytest.fixture
@@ -17,4 +18,4 @@ def reaching_scenario() -> Scenario:
 def reaching_demos() -> Demonstrations:
     """The reaching scenario's 12 demonstrations for seed 0 (immutable, shared)."""
     scenario = load_scenario("reaching")
-    return generate_reaching(scenario.demonstrations, np.random.default_rng(0))
+    return reaching_demonstrations(scenario.demonstrations, np.random.default_rng(0))

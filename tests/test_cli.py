@@ -10,7 +10,8 @@ import pytest
 
 from tpdrake.cli import main
 from tpdrake.config import load_scenario
-from tpdrake.numerics.demonstrations import Demonstrations, generate_reaching
+from tpdrake.learner import reaching_demonstrations
+from tpdrake.numerics.demonstrations import Demonstrations
 from tpdrake.numerics.task_model import TaskModel
 
 
@@ -24,7 +25,7 @@ def run_cli(capsys, *argv):
 def reaching_demos_file(tmp_path_factory):
     """A demonstrations file written by hand in the documented format (plain np.savez)."""
     scenario = load_scenario("reaching")
-    demos = generate_reaching(scenario.demonstrations, np.random.default_rng(7))
+    demos = reaching_demonstrations(scenario.demonstrations, np.random.default_rng(7))
     path = tmp_path_factory.mktemp("demos") / "mine.npz"
     np.savez(path, t=demos.t, positions=demos.positions, task_params=demos.task_params)
     return path
@@ -224,7 +225,7 @@ def test_demonstrations_of_another_length_and_clock_set_the_trial_timing(capsys,
     from dataclasses import replace
 
     slow = replace(config, n_samples=151, dt=0.02)  # 3 s instead of 1.99 s
-    demos = generate_reaching(slow, np.random.default_rng(3))
+    demos = reaching_demonstrations(slow, np.random.default_rng(3))
     path = tmp_path / "recorded.npz"
     np.savez(path, t=demos.t + 1.7e9, positions=demos.positions, task_params=demos.task_params)
     model_path = tmp_path / "m.npz"

@@ -1,9 +1,10 @@
-"""The demonstrations dataset (tpdrake.numerics.demonstrations): validation, files, reaching generator."""
+"""The demonstrations dataset (tpdrake.numerics.demonstrations): checks, files, reaching generator."""
+
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from tpdrake.config import DemonstrationConfig, ReachingDemoConfig
 from tpdrake.numerics.demonstrations import (
     DemonstrationError,
     Demonstrations,
@@ -170,13 +171,9 @@ RANGES = {
 
 
 def generate(seed, count=12, n_samples=200, dt=0.01, lift_gain=1.0):
-    config = DemonstrationConfig(
-        count=count,
-        n_samples=n_samples,
-        dt=dt,
-        reaching=ReachingDemoConfig(**RANGES, lift_gain=lift_gain),
-    )
-    return generate_reaching(config, np.random.default_rng(seed))
+    ranges = SimpleNamespace(**RANGES, lift_gain=lift_gain)  # any object with these fields
+    t = dt * np.arange(n_samples)
+    return generate_reaching(t, count, ranges, np.random.default_rng(seed))
 
 
 def test_reaching_paths_start_and_end_at_the_task_parameters():
@@ -246,3 +243,12 @@ def test_generate_reaching_is_deterministic_in_the_seed():
     np.testing.assert_array_equal(first.positions, second.positions)
     np.testing.assert_array_equal(first.task_params, second.task_params)
     assert not np.allclose(first.task_params, other.task_params)
+
+
+def test_generate_reaching_follows_its_arguments():
+    demos = generate(5, count=4, n_samples=51, dt=0.02, lift_gain=0.0)
+    assert demos.n_demos == 4 and demos.n_samples == 51 and demos.dt == pytest.approx(0.02)
+    np.testing.assert_allclose(demos.t, 0.02 * np.arange(51), rtol=0, atol=0)
+    # Without lift, the paths are the straight minimum-jerk reaches between the points.
+    expected = reaching_paths(demos.t, demos.task_params[:, :3], demos.task_params[:, 3:], 0.0)
+    np.testing.assert_array_equal(demos.positions, expected)

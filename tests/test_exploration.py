@@ -1,6 +1,7 @@
-"""Query strategies (tpdrake.numerics.exploration) on constructed cases and an ideal-executor task."""
+"""Query strategies (tpdrake.numerics.exploration): constructed cases and an ideal-executor task."""
 
 import dataclasses
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -10,20 +11,20 @@ import pytest
 from scipy.stats import chi2
 
 from tpdrake.config import ScenarioError, load_scenario, validate_scenario
-from tpdrake.learner import IdealExecutor, encode
+from tpdrake.learner import IdealExecutor, encode, exploration_context, scenario_strategy
 from tpdrake.numerics.demonstrations import Demonstrations, reaching_paths
 from tpdrake.numerics.exploration import (
+    STRATEGIES,
     STRATEGY_NAMES,
     DemonstratedStrategy,
-    ExplorationContext,
     ExplorationError,
     FrontierStrategy,
     LearningProgressStrategy,
     LeastExploredStrategy,
     MaxErrorStrategy,
-    QueryStrategy,
+    StrategyConfig,
+    TrialHistory,
     UncertaintyStrategy,
-    _History,
     central_samples,
     elitist_predictive_traces,
     first_reachable,
@@ -37,6 +38,8 @@ from tpdrake.numerics.trajectory import TrajectoryModel
 
 SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
 N_TRAJ = 6  # a short synthetic trajectory vector
+GOAL_3D = TaskLayout(0, 3)  # a synthetic task whose parameters are a 3-D goal
+GOAL_2D = TaskLayout(0, 2)
 
 
 def two_sided_mixture():
@@ -58,18 +61,15 @@ def synthetic_rows(task_params, rng):
 
 
 def synthetic_context(seed=0, reachable=None):
+    """A WAM-like context over a synthetic 3-D task (goal only), the WAM's settings."""
     rng = np.random.default_rng(seed)
     mixture = two_sided_mixture()
     demos = mixture.sample(10, rng)
     rows = [row for row in synthetic_rows(demos, rng)]
-    context = ExplorationContext(
-        demo_task_params=demos,
-        query_mixture=mixture,
-        n_traj=N_TRAJ,
-        dataset=lambda: np.asarray(rows),
-        layout=TaskLayout(0, 3),
-        reachable=reachable,
+    context = exploration_context(
+        load_scenario("wam"), demos, mixture, N_TRAJ, lambda: np.asarray(rows), reachable
     )
+    assert context.layout == TaskLayout(0, 3)
     return context, rows
 
 
@@ -78,17 +78,17 @@ def fake_measurement(query):
     return query + np.array([0.0, 0.05 * max(query[0] - 0.55, 0.0), 0.002])
 
 
-def drive(name, seed, n_trials=12, reachable=None, scenario=None):
-    """Loop propose -> fake measurement -> observe; the proposals, shape (n_trials, 3)."""
+def drive(name, seed, n_trials=12, reachable=None, scenario=None, measure=None):
+    """Loop propose -> measure (default fake_measurement) -> observe; the proposals (n_trials, 3)."""
     scenario = load_scenario("wam") if scenario is None else scenario
     scenario.exploration.strategy = name
     context, rows = synthetic_context(0, reachable)
-    strategy = make_strategy(scenario, context)
+    strategy = scenario_strategy(scenario, context)
     rng = np.random.default_rng(seed)
     proposals = []
     for _ in range(n_trials):
         query = strategy.propose(rng)
-        measured = fake_measurement(query)
+        measured = (fake_measurement if measure is None else measure)(query)
         rows.append(synthetic_rows(measured[None], rng)[0])
         strategy.observe(query, measured, True)
         proposals.append(query)
@@ -105,11 +105,23 @@ def test_each_strategy_is_deterministic_for_a_seed(name):
     first, strategy = drive(name, seed=5)
     second, _ = drive(name, seed=5)
     other, _ = drive(name, seed=6)
-    assert isinstance(strategy, QueryStrategy)
-    assert strategy.name == name
+    assert type(strategy) is STRATEGIES[name] and strategy.name == name
     assert first.shape == (12, 3) and np.all(np.isfinite(first))
     np.testing.assert_array_equal(first, second)
     assert not np.array_equal(first, other)
+
+
+@pytest.mark.parametrize("name", STRATEGY_NAMES)
+def test_each_strategy_proposes_near_the_demonstrations_and_adapts_to_outcomes(name):
+    # What makes a query strategy: proposals of the task's shape near what it was shown
+    # (the WAM's targets, within 0.5 m of the two centres), and, but for the paper's
+    # sampler, proposals that depend on the measured outcomes.
+    proposals, _ = drive(name, seed=2, n_trials=20)
+    centres = two_sided_mixture().means
+    nearest = np.linalg.norm(proposals[:, None] - centres[None], axis=2).min(axis=1)
+    assert np.all(nearest < 0.5), nearest.max()
+    perfect, _ = drive(name, seed=2, n_trials=20, measure=lambda query: query)
+    assert np.array_equal(perfect, proposals) == (name == "demonstrated")
 
 
 @pytest.mark.parametrize("name", ["least_explored", "max_error", "uncertainty"])
@@ -146,7 +158,7 @@ def test_least_explored_picks_the_candidate_farthest_from_the_explored_points():
     mixture = GaussianMixture(np.ones(1), np.array([[0.0, 0.0, 0.0]]), np.eye(3)[None] * 0.01)
     # Everything explored lies at x < 0: the farthest candidate has the largest x.
     explored = np.column_stack([np.linspace(-0.3, -0.05, 8), np.zeros(8), np.zeros(8)])
-    strategy = LeastExploredStrategy(mixture, explored, candidates=50)
+    strategy = LeastExploredStrategy(mixture, explored, candidates=50, layout=GOAL_3D)
     candidates = strategy.draw_candidates(np.random.default_rng(7))
     proposal = strategy.propose(np.random.default_rng(7))
     distances = np.linalg.norm(candidates[:, None, :] - explored[None], axis=2).min(axis=1)
@@ -156,14 +168,16 @@ def test_least_explored_picks_the_candidate_farthest_from_the_explored_points():
     strategy.observe(proposal, proposal, True)
     assert np.linalg.norm(strategy.propose(np.random.default_rng(7)) - proposal) > 0.05
     # A rejected trial counts by its query (it was tried), not by where it ended.
-    rejected = LeastExploredStrategy(mixture, explored, candidates=50)
+    rejected = LeastExploredStrategy(mixture, explored, candidates=50, layout=GOAL_3D)
     rejected.observe(proposal, proposal + 5.0, False)
     np.testing.assert_array_equal(rejected.explored()[-1], proposal)
 
 
 def test_max_error_picks_the_area_where_past_trials_missed_most():
     mixture = GaussianMixture(np.ones(1), np.zeros((1, 3)), np.eye(3)[None] * 0.01)
-    strategy = MaxErrorStrategy(mixture, np.zeros((2, 3)), candidates=100, neighbours=3)
+    strategy = MaxErrorStrategy(
+        mixture, np.zeros((2, 3)), candidates=100, neighbours=3, layout=GOAL_3D
+    )
     # Before `neighbours` trials it falls back to the least explored candidate.
     candidates = strategy.draw_candidates(np.random.default_rng(2))
     first = strategy.propose(np.random.default_rng(2))
@@ -225,7 +239,7 @@ def test_uncertainty_picks_the_sparse_area_where_the_conditional_covariance_is_l
     dataset = np.hstack([trajectory(np.vstack([dense, sparse])), np.vstack([dense, sparse])])
     mixture = GaussianMixture(np.ones(1), np.zeros((1, 3)), np.diag([0.3, 0.1, 0.1])[None] ** 2)
     strategy = UncertaintyStrategy(
-        mixture, dense, lambda: dataset, 2, candidates=100, elite_fraction=0.25
+        mixture, dense, lambda: dataset, 2, candidates=100, elite_fraction=0.25, layout=GOAL_3D
     )
     candidates = strategy.draw_candidates(np.random.default_rng(0))
     traces = strategy.scores(candidates)
@@ -238,7 +252,7 @@ def test_uncertainty_picks_the_sparse_area_where_the_conditional_covariance_is_l
 def test_learning_progress_splits_a_full_cell_at_the_median_of_its_widest_dimension():
     mixture = GaussianMixture(np.ones(1), np.zeros((1, 2)), np.eye(2)[None] * 0.1)
     demos = np.array([[-1.0, -0.25], [1.0, 0.25]])  # widest along x
-    strategy = LearningProgressStrategy(mixture, demos, capacity=4, margin=0.0)
+    strategy = LearningProgressStrategy(mixture, demos, capacity=4, margin=0.0, layout=GOAL_2D)
     xs = [-0.8, -0.6, 0.1, 0.5, 0.7]
     for x in xs:
         assert len(strategy.cells) == 1
@@ -256,7 +270,14 @@ def test_learning_progress_prefers_the_cell_whose_errors_fall():
     mixture = GaussianMixture(np.ones(1), np.zeros((1, 2)), np.eye(2)[None] * 0.3)
     demos = np.array([[-1.0, -0.25], [1.0, 0.25]])
     strategy = LearningProgressStrategy(
-        mixture, demos, capacity=5, window=8, random_share=0.1, temperature=0.25, margin=0.0
+        mixture,
+        demos,
+        capacity=5,
+        window=8,
+        random_share=0.1,
+        temperature=0.25,
+        margin=0.0,
+        layout=GOAL_2D,
     )
     # Alternate: left trials improve from 40 mm to 5 mm, right ones stay at 20 mm. The
     # first split (6 trials) falls at x = 0, between the two sides.
@@ -282,7 +303,7 @@ def test_learning_progress_queries_respect_reachability():
     mixture = GaussianMixture(np.ones(1), np.zeros((1, 2)), np.eye(2)[None] * 0.3)
     demos = np.array([[-1.0, -0.25], [1.0, 0.25]])
     strategy = LearningProgressStrategy(
-        mixture, demos, capacity=4, reachable=lambda X: X[:, 0] > 0.5
+        mixture, demos, capacity=4, reachable=lambda X: X[:, 0] > 0.5, layout=GOAL_2D
     )
     rng = np.random.default_rng(1)
     proposals = np.array([strategy.propose(rng) for _ in range(50)])
@@ -346,15 +367,11 @@ def test_frontier_moves_outward_on_an_ideal_executor_task_and_never_proposes_the
     mixture = fit_query_mixture(demos.task_params, scenario, np.random.default_rng(0))
     rows = [row for row in encoded.task_vectors]
     n_traj = encoded.vectors.shape[1]
-    context = ExplorationContext(
-        demos.task_params,
-        mixture,
-        n_traj,
-        lambda: np.asarray(rows),
-        scenario.layout,
-        pillar_reachable,
+    context = exploration_context(
+        scenario, demos.task_params, mixture, n_traj, lambda: np.asarray(rows), pillar_reachable
     )
-    strategy = make_strategy(scenario, context)
+    assert context.layout == scenario.layout == TaskLayout(0, 3)  # a fixed start
+    strategy = scenario_strategy(scenario, context)
     assert isinstance(strategy, FrontierStrategy)
     demonstrated = demonstrated_region(demos.task_params, mixture)
     assert demonstrated.n_boxes == 2
@@ -384,7 +401,7 @@ def frontier_on_a_line(**settings):
     """A 3-D frontier from two demonstrations on the x axis, target region x in [-1, 3]."""
     demos = np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]])
     target = Region(np.array([[[-1.0, -1.0, -1.0], [3.0, 2.0, 2.0]]]))
-    return FrontierStrategy(demos, target, np.ones(3), **settings)
+    return FrontierStrategy(demos, target, np.ones(3), layout=GOAL_3D, **settings)
 
 
 def test_frontier_steps_shrink_after_bad_misses_and_grow_after_successes():
@@ -437,7 +454,12 @@ def test_frontier_falls_back_to_a_reached_point_and_fails_clearly():
     with pytest.raises(ExplorationError, match="no step and no reached point is reachable"):
         stuck.propose(np.random.default_rng(0))
     with pytest.raises(ExplorationError, match="no demonstration lies in the target region"):
-        FrontierStrategy(only_demos + 10.0, Region(np.array([[[0.0] * 3, [1.0] * 3]])), np.ones(3))
+        FrontierStrategy(
+            only_demos + 10.0,
+            Region(np.array([[[0.0] * 3, [1.0] * 3]])),
+            np.ones(3),
+            layout=GOAL_3D,
+        )
 
 
 def test_candidate_strategies_skip_unreachable_candidates():
@@ -448,23 +470,56 @@ def test_candidate_strategies_skip_unreachable_candidates():
         proposals, _ = drive(name, seed=3, reachable=left_only)
         assert np.all(proposals[:, 1] > 0), name
     context, _ = synthetic_context(0, reachable=lambda X: np.zeros(len(X), bool))
-    scenario = load_scenario("wam")
-    scenario.exploration.strategy = "least_explored"
     with pytest.raises(ExplorationError, match="none of 10 x 10 candidates is reachable"):
-        make_strategy(scenario, context).propose(np.random.default_rng(0))
+        make_strategy("least_explored", context, StrategyConfig()).propose(np.random.default_rng(0))
 
 
-def test_make_strategy_names_and_errors():
+def test_the_registry_is_the_one_table_of_names():
+    assert (
+        STRATEGY_NAMES
+        == tuple(STRATEGIES)
+        == (
+            "demonstrated",
+            "least_explored",
+            "max_error",
+            "uncertainty",
+            "learning_progress",
+            "frontier",
+        )
+    )
     context, _ = synthetic_context(0)
-    scenario = load_scenario("wam")
-    assert isinstance(make_strategy(scenario, context), DemonstratedStrategy)
-    scenario.exploration.strategy = "nonsense"
-    with pytest.raises(ValueError, match="use one of demonstrated, least_explored"):
-        make_strategy(scenario, context)
-    # An explicit target region replaces the grown demonstrated one.
-    scenario.exploration.strategy = "frontier"
+    for name, strategy_class in STRATEGIES.items():
+        assert strategy_class.name == name
+        assert type(make_strategy(name, context, StrategyConfig())) is strategy_class
+    assert isinstance(
+        make_strategy("demonstrated", context, StrategyConfig()), DemonstratedStrategy
+    )
+    with pytest.raises(
+        ExplorationError, match="'nonsense'; use one of demonstrated, least_explored"
+    ):
+        make_strategy("nonsense", context, StrategyConfig())
+    with pytest.raises(ValueError):  # an ExplorationError is a ValueError
+        make_strategy("Demonstrated", context, StrategyConfig())
+
+
+def test_make_strategy_passes_the_settings_and_the_context():
+    context, _ = synthetic_context(0)
+    settings = StrategyConfig(candidates=7, candidate_coverage=0.8, neighbours=5, cell_capacity=3)
+    max_error = make_strategy("max_error", context, settings)
+    assert (max_error.n_candidates, max_error.coverage, max_error.neighbours) == (7, 0.8, 5)
+    assert make_strategy("learning_progress", context, settings).capacity == 3
+    uncertainty = make_strategy(
+        "uncertainty", dataclasses.replace(context, elite_fraction=0.3), settings
+    )
+    assert uncertainty.elite_fraction == 0.3
+    assert uncertainty.regularization == context.elite_regularization
+    # frontier's target: the demonstrated region grown by the context's extension, or
+    # an explicit region that replaces it.
+    demonstrated = demonstrated_region(context.demo_task_params, context.query_mixture)
+    grown = make_strategy("frontier", dataclasses.replace(context, extension=0.25), settings)
+    np.testing.assert_allclose(grown.target.boxes, demonstrated.grow(0.25).boxes)
     region = Region(np.array([[[0.0, -1.0, 0.0], [1.0, 1.0, 1.0]]]))
-    frontier = make_strategy(scenario, dataclasses.replace(context, region=region))
+    frontier = make_strategy("frontier", dataclasses.replace(context, region=region), settings)
     assert frontier.target is region
 
 
@@ -496,21 +551,12 @@ def test_scenario_rejects_bad_strategy_settings(field, value):
 
 def test_strategy_errors_are_over_the_scenarios_goal_coordinates():
     # Reaching: the last 3 of 6 parameters; push: both of its 2 (the box's x, y).
-    history = _History(TaskLayout(3, 3))
+    history = TrialHistory(TaskLayout(3, 3))
     history.add(np.array([9.0, 9.0, 9.0, 0.0, 0.0, 0.0]), np.array([0, 0, 0, 3.0, 4.0, 0]), True)
     np.testing.assert_allclose(history.errors, [5.0])
-    history = _History(TaskLayout(0, 2))
+    history = TrialHistory(TaskLayout(0, 2))
     history.add(np.array([0.0, 0.0]), np.array([3.0, 4.0]), True)
     np.testing.assert_allclose(history.errors, [5.0])
-
-
-def test_exploration_and_regions_import_no_drake():
-    code = (
-        "import sys\n"
-        "import tpdrake.numerics.exploration, tpdrake.numerics.regions\n"
-        "sys.exit(1 if any(m.split('.')[0] == 'pydrake' for m in sys.modules) else 0)\n"
-    )
-    assert subprocess.run([sys.executable, "-c", code]).returncode == 0
 
 
 def test_bench_exploration_quick():
@@ -521,6 +567,16 @@ def test_bench_exploration_quick():
         timeout=300,
     )
     assert result.returncode == 0, result.stderr
-    lines = result.stdout
-    for name in STRATEGY_NAMES:
-        assert f"| {name} |" in lines
+    rows = [line.split("|")[1:-1] for line in result.stdout.splitlines() if line.startswith("| ")]
+    header, table = rows[0], {row[0].strip(): row for row in rows[1:]}
+    assert [cell.strip() for cell in header] == [
+        "strategy",
+        "median [ms]",
+        "best [ms]",
+        "under 5 ms",
+    ]
+    assert sorted(table) == sorted(STRATEGY_NAMES) and len(rows) == 1 + len(STRATEGY_NAMES)
+    for name, (_, median, best, verdict) in table.items():
+        median_ms, best_ms = float(median), float(best)
+        assert math.isfinite(median_ms) and 0 < best_ms <= median_ms, name
+        assert verdict.strip() == ("yes" if median_ms < 5.0 else "no"), name

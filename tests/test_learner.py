@@ -4,7 +4,13 @@ import numpy as np
 import pytest
 
 from tpdrake.config import load_scenario
-from tpdrake.learner import IdealExecutor, TrialOutcome, evaluate_predictor, learn
+from tpdrake.learner import (
+    IdealExecutor,
+    TrialOutcome,
+    evaluate_predictor,
+    learn,
+    reaching_demonstrations,
+)
 from tpdrake.numerics.demonstrations import generate_reaching
 from tpdrake.numerics.task_model import elitist_regression
 from tpdrake.numerics.trajectory import TrajectoryModel
@@ -13,7 +19,7 @@ N_TRAJ = 32  # K = 4 components over [t, x, y, z]: 2 K D = 32
 
 
 def reaching_demos_for(scenario, seed):
-    return generate_reaching(scenario.demonstrations, np.random.default_rng(seed))
+    return reaching_demonstrations(scenario.demonstrations, np.random.default_rng(seed))
 
 
 class OffsetExecutor:
@@ -38,15 +44,9 @@ OFFSET = np.array([0.0, 0.0, 0.0, 0.01, -0.02, 0.005])
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_each_step_reduces_the_final_point_error(reaching_scenario, seed):
-    # IdealExecutor at dt = 0.01 (the demonstrations' period) gives the same errors as
-    # the default 1 ms to within 0.02 mm (measured, seeds 0-2) at a tenth of the cost.
-    # 30 test queries, not 10: steps 2 and 3 are close, and with 10 queries the order
-    # of the two is noise for some runs (seed 0: 1.60 / 1.59 mm; seed 6 with other
-    # queries: 1.50 / 1.67 mm). Measured with these queries, step 1 / 2 / 3, one
-    # exploration query drawn per proposal (DemonstratedStrategy):
-    #   seed 0: 18.0 / 1.87 / 1.31 mm, seed 1: 15.5 / 3.14 / 1.93 mm,
-    #   seed 2: 18.5 / 1.88 / 1.78 mm (all queries drawn at once before the
-    #   strategies: 2.08 / 1.36, 2.50 / 1.79, 2.35 / 1.68 mm for steps 2 / 3).
+    # IdealExecutor at dt = 0.01 (the demonstrations' period) stands in for the default
+    # 1 ms at a tenth of the cost. 30 test queries, not 10: steps 2 and 3 are close, and
+    # with few queries their order is noise.
     scenario = reaching_scenario
     assert scenario.trajectory.n_components == 4 and scenario.exploration.n_trials == 50
     demos = reaching_demos_for(scenario, seed)
@@ -183,17 +183,17 @@ def test_demonstrations_timed_unlike_the_scenario_are_refused_with_the_remedy(
 ):
     from dataclasses import replace
 
-    from tpdrake.learner import timed_like
+    from tpdrake.learner import scenario_timed_like
 
     other = reaching_scenario.replace(
         demonstrations=replace(reaching_scenario.demonstrations, n_samples=150)
     )
-    with pytest.raises(ValueError, match=r"timed_like\(scenario, demos\)"):
+    with pytest.raises(ValueError, match=r"scenario_timed_like\(scenario, demos\)"):
         learn(reaching_demos, other, IdealExecutor(other, dt=0.01), np.random.default_rng(0))
-    fitted = timed_like(other, reaching_demos)
+    fitted = scenario_timed_like(other, reaching_demos)
     assert fitted.demonstrations.n_samples == reaching_demos.n_samples
     assert fitted.duration == pytest.approx(reaching_demos.t[-1] - reaching_demos.t[0])
-    assert timed_like(reaching_scenario, reaching_demos) is reaching_scenario
+    assert scenario_timed_like(reaching_scenario, reaching_demos) is reaching_scenario
 
 
 class ScriptedStrategy:
@@ -243,28 +243,73 @@ def test_a_user_strategy_chooses_the_queries_and_hears_every_outcome(
 
 
 def test_the_default_strategy_is_the_scenarios(reaching_scenario, reaching_demos):
-    from tpdrake.learner import encode, fit_query_mixture
     from tpdrake.numerics.exploration import DemonstratedStrategy
 
+    assert reaching_scenario.exploration.strategy == "demonstrated"
     executor = IdealExecutor(reaching_scenario, dt=0.01)
     default = learn(
         reaching_demos, reaching_scenario, executor, np.random.default_rng(3), n_trials=4
     )
-    # The learner's stream: the query mixture first, then one draw per proposal.
-    rng = np.random.default_rng(3)
-    task_params = encode(reaching_demos, reaching_scenario).task_params
-    mixture = fit_query_mixture(task_params, reaching_scenario, rng)
-    for trial in default.trials:
-        np.testing.assert_array_equal(trial.query, mixture.sample(1, rng)[0])
+    # The named strategy passed explicitly, over the mixture the learner fitted, runs
+    # the same learning: the default is the scenario's strategy, nothing else.
     explicit = learn(
         reaching_demos,
         reaching_scenario,
         executor,
         np.random.default_rng(3),
         n_trials=4,
-        strategy=DemonstratedStrategy(mixture),
+        strategy=DemonstratedStrategy(default.query_mixture),
     )
     np.testing.assert_array_equal(default.dataset, explicit.dataset)
+
+
+def test_default_queries_are_reproducible_and_follow_the_query_mixture(
+    reaching_scenario, reaching_demos
+):
+    def queries(seed, n_trials):
+        result = learn(reaching_demos, reaching_scenario, OffsetExecutor(OFFSET),
+                       np.random.default_rng(seed), n_trials=n_trials)  # fmt: skip
+        return np.array([trial.query for trial in result.trials]), result.query_mixture
+
+    first, mixture = queries(3, 60)
+    again, _ = queries(3, 60)
+    other, _ = queries(4, 4)
+    np.testing.assert_array_equal(first, again)
+    assert not np.array_equal(first[:4], other)
+    # The paper's sampler: draws of the one-Gaussian query mixture, so the squared
+    # Mahalanobis distances of the 60 queries follow a chi-square law with Np = 6
+    # degrees of freedom (mean 6, standard error of the mean sqrt(12 / 60) = 0.45).
+    assert mixture.n_components == 1
+    offsets = np.linalg.solve(mixture.cholesky[0], (first - mixture.means[0]).T)
+    squared = np.sum(offsets**2, axis=0)
+    assert abs(squared.mean() - 6.0) < 4 * np.sqrt(12.0 / 60)
+    assert np.mean(squared <= 5.348) == pytest.approx(0.5, abs=0.2)  # the chi2(6) median
+
+
+def test_reaching_demonstrations_take_the_scenarios_sampling_and_boxes(reaching_scenario):
+    config = reaching_scenario.demonstrations
+    demos = reaching_demonstrations(config, np.random.default_rng(2), count=3)
+    t = config.dt * np.arange(config.n_samples)
+    expected = generate_reaching(t, 3, config.reaching, np.random.default_rng(2))
+    np.testing.assert_array_equal(demos.t, expected.t)
+    np.testing.assert_array_equal(demos.positions, expected.positions)
+    assert reaching_demonstrations(config, np.random.default_rng(2)).n_demos == config.count
+
+
+def test_exploration_context_carries_the_scenarios_settings(reaching_scenario, reaching_demos):
+    from tpdrake.learner import encode, exploration_context, fit_query_mixture
+
+    task_params = encode(reaching_demos, reaching_scenario).task_params
+    mixture = fit_query_mixture(task_params, reaching_scenario, np.random.default_rng(0))
+    rows = np.zeros((2, N_TRAJ + 6))
+    context = exploration_context(reaching_scenario, task_params, mixture, N_TRAJ, lambda: rows)
+    exploration = reaching_scenario.exploration
+    assert context.layout == reaching_scenario.layout
+    assert context.elite_fraction == exploration.elite_fraction
+    assert context.elite_regularization == exploration.elite_regularization
+    assert context.extension == reaching_scenario.evaluation.extension
+    assert context.reachable is None and context.region is None
+    assert context.dataset() is rows and context.query_mixture is mixture
 
 
 @pytest.mark.parametrize("proposal", [np.zeros(3), np.full(6, np.nan)], ids=["wrong_shape", "nan"])

@@ -35,7 +35,7 @@ from tpdrake.drake.recording import (
     save_recording_html,
 )
 from tpdrake.drake.robots import add_obstacles, add_robot, tip_frame
-from tpdrake.numerics.demonstrations import generate_reaching
+from tpdrake.learner import reaching_demonstrations
 
 WAM = PlantConfig(
     model="package://tpdrake/wam4.urdf",
@@ -365,7 +365,7 @@ def msgpack_vector(command: bytes, after: bytes) -> list[float]:
 
 def test_recorded_reproductions_open_framed_on_the_robot_and_its_targets(tmp_path, monkeypatch):
     scenario = shortened(load_scenario("reaching"))
-    demos = generate_reaching(scenario.demonstrations, np.random.default_rng(1), 4)
+    demos = reaching_demonstrations(scenario.demonstrations, np.random.default_rng(1), 4)
     queries = demos.task_params[:2] + np.array([0.0, 0.0, 0.0, 0.05, -0.05, 0.02])
     poses = []
     frame_camera = recording.frame_camera

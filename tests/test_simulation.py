@@ -31,8 +31,14 @@ from tpdrake.drake.simulation import (
     trial_diagnostics,
 )
 from tpdrake.drake.systems import DsGmrSystem
-from tpdrake.learner import Trial, TrialOutcome, encode, spring_damper_of
-from tpdrake.numerics.demonstrations import Demonstrations, generate_reaching
+from tpdrake.learner import (
+    Trial,
+    TrialOutcome,
+    encode,
+    reaching_demonstrations,
+    spring_damper_for,
+)
+from tpdrake.numerics.demonstrations import Demonstrations
 from tpdrake.numerics.trajectory import TrajectoryModel
 
 SCRIPTS_DIR = Path(__file__).resolve().parent.parent / "scripts"
@@ -66,7 +72,7 @@ def shortened(scenario: Scenario, n_samples: int) -> Scenario:
 
 
 def reaching_demos(scenario: Scenario, seed: int = 7) -> Demonstrations:
-    return generate_reaching(scenario.demonstrations, np.random.default_rng(seed))
+    return reaching_demonstrations(scenario.demonstrations, np.random.default_rng(seed))
 
 
 @pytest.fixture(scope="module")
@@ -109,7 +115,7 @@ def test_ds_gmr_simulation_equals_numpy_rollout(reaching, reaching_models, perio
     """Every step of a Drake simulation of the system alone equals the numpy rollout."""
     models, task_params = reaching_models
     model, start = models[3], task_params[3, :3]
-    spring_damper = spring_damper_of(reaching)
+    spring_damper = spring_damper_for(reaching)
     builder = DiagramBuilder()
     system = builder.AddNamedSystem("ds_gmr", DsGmrSystem(3, spring_damper, period))
     diagram = builder.Build()
@@ -142,7 +148,7 @@ def test_ds_gmr_simulation_from_a_later_start_time(reaching, reaching_models):
     """A trial started at context time 3 s runs the model from its time 0."""
     models, task_params = reaching_models
     model, start = models[0], task_params[0, :3]
-    spring_damper = spring_damper_of(reaching)
+    spring_damper = spring_damper_for(reaching)
     system = DsGmrSystem(3, spring_damper, 0.01)
     simulator = Simulator(system)
     context = simulator.get_mutable_context()
@@ -176,7 +182,7 @@ def test_reaching_tip_follows_the_desired_state():
 
     period = executor.trial_diagram.ds_gmr.period
     _, desired, _ = model.rollout(
-        spring_damper_of(scenario),
+        spring_damper_for(scenario),
         query[:3],
         executor.duration,
         period,
@@ -402,7 +408,9 @@ def with_box(scenario: Scenario, center: np.ndarray, size: float = 0.1) -> Scena
 def test_obstacle_in_the_path_is_reported(reaching, reaching_models):
     models, task_params = reaching_models
     model, query = models[0], task_params[0]
-    _, positions, _ = model.rollout(spring_damper_of(reaching), query[:3], reaching.duration, 0.001)
+    _, positions, _ = model.rollout(
+        spring_damper_for(reaching), query[:3], reaching.duration, 0.001
+    )
     midway = positions[positions.shape[0] // 2]
 
     blocked = DrakeExecutor(with_box(reaching, midway)).run(model, query)
@@ -429,7 +437,9 @@ def test_a_contact_comes_back_from_execute_as_a_failed_outcome(reaching, reachin
     the campaign's filter rejects the trial that touched the box."""
     models, task_params = reaching_models
     model, query = models[0], task_params[0]
-    _, positions, _ = model.rollout(spring_damper_of(reaching), query[:3], reaching.duration, 0.001)
+    _, positions, _ = model.rollout(
+        spring_damper_for(reaching), query[:3], reaching.duration, 0.001
+    )
     blocked = with_box(reaching, positions[positions.shape[0] // 2])
     outcome = DrakeExecutor(blocked).execute(model, query)
     assert_same_result(outcome, DrakeExecutor(blocked).run(model, query))
@@ -569,7 +579,9 @@ def test_logged_diagnostics_equal_the_sampled_ones_in_a_long_contact(reaching, r
     """The reaching point pushed round a box in its path: both see the contact."""
     models, task_params = reaching_models
     model, query = models[0], task_params[0]
-    _, positions, _ = model.rollout(spring_damper_of(reaching), query[:3], reaching.duration, 0.002)
+    _, positions, _ = model.rollout(
+        spring_damper_for(reaching), query[:3], reaching.duration, 0.002
+    )
     executor = DrakeExecutor(with_box(reaching, positions[positions.shape[0] // 2]))
     logged, sampled = assert_logged_matches_sampled(executor, model, query)
     assert logged.obstacle_contact and sampled.obstacle_contact

@@ -15,8 +15,7 @@ from scipy.linalg import expm
 
 from tpdrake.config import Scenario, load_scenario
 from tpdrake.drake.systems import DsGmrParameters, DsGmrSystem
-from tpdrake.learner import encode, spring_damper_of
-from tpdrake.numerics.demonstrations import generate_reaching
+from tpdrake.learner import encode, reaching_demonstrations, spring_damper_for
 from tpdrake.numerics.trajectory import SpringDamper, TrajectoryModel
 
 PERIOD = 0.01  # the paper's dt [s]; a coarse step makes the ZOH terms large
@@ -35,7 +34,7 @@ def scenario() -> Scenario:
 def models(scenario) -> list[TrajectoryModel]:
     """Trajectory models of the first demonstrations (K = 4, 3 DOF)."""
     config = scenario.demonstrations
-    demos = generate_reaching(config, np.random.default_rng(7))
+    demos = reaching_demonstrations(config, np.random.default_rng(7))
     encoded = encode(demos, scenario)
     return [encoded.model(i) for i in range(3)]
 
@@ -54,7 +53,7 @@ def zoh_step(spring_damper: SpringDamper, h: float) -> tuple[np.ndarray, np.ndar
 
 
 def make_system(scenario: Scenario, period: float = PERIOD) -> DsGmrSystem:
-    return DsGmrSystem(scenario.n_dof, spring_damper_of(scenario), period)
+    return DsGmrSystem(scenario.n_dof, spring_damper_for(scenario), period)
 
 
 def discrete_update(system: DsGmrSystem, context) -> np.ndarray:
@@ -69,7 +68,7 @@ def test_update_is_the_closed_form_zoh_step(scenario, models):
     position = np.array([0.05, -0.02, 0.07])
     velocity = np.array([0.3, -0.1, 0.2])
     system.SetSpringDamperState(context, position, velocity)
-    A, B = zoh_step(spring_damper_of(scenario), PERIOD)
+    A, B = zoh_step(spring_damper_for(scenario), PERIOD)
     for step in (0, 1, 17, 42, 59):
         t = step * PERIOD
         context.SetTime(t)
@@ -91,7 +90,7 @@ def test_update_beyond_the_table_uses_the_model(scenario, models):
     system.SetModel(context, model, horizon=0.1)
     position = np.array([0.1, 0.0, 0.05])
     system.SetSpringDamperState(context, position)
-    A, B = zoh_step(spring_damper_of(scenario), PERIOD)
+    A, B = zoh_step(spring_damper_for(scenario), PERIOD)
     t = 0.37
     context.SetTime(t)
     y = gmr(model, t)
@@ -198,7 +197,7 @@ def test_without_a_model_the_state_holds(scenario):
 
 def test_parameters_tabulate_the_direct_evaluation(scenario, models):
     model = models[0]
-    _, B = zoh_step(spring_damper_of(scenario), PERIOD)
+    _, B = zoh_step(spring_damper_for(scenario), PERIOD)
     hold = 0.4
     parameters = DsGmrParameters(model, PERIOD, horizon=0.5, hold_after=hold, input_gain=B)
     n_steps = parameters.attractor_table.shape[0]
@@ -237,7 +236,7 @@ def test_wrong_dimensions_and_period_are_rejected(scenario, models):
     with pytest.raises(ValueError, match="4 DOF"):
         system.SetModel(context, wrong, horizon=1.0)
     with pytest.raises(ValueError, match="period"):
-        DsGmrSystem(3, spring_damper_of(scenario), 0.0)
+        DsGmrSystem(3, spring_damper_for(scenario), 0.0)
 
 
 def test_ports_and_state_are_declared(scenario):

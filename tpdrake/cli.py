@@ -175,11 +175,11 @@ def _check_sizes(scenario: Scenario, n_demos: int, trials: int) -> None:
 
 def _scenario_and_demos(args) -> tuple[Scenario, Demonstrations | None]:
     """The scenario, timed like the user's demonstrations when ``--demos`` is given."""
-    from tpdrake.learner import timed_like
+    from tpdrake.learner import scenario_timed_like
 
     scenario = _load(args)
     demos = _load_demos(args, scenario)
-    return (scenario if demos is None else timed_like(scenario, demos)), demos
+    return (scenario if demos is None else scenario_timed_like(scenario, demos)), demos
 
 
 def _positive(name: str, value: int | None, minimum: int = 1) -> None:
@@ -252,7 +252,7 @@ def cmd_learn(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    from tpdrake.learner import spring_damper_of, start_position, timed
+    from tpdrake.learner import scenario_with_timing, spring_damper_for, start_position
     from tpdrake.numerics.task_model import TaskModel
 
     if not (math.isfinite(args.time_scale) and args.time_scale >= 1.0):
@@ -270,7 +270,7 @@ def cmd_reproduce(args) -> int:
         n_params=scenario.n_task_params,
     )
     # The motion lasts as long as the demonstrations the model was learnt from.
-    scenario = timed(scenario, model.motion_samples, model.motion_dt)
+    scenario = scenario_with_timing(scenario, model.motion_samples, model.motion_dt)
     params = np.asarray(args.params, dtype=float)
     if params.size != scenario.n_task_params:
         raise UsageError(
@@ -289,7 +289,7 @@ def cmd_reproduce(args) -> int:
     saved: dict = {}
     if args.save_trajectory:
         times, q_d, v_d = trajectory.rollout(
-            spring_damper_of(scenario),
+            spring_damper_for(scenario),
             start_position(scenario, params),
             scenario.duration,
             scenario.plant.time_step,

@@ -15,11 +15,18 @@ the step-2 and step-3 predictors of a checkpoint from the first rows of the
 dataset (the final checkpoint returns ``step2`` and ``step3`` themselves).
 
 The learner knows nothing of Drake: trials go through the ``Executor``
-protocol, whose ``execute`` returns a :class:`TrialOutcome` (the measurement
-and the executor's diagnostics, handed on in :attr:`Trial.diagnostics`);
-:func:`measurement` is the one layout of what a trial measures.
+protocol, whose ``execute`` returns a :class:`TrialOutcome` (the measurement,
+laid out by the scenario's :class:`~tpdrake.numerics.layout.TaskLayout`, and
+the executor's diagnostics, handed on in :attr:`Trial.diagnostics`).
 :class:`IdealExecutor` runs the spring-damper exactly in numpy for tasks whose
 positions are the measured tip (the reaching task).
+
+The learner is also where a :class:`~tpdrake.config.Scenario` meets
+the numerics, which never read one: :func:`spring_damper_for`,
+:func:`scenario_with_timing`, :func:`exploration_context`,
+:func:`reaching_demonstrations`, :func:`fit_query_mixture`, :func:`encode`,
+:func:`make_elitist` and :func:`fit_task_model_for` turn its sections into
+the numerics' arguments.
 """
 
 import dataclasses
@@ -29,8 +36,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from tpdrake.config import Scenario
-from tpdrake.numerics.demonstrations import Demonstrations
+from tpdrake.config import DemonstrationConfig, Scenario
+from tpdrake.numerics.demonstrations import Demonstrations, generate_reaching
 from tpdrake.numerics.exploration import ExplorationContext, QueryStrategy, make_strategy
 from tpdrake.numerics.gmm import GaussianMixture, fit_gmm
 from tpdrake.numerics.layout import TaskLayout
@@ -50,7 +57,7 @@ class TrialOutcome:
     Attributes
     ----------
     measured : array, shape (Np,)
-        The achieved task parameters (laid out by :func:`measurement`).
+        The achieved task parameters (laid out by the scenario's ``layout``).
     diagnostics : object
         What else the executor observed. The learner does not read it: it
         hands it on in :attr:`Trial.diagnostics` to ``accept_trial`` and
@@ -78,12 +85,12 @@ class Predictor(Protocol):
     def predict(self, task_params: np.ndarray) -> TrajectoryModel: ...
 
 
-def spring_damper_of(scenario: Scenario) -> SpringDamper:
+def spring_damper_for(scenario: Scenario) -> SpringDamper:
     """The scenario's spring-damper (Kp, Kv)."""
     return SpringDamper(scenario.trajectory.stiffness, scenario.trajectory.damping_gain)
 
 
-def timed(scenario: Scenario, n_samples: int, dt: float) -> Scenario:
+def scenario_with_timing(scenario: Scenario, n_samples: int, dt: float) -> Scenario:
     """The scenario with the motion sampled as M = ``n_samples`` at ``dt`` [s].
 
     A trial lasts as long as the demonstrated motion, (M - 1) dt, plus the
@@ -96,9 +103,23 @@ def timed(scenario: Scenario, n_samples: int, dt: float) -> Scenario:
     return scenario.replace(demonstrations=timing)
 
 
-def timed_like(scenario: Scenario, demos: Demonstrations) -> Scenario:
+def scenario_timed_like(scenario: Scenario, demos: Demonstrations) -> Scenario:
     """The scenario with the demonstrations' sampling (user recordings may differ)."""
-    return timed(scenario, demos.n_samples, demos.dt)
+    return scenario_with_timing(scenario, demos.n_samples, demos.dt)
+
+
+def reaching_demonstrations(
+    config: DemonstrationConfig, rng: np.random.Generator, count: int | None = None
+) -> Demonstrations:
+    """:func:`~tpdrake.numerics.demonstrations.generate_reaching` with a scenario's
+    ``demonstrations`` settings (its sampling and ``reaching`` boxes); ``count``
+    overrides ``config.count``."""
+    return generate_reaching(
+        config.dt * np.arange(config.n_samples),
+        config.count if count is None else count,
+        config.reaching,
+        rng,
+    )
 
 
 def start_position(scenario: Scenario, task_params: np.ndarray) -> np.ndarray:
@@ -222,6 +243,37 @@ class LearningResult:
         )
 
 
+def exploration_context(
+    scenario: Scenario,
+    demo_task_params: np.ndarray,
+    query_mixture: GaussianMixture,
+    n_traj: int,
+    dataset: Callable[[], np.ndarray],
+    reachable: Callable[[np.ndarray], np.ndarray] | None = None,
+) -> ExplorationContext:
+    """What the built-in strategies know, with the scenario's regression and region settings.
+
+    ``dataset() -> (P', N_t + Np)`` reads the learner's current task vectors;
+    ``reachable(task_params (N, Np)) -> bool (N,)`` (None: all reachable).
+    """
+    return ExplorationContext(
+        demo_task_params=demo_task_params,
+        query_mixture=query_mixture,
+        n_traj=n_traj,
+        dataset=dataset,
+        layout=scenario.layout,
+        elite_fraction=scenario.exploration.elite_fraction,
+        elite_regularization=scenario.exploration.elite_regularization,
+        extension=scenario.evaluation.extension,
+        reachable=reachable,
+    )
+
+
+def scenario_strategy(scenario: Scenario, context: ExplorationContext) -> QueryStrategy:
+    """The built-in strategy named by ``exploration.strategy``, with ``exploration.strategies``."""
+    return make_strategy(scenario.exploration.strategy, context, scenario.exploration.strategies)
+
+
 def fit_query_mixture(
     task_params: np.ndarray, scenario: Scenario, rng: np.random.Generator
 ) -> GaussianMixture:
@@ -261,7 +313,7 @@ def encode(demos: Demonstrations, scenario: Scenario) -> EncodedDemonstrations:
     return encode_demonstrations(
         demos,
         config.n_components,
-        spring_damper_of(scenario),
+        spring_damper_for(scenario),
         reg_covar=config.reg_covar,
         reconstruction_covar=config.reconstruction_covar,
         max_iter=config.max_iter,
@@ -372,8 +424,8 @@ def learn(
     strategy : QueryStrategy, optional
         Chooses the queries: ``propose(rng) -> (Np,)`` before each trial,
         ``observe(query, measured, accepted)`` after it. Default: the
-        built-in strategy named by ``scenario.exploration.strategy``, made
-        by :func:`tpdrake.numerics.exploration.make_strategy`.
+        built-in strategy named by ``scenario.exploration.strategy``
+        (:func:`scenario_strategy`).
     reachable : callable, optional
         ``reachable(task_params (N, Np)) -> bool (N,)``, handed to the
         built-in strategies (those that must not propose what the robot
@@ -384,11 +436,11 @@ def learn(
         always added).
     """
     demos.check_fits(scenario.n_dof, scenario.n_task_params)
-    if timed_like(scenario, demos) is not scenario:
+    if scenario_timed_like(scenario, demos) is not scenario:
         raise ValueError(
             f"demonstrations last {demos.n_samples} samples of {demos.dt} s but the scenario "
             f"expects {scenario.demonstrations.n_samples} of {scenario.demonstrations.dt} s; "
-            "pass timed_like(scenario, demos) (the executor must use the same timing)"
+            "pass scenario_timed_like(scenario, demos) (the executor must use the same timing)"
         )
     encoded = encode(demos, scenario)
     n_traj = encoded.vectors.shape[1]
@@ -408,15 +460,15 @@ def learn(
 
     # Step 2: exploration. The measured x*[p] is stored, never the query.
     if strategy is None:
-        context = ExplorationContext(
-            demo_task_params=encoded.task_params,
-            query_mixture=query_mixture,
-            n_traj=n_traj,
-            dataset=lambda: np.asarray(rows),
-            layout=scenario.layout,
-            reachable=reachable,
+        context = exploration_context(
+            scenario,
+            encoded.task_params,
+            query_mixture,
+            n_traj,
+            lambda: np.asarray(rows),
+            reachable,
         )
-        strategy = make_strategy(scenario, context)
+        strategy = scenario_strategy(scenario, context)
     trials: list[Trial] = []
     count = scenario.exploration.n_trials if n_trials is None else n_trials
     counts = checkpoint_counts(checkpoints, count)
@@ -514,8 +566,9 @@ class IdealExecutor:
     The trial starts at rest at :func:`start_position`, runs for
     ``duration + settle`` seconds at step ``dt``, and measures the start and
     end point (reaching: Np = 6) or only the end point (Np = 3), laid out by
-    the scenario's :class:`~tpdrake.numerics.layout.TaskLayout`; it has no diagnostics (None). Only for tasks whose
-    positions are the tip position (3 DOF).
+    the scenario's :class:`~tpdrake.numerics.layout.TaskLayout`; it has no
+    diagnostics (None). Only for tasks whose positions are the tip position
+    (3 DOF).
     """
 
     scenario: Scenario
@@ -526,7 +579,7 @@ class IdealExecutor:
             raise ValueError(
                 "IdealExecutor needs a 3-DOF Cartesian task that measures the tip (positions = tip)"
             )
-        self._spring_damper = spring_damper_of(self.scenario)
+        self._spring_damper = spring_damper_for(self.scenario)
 
     def rollout(self, model: TrajectoryModel, task_params: np.ndarray):
         """Times and positions (T + 1, 3) of the ideal trial."""

@@ -9,17 +9,15 @@ The WAM generator needs Drake's planners and lives in :mod:`tpdrake.drake.planni
 """
 
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from tpdrake.errors import UserError
 from tpdrake.files import read_npz, save_npz_atomic
-
-if TYPE_CHECKING:
-    from tpdrake.config import DemonstrationConfig
 
 REQUIRED_ARRAYS = ("t", "positions", "task_params")
 
@@ -270,26 +268,59 @@ def reaching_paths(
     return paths
 
 
+class ReachingRanges(Protocol):
+    """Where reaching demonstrations start and end, and how much they lift.
+
+    Any object with these attributes, e.g. a scenario's
+    ``demonstrations.reaching``.
+    """
+
+    @property
+    def start_low(self) -> Sequence[float]:
+        """Lower corner of the box start points are drawn from [m], 3 values."""
+        ...
+
+    @property
+    def start_high(self) -> Sequence[float]:
+        """Upper corner of the start box [m], 3 values."""
+        ...
+
+    @property
+    def end_low(self) -> Sequence[float]:
+        """Lower corner of the box end points are drawn from [m], 3 values."""
+        ...
+
+    @property
+    def end_high(self) -> Sequence[float]:
+        """Upper corner of the end box [m], 3 values."""
+        ...
+
+    @property
+    def lift_gain(self) -> float:
+        """Peak lift per squared reach distance [1/m] (:func:`reaching_paths`)."""
+        ...
+
+
 def generate_reaching(
-    config: "DemonstrationConfig", rng: np.random.Generator, count: int | None = None
+    t: np.ndarray, count: int, ranges: ReachingRanges, rng: np.random.Generator
 ) -> Demonstrations:
     """Random minimum-jerk 3D reaching demonstrations (paper III-A).
 
-    Start and end points are uniform in ``config.reaching``'s boxes; the
-    paths follow :func:`reaching_paths`. Task parameters are
-    ``[start (3), end (3)]`` (Np = 6).
+    Start and end points are uniform in the boxes of ``ranges`` (the starts
+    drawn first, then the ends); the paths follow :func:`reaching_paths`.
+    Task parameters are ``[start (3), end (3)]`` (Np = 6).
 
     Parameters
     ----------
-    config : DemonstrationConfig
-        Count, samples M, period dt and the reaching ranges.
+    t : array, shape (M,)
+        Sample times [s].
+    count : int
+        Number of demonstrations P.
+    ranges : ReachingRanges
+        The start and end boxes and the lift gain.
     rng : numpy.random.Generator
-    count : int, optional
-        Overrides ``config.count``.
     """
-    count = config.count if count is None else count
-    ranges = config.reaching
-    t = config.dt * np.arange(config.n_samples)
+    t = np.asarray(t, dtype=float)
     starts = rng.uniform(ranges.start_low, ranges.start_high, size=(count, 3))
     ends = rng.uniform(ranges.end_low, ranges.end_high, size=(count, 3))
     positions = reaching_paths(t, starts, ends, ranges.lift_gain)

@@ -1,4 +1,4 @@
-"""Regions of task-parameter space: unions of axis-aligned boxes (issue 9).
+"""Regions of task-parameter space: unions of axis-aligned boxes.
 
 The *demonstrated region* is the union of one box per cluster of the
 demonstrated task parameters: each demonstration is assigned to its most
