@@ -64,12 +64,8 @@ from pydrake.trajectories import BsplineTrajectory
 from tpdrake.config import PlantConfig, Scenario, WamDemoConfig, WamPlannerConfig
 from tpdrake.drake import robots
 from tpdrake.drake.pushing import generate_push_demonstrations
-from tpdrake.numerics.demonstrations import (
-    DemonstrationError,
-    Demonstrations,
-    generate_reaching,
-    minimum_jerk,
-)
+from tpdrake.learner import reaching_demonstrations
+from tpdrake.numerics.demonstrations import DemonstrationError, Demonstrations, minimum_jerk
 
 ELBOW_JOINT = 3
 """Zero-based index, among the robot's one-DOF joints, of the elbow (WAM joint 4)."""
@@ -541,7 +537,7 @@ def make_demonstrations(
     if count < 2:
         raise DemonstrationError(f"need at least 2 demonstrations, asked for {count}")
     if config.generator == "reaching":
-        return generate_reaching(config, rng, count)
+        return reaching_demonstrations(config, rng, count)
     if config.generator == "push":
         return generate_push_demonstrations(scenario, count, rng)
     return generate_wam_demonstrations(scenario, count, rng)
