@@ -11,12 +11,11 @@ machine hits all alike), best of ``--repeats`` rounds:
   PD-controlled actuators (implicit PD, solved by SAP with the step) with
   gravity feed-forward, a C++ ``TrajectorySource`` replaying the same desired
   states. Aims: at most 40 ms, at least 1.8x faster.
-- ``<scenario> trial DrakeExecutor.run vs today's trial``: against the trial
-  as it ran before (``plant.control: implicit``, diagnostics sampled every
-  10 ms from Python between ``AdvanceTo`` calls, :func:`sampled_trial`).
-  Aim for the point robot (reaching): at least 2.5x faster. The baseline
-  runs today's DS-GMR system, a little faster than before (a conservative
-  baseline).
+- ``<scenario> trial DrakeExecutor.run vs sampled trial``: against a trial
+  under Drake's implicit PD (``plant.control: implicit``) whose diagnostics
+  are sampled every 10 ms from Python between ``AdvanceTo`` calls
+  (:func:`sampled_trial`), the straightforward way to run a trial. Aim for
+  the point robot (reaching): at least 2.5x faster.
 - ``wam trial AdvanceTo: DS-GMR LeafSystem vs C++ TrajectorySource``: the
   cost of the Python DS-GMR system in the trial's ``AdvanceTo`` (both with
   the explicit PD and the loggers). Aim: a slowdown of at most 1.3.
@@ -47,9 +46,9 @@ ROW_KEYS = ("name", "ours_s", "baseline_s", "ratio", "note", "aim")
 
 TRIAL_TIME_AIM = 0.040  # a WAM trial through DrakeExecutor.run, at most [s]
 IMPLICIT_SPEEDUP_AIM = 1.8  # implicit-PD plant time / our WAM trial time, at least
-POINT_SPEEDUP_AIM = 2.5  # today's reaching trial / ours, at least
+POINT_SPEEDUP_AIM = 2.5  # the sampled reaching trial / ours, at least
 DS_GMR_SLOWDOWN_AIM = 1.3  # DS-GMR trial AdvanceTo / C++ replay AdvanceTo, at most
-SAMPLE_PERIOD = 0.01  # period of today's Python diagnostics [s]
+SAMPLE_PERIOD = 0.01  # period of the sampled trial's Python diagnostics [s]
 
 
 def wam_model(scenario):
@@ -167,28 +166,28 @@ class Replay:
 
 
 def sampled_trial(executor, model, task_params: np.ndarray, period: float = SAMPLE_PERIOD):
-    """Today's trial: diagnostics sampled every ``period`` from Python between ``AdvanceTo`` calls.
+    """A trial whose diagnostics are sampled every ``period`` from Python between ``AdvanceTo``.
 
-    The loop of ``DrakeExecutor.run`` before the diagnostics came from logged
-    states, on ``executor``'s diagram: at every sample, forward kinematics of
+    The straightforward loop, on ``executor``'s diagram: at every sample, forward kinematics of
     the tip, the desired state, joint speeds and limits, and a signed-distance
     query bounded at 0.2 m.
 
     Returns
     -------
     diagnostics : TrialDiagnostics
-        ``joint_limit_hits`` counted like :func:`tpdrake.drake.simulation.joint_limit_hits`
+        ``joint_limit_hits`` counted like :func:`tpdrake.drake.diagnostics.joint_limit_hits`
         over the samples.
     times : array, shape (S,)
     joint_positions : array, shape (S, n_dof)
     """
-    from tpdrake.drake.robots import obstacle_distance, tip_frame
-    from tpdrake.drake.simulation import (
+    from tpdrake.drake.diagnostics import (
         JOINT_LIMIT_MARGIN,
         OBSTACLE_QUERY_DISTANCE,
         TrialDiagnostics,
         joint_limit_hits,
     )
+    from tpdrake.drake.distances import obstacle_distance
+    from tpdrake.drake.robots import tip_frame
 
     executor.reset(model, task_params)
     trial = executor.trial_diagram
@@ -301,20 +300,20 @@ def bench_drake(quick: bool = False, repeats: int | None = None) -> list[dict]:
         repeats = 2 if quick else 9
     rows = []
 
-    # WAM: ours, today's trial, the implicit-PD plant alone and the explicit-PD replay.
+    # WAM: ours, the sampled trial, the implicit-PD plant alone and the explicit-PD replay.
     wam = load_scenario("wam")
     model = wam_model(wam)
     query = np.zeros(wam.n_task_params)  # the WAM start does not depend on it
     start = np.asarray(wam.plant.start_posture, dtype=float)
     ours = DrakeExecutor(wam)
-    today = DrakeExecutor(with_control(wam, "implicit"))
+    sampled_executor = DrakeExecutor(with_control(wam, "implicit"))
     duration = ours.duration
     implicit = Replay(with_control(wam, "implicit"), model, start, duration)
     explicit = Replay(wam, model, start, duration, loggers=True)
-    run_s, today_s, implicit_s, advance_s, replay_s = interleaved(
+    run_s, sampled_s, implicit_s, advance_s, replay_s = interleaved(
         [
             lambda: ours.run(model, query),
-            lambda: sampled_trial(today, model, query),
+            lambda: sampled_trial(sampled_executor, model, query),
             implicit.advance,
             lambda: ours.simulator.AdvanceTo(duration),
             explicit.advance,
@@ -342,10 +341,10 @@ def bench_drake(quick: bool = False, repeats: int | None = None) -> list[dict]:
     )
     rows.append(
         _row(
-            "wam trial DrakeExecutor.run vs today's trial",
+            "wam trial DrakeExecutor.run vs sampled trial",
             run_s,
-            today_s,
-            f"today: implicit PD, diagnostics every {1e3 * SAMPLE_PERIOD:.0f} ms from Python "
+            sampled_s,
+            f"sampled: implicit PD, diagnostics every {1e3 * SAMPLE_PERIOD:.0f} ms from Python "
             f"({round(duration / SAMPLE_PERIOD) + 1} samples, FK and signed distance each)",
         )
     )
@@ -361,26 +360,26 @@ def bench_drake(quick: bool = False, repeats: int | None = None) -> list[dict]:
         )
     )
 
-    # Reaching (the point robot): ours against today's trial.
+    # Reaching (the point robot): ours against the sampled trial.
     reaching = load_scenario("reaching")
     point_model, point_query = reaching_model(reaching)
     point = DrakeExecutor(reaching)
-    point_today = DrakeExecutor(with_control(reaching, "implicit"))
-    point_s, point_today_s = interleaved(
+    point_sampled = DrakeExecutor(with_control(reaching, "implicit"))
+    point_s, point_sampled_s = interleaved(
         [
             lambda: point.run(point_model, point_query),
-            lambda: sampled_trial(point_today, point_model, point_query),
+            lambda: sampled_trial(point_sampled, point_model, point_query),
         ],
         [None, None],
         repeats,
     )
-    point_speedup = point_today_s / point_s
+    point_speedup = point_sampled_s / point_s
     rows.append(
         _row(
-            "reaching trial DrakeExecutor.run vs today's trial",
+            "reaching trial DrakeExecutor.run vs sampled trial",
             point_s,
-            point_today_s,
-            f"{point.duration:.2f} s, no obstacle; today: implicit PD, diagnostics every "
+            point_sampled_s,
+            f"{point.duration:.2f} s, no obstacle; sampled: implicit PD, diagnostics every "
             f"{1e3 * SAMPLE_PERIOD:.0f} ms from Python",
             f">= {POINT_SPEEDUP_AIM}x faster: {_verdict(point_speedup >= POINT_SPEEDUP_AIM)}",
         )
@@ -415,7 +414,8 @@ def breakdown(repeats: int = 9) -> list[tuple[str, float]]:
     ``DrakeExecutor.run`` after the simulation.
     """
     from tpdrake.config import load_scenario
-    from tpdrake.drake.simulation import DrakeExecutor, trial_diagnostics
+    from tpdrake.drake.diagnostics import trial_diagnostics
+    from tpdrake.drake.simulation import DrakeExecutor
 
     scenario = load_scenario("wam")
     model = wam_model(scenario)

@@ -1,21 +1,22 @@
 """Errors that tell the truth: every class of bad input is exit 2 with one line naming the file
 or field and writing nothing; anything else is a bug, exit 1 with its traceback."""
 
+import importlib
 import os
+import pkgutil
+import sys
 import zipfile
 
 import numpy as np
 import pytest
 
+import tpdrake
 import tpdrake.cli as cli
-from tpdrake.campaign.evaluation import CampaignError
-from tpdrake.config import SCENARIOS_DIR, ScenarioError
-from tpdrake.drake.export import LimitError
-from tpdrake.errors import UsageError, UserError
+from tpdrake.config import SCENARIOS_DIR
+from tpdrake.errors import UserError
 from tpdrake.numerics.demonstrations import DemonstrationError, Demonstrations
-from tpdrake.numerics.exploration import ExplorationError
 from tpdrake.numerics.gmm import GaussianMixture
-from tpdrake.numerics.task_model import ModelFileError, TaskModel
+from tpdrake.numerics.task_model import TaskModel
 
 REACHING_PARAMS = ["0.0", "0.0", "0.05", "0.4", "0.0", "0.1"]
 
@@ -41,18 +42,45 @@ def assert_user_error(capsys, argv, fragment, *never_written):
     return lines[0]
 
 
+def _all_subclasses(base: type) -> set[type]:
+    found = set()
+    for child in base.__subclasses__():
+        found |= {child} | _all_subclasses(child)
+    return found
+
+
+def _import_every_tpdrake_module() -> list[str]:
+    """Import every module of the package, so every exception class is defined; their names."""
+    names = [info.name for info in pkgutil.walk_packages(tpdrake.__path__, "tpdrake.")]
+    for name in names:
+        importlib.import_module(name)
+    return names
+
+
 def test_every_user_error_type_derives_from_the_one_base():
-    for error_type in (
-        ScenarioError,
-        DemonstrationError,
-        ModelFileError,
-        CampaignError,
-        ExplorationError,
-        UsageError,
-        LimitError,
-    ):
-        assert issubclass(error_type, UserError)
-        assert issubclass(error_type, ValueError)  # older `except ValueError` still catches
+    """Every exception class of tpdrake whose name says it is an error of the input is a
+    UserError (and a ValueError, so an older ``except ValueError`` still catches it)."""
+    modules = _import_every_tpdrake_module()
+    assert "tpdrake.drake.planning" in modules and "tpdrake.cli" in modules
+    defined = {
+        value
+        for name in modules
+        for value in vars(sys.modules[name]).values()
+        if isinstance(value, type)
+        and issubclass(value, Exception)
+        and value.__module__.startswith("tpdrake.")
+    }
+    user_errors = _all_subclasses(UserError)
+    assert user_errors <= defined | {UserError}
+    # The project's own error types: every one is a user error, none is forgotten.
+    own = {error for error in defined if error.__name__.endswith("Error")}
+    assert own - user_errors - {UserError} == set(), "an error type that forgot its base"
+    for error_type in user_errors:
+        assert issubclass(error_type, ValueError), error_type
+    # The ones the commands raise by name are among them.
+    names = {error.__name__ for error in user_errors}
+    assert {"ScenarioError", "DemonstrationError", "PlanningError", "FitError"} <= names
+    assert {"ModelFileError", "ExplorationError", "UsageError", "LimitError"} <= names
     assert not issubclass(ValueError, UserError)
 
 

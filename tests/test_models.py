@@ -15,17 +15,14 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
 from pydrake.systems.framework import DiagramBuilder
 
 from tpdrake.config import BoxObstacle, PlantConfig, ScenarioError
-from tpdrake.drake.robots import (
-    MODELS_DIR,
+from tpdrake.drake.distances import (
     ObstacleDistanceBound,
-    add_obstacles,
-    add_robot,
     covering_spheres,
     geometry_speed_bounds,
     obstacle_distance,
     obstacle_geometry_ids,
-    tip_frame,
 )
+from tpdrake.drake.robots import MODELS_DIR, add_obstacles, add_robot, tip_frame
 
 # Standard (Spong) DH rows (alpha, a, d) of joints 1-4 and the tool; theta_i = q_i.
 WAM_DH = [
@@ -257,7 +254,7 @@ def test_obstacles_are_collision_and_visual_boxes():
     assert len(pairs) > 0
 
 
-# --- Lower bounds of the obstacle distance (tpdrake.drake.robots.ObstacleDistanceBound) --------
+# --- Lower bounds of the obstacle distance (tpdrake.drake.distances.ObstacleDistanceBound) --------
 
 
 def shape_points(shape, rng: np.random.Generator, count: int = 400) -> np.ndarray:

@@ -11,7 +11,7 @@ import pytest
 from pydrake.geometry import Role
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from tpdrake.campaign.evaluation import contact_filter
+from tpdrake.campaign.run import contact_filter
 from tpdrake.cli import main
 from tpdrake.config import ScenarioError, load_scenario, validate_scenario
 from tpdrake.drake.diagrams import build_trial_diagram

@@ -1,4 +1,5 @@
-"""Reachability of task parameters (tpdrake.drake.reachability): the WAM by IK, the point by limits."""
+"""Reachability of task parameters (tpdrake.drake.reachability): the WAM by IK, the point
+by its limits."""
 
 import dataclasses
 

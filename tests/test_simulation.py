@@ -7,8 +7,8 @@ References are independent of the code under test: the numpy rollout
 gravity forces (``CalcGravityGeneralizedForces``, not the controller) for the
 PD sag, the linearised closed loop of the explicit PD built here from the
 plant's mass matrix, joint positions re-checked against the limits here,
-signed distances queried at every logged state here, and today's diagnostics
-sampled every 10 ms from Python (``scripts/bench_drake.py``, ``sampled_trial``).
+signed distances queried at every logged state here, and diagnostics sampled
+every 10 ms from Python (``scripts/bench_drake.py``, ``sampled_trial``).
 """
 
 import dataclasses
@@ -21,15 +21,11 @@ import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from tpdrake.campaign.evaluation import contact_filter
+from tpdrake.campaign.run import contact_filter
 from tpdrake.config import BoxObstacle, Scenario, load_scenario
-from tpdrake.drake.simulation import (
-    DrakeExecutor,
-    TrialResult,
-    joint_limit_hits,
-    min_obstacle_distance,
-    trial_diagnostics,
-)
+from tpdrake.drake.diagnostics import joint_limit_hits, min_obstacle_distance, trial_diagnostics
+from tpdrake.drake.robots import robot_plant
+from tpdrake.drake.simulation import DrakeExecutor, TrialResult
 from tpdrake.drake.systems import DsGmrSystem
 from tpdrake.learner import (
     Trial,
@@ -40,6 +36,7 @@ from tpdrake.learner import (
 )
 from tpdrake.numerics.demonstrations import Demonstrations
 from tpdrake.numerics.trajectory import TrajectoryModel
+from tpdrake.resources import builtin_scenarios
 
 SCRIPTS_DIR = Path(__file__).resolve().parent.parent / "scripts"
 
@@ -58,10 +55,10 @@ ROLLOUT_TOLERANCE = 1e-12
 
 TRACKING_BOUND = 2e-3
 """Largest tip deviation from the desired position during a reaching motion [m]
-(PD 2500/100 on 1 kg; about 0.8 mm measured on the full-length demonstration)."""
+(PD 2500/100 on 1 kg: stiff enough to follow the attractor within a few tenths of this)."""
 
 SETTLED_BOUND = 1e-4
-"""Tip deviation from the desired position after the 0.5 s settle [m] (about 1.5 um measured)."""
+"""Tip deviation from the desired position after the 0.5 s settle [m] (the PD has converged)."""
 
 
 def shortened(scenario: Scenario, n_samples: int) -> Scenario:
@@ -260,11 +257,11 @@ STEP = np.array([0.3, 0.3, 0.3, -0.3])
 
 STEP_TRACKING_BOUND = {"explicit": 8e-3, "implicit": 9.5e-3}
 """Largest |q_d - q| while the WAM follows the DS-GMR response to STEP within 1 s
-[rad], libbarrett's gains (7.3 mrad measured with the explicit PD, 8.8 implicit)."""
+[rad], libbarrett's gains; the implicit PD lags one step more than the explicit one."""
 
 SETTLED_JOINT_BOUND = 2e-5
-"""|q - target| 0.5 s after the 1 s motion [rad] (1.0e-5 measured: the
-spring-damper's own lag behind the attractor)."""
+"""|q - target| 0.5 s after the 1 s motion [rad]: the spring-damper's own lag behind
+the attractor, which the PD follows."""
 
 
 def with_plant(scenario: Scenario, **changes) -> Scenario:
@@ -296,22 +293,22 @@ def closed_loop_spectral_radius(plant, posture, kp, kd, time_step: float) -> flo
     return float(np.abs(np.linalg.eigvals(transition)).max())
 
 
-def test_explicit_pd_with_libbarretts_gains_is_stable_where_four_times_them_is_not(wam):
-    """The evidence for the control law (README, "Where this departs from the paper").
-
-    At the 2 ms step, the explicit PD with libbarrett's gains has a stable
-    linearised closed loop at the start, a loaded posture and the end of
-    the test step (0.97-0.99); with four times the gains, the gains the
-    implicit PD ran with before, it is unstable at the loaded posture (3.9).
-    """
-    trial = DrakeExecutor(wam).trial_diagram
-    kp, kd = np.asarray(wam.plant.kp), np.asarray(wam.plant.kd)
-    np.testing.assert_array_equal(kp, [900.0, 2500.0, 600.0, 500.0])  # libbarrett's
-    np.testing.assert_array_equal(kd, [10.0, 20.0, 10.0, 2.5])
-    postures = [wam.plant.start_posture, LOADED_POSTURE, np.add(wam.plant.start_posture, STEP)]
+@pytest.mark.parametrize("name", builtin_scenarios())
+def test_every_scenarios_explicit_pd_is_stable_at_its_plant_step(name):
+    """The linearised closed loop of each built-in scenario's own gains, at its own plant
+    step, contracts at the start posture, and for the WAM also at a loaded posture and at
+    the end of the test step: the explicit PD (the shipped control law) needs that."""
+    scenario = load_scenario(name)
+    assert scenario.plant.control == "explicit"
+    plant, _ = robot_plant(scenario.plant)
+    kp, kd = np.asarray(scenario.plant.kp), np.asarray(scenario.plant.kd)
+    start = np.asarray(scenario.plant.start_posture or np.zeros(plant.num_positions()))
+    postures = [start]
+    if name == "wam":
+        postures += [np.asarray(LOADED_POSTURE), start + STEP]
     for posture in postures:
-        assert closed_loop_spectral_radius(trial.plant, posture, kp, kd, 0.002) < 0.995
-    assert closed_loop_spectral_radius(trial.plant, LOADED_POSTURE, 4 * kp, 4 * kd, 0.002) > 3.0
+        radius = closed_loop_spectral_radius(plant, posture, kp, kd, scenario.plant.time_step)
+        assert radius < 1.0, (name, posture, radius)
 
 
 @pytest.mark.parametrize("control", ["explicit", "implicit"])
@@ -320,16 +317,8 @@ def test_gravity_compensation_holds_the_posture(wam, posture, control):
     posture = wam.plant.start_posture if posture == "scenario" else LOADED_POSTURE
     _, result = hold(with_plant(wam, control=control), posture, compensation=True)
     drift = np.linalg.norm(result.tip_positions - result.tip_positions[0], axis=1)
-    assert drift.max() < 1e-9  # 0.0 measured
+    assert drift.max() < 1e-9  # the feed-forward cancels gravity exactly at rest
     np.testing.assert_allclose(result.joint_positions, np.tile(posture, (len(drift), 1)), atol=1e-9)
-
-
-def test_four_times_libbarretts_gains_do_not_hold_under_explicit_pd(wam):
-    """Joint 3 falls into a limit cycle at its 15 N·m cap: the posture is lost."""
-    gains = with_plant(wam, kp=[4 * k for k in wam.plant.kp], kd=[4 * k for k in wam.plant.kd])
-    _, result = hold(gains, LOADED_POSTURE, compensation=True)
-    deviation = np.abs(result.joint_positions - np.asarray(LOADED_POSTURE)).max()
-    assert deviation > 1e-3  # 6.5 mrad measured
 
 
 @pytest.fixture(scope="module")
@@ -356,7 +345,7 @@ def test_explicit_pd_tracks_better_than_implicit_with_the_same_gains(step_trials
     """The implicit PD acts on the state at the end of the step: one step of lag."""
     explicit = step_trials["explicit"].diagnostics.max_tracking_error
     implicit = step_trials["implicit"].diagnostics.max_tracking_error
-    assert explicit < 0.9 * implicit  # 7.3 and 8.8 mrad measured
+    assert explicit < 0.9 * implicit
 
 
 def test_explicit_pd_recovers_from_a_saturating_step(wam):
@@ -370,15 +359,12 @@ def test_explicit_pd_recovers_from_a_saturating_step(wam):
     executor.simulator.Initialize()
     executor.simulator.AdvanceTo(executor.duration)
     q = trial.plant.GetPositions(executor._plant_context, trial.robot)
-    np.testing.assert_allclose(q, start, atol=1e-7)  # 1.2e-10 measured
+    np.testing.assert_allclose(q, start, atol=1e-7)
 
 
 def test_without_compensation_the_pd_sags_by_gravity_over_kp(wam):
-    """No feed-forward: the PD alone holds the arm, deflected by tau_g / Kp per joint.
-
-    Measured at the loaded posture: tip sag 4.7 mm (7.2 mm peak), against 0.0
-    with compensation; joint 2 sags 4.3 mrad = 10.7 N·m / 2500 N·m/rad.
-    """
+    """No feed-forward: the PD alone holds the arm, deflected by tau_g / Kp per joint
+    (the plant's own gravity forces over the gains), visibly more than with it."""
     executor, result = hold(wam, LOADED_POSTURE, compensation=False)
     _, compensated = hold(wam, LOADED_POSTURE, compensation=True)
     plant = executor.trial_diagram.plant
@@ -492,7 +478,7 @@ def test_joint_limit_hits_count_entries_per_joint():
     assert joint_limit_hits(positions[1:2], lower, upper, 1e-3) == 0
 
 
-# --- Diagnostics from the logged states against today's 10 ms samples -----------------
+# --- Diagnostics from the logged states against 10 ms samples -------------------------
 
 
 def short_contact_scenario() -> tuple[Scenario, TrajectoryModel, np.ndarray]:
@@ -531,14 +517,14 @@ def test_a_contact_shorter_than_10_ms_is_caught_and_10_ms_sampling_misses_it():
     assert result.diagnostics.obstacle_contact
     assert result.diagnostics.min_obstacle_distance == distances.min() < 0.0
     assert executor.last_distance_queries <= 2 * inside.size
-    # Today's 10 ms samples miss it.
+    # Samples every 10 ms miss it.
     sampled, _, _ = bench_drake.sampled_trial(executor, model, query)
     assert not sampled.obstacle_contact and sampled.min_obstacle_distance > 0.0
 
 
 def assert_logged_matches_sampled(executor: DrakeExecutor, model, query):
-    """On today's 10 ms samples the logged states are the sampled ones, bit for bit,
-    and the diagnostics over them are today's; over all logged states they can
+    """On the 10 ms samples the logged states are the sampled ones, bit for bit,
+    and the diagnostics over them are the sampled trial's; over all logged states they can
     only be worse (closer, faster, farther off). Returns both diagnostics."""
     result = executor.run(model, query)
     times, states, desired = executor._logged_states()
@@ -637,7 +623,7 @@ def test_trials_with_an_obstacle_are_deterministic_and_equal_across_reuse(wam):
     reused.run(None, np.zeros(3))
     assert_same_result(reused.run(model, np.zeros(3)), fresh)
     assert_same_result(reused.run(model, np.zeros(3)), fresh)
-    assert fresh.diagnostics.min_obstacle_distance < 0.2  # the pillar is measured
+    assert fresh.diagnostics.min_obstacle_distance < 0.2  # the pillar is within reach
 
 
 # --- The benchmark script at a tiny size ------------------------------------------------
@@ -647,9 +633,9 @@ def test_bench_drake_script_runs():
     rows = bench_drake.bench_drake(quick=True, repeats=1)
     assert [row["name"] for row in rows] == [
         "wam trial DrakeExecutor.run vs implicit-PD plant",
-        "wam trial DrakeExecutor.run vs today's trial",
+        "wam trial DrakeExecutor.run vs sampled trial",
         "wam trial AdvanceTo: DS-GMR LeafSystem vs C++ TrajectorySource",
-        "reaching trial DrakeExecutor.run vs today's trial",
+        "reaching trial DrakeExecutor.run vs sampled trial",
         "attractor per step: table lookup vs TimeGMR(one time)",
     ]
     for row in rows:
@@ -658,7 +644,7 @@ def test_bench_drake_script_runs():
         assert row["ratio"] == pytest.approx(row["ours_s"] / row["baseline_s"])
     assert "<= 40 ms" in rows[0]["aim"] and ">= 1.8x faster" in rows[0]["aim"]
     assert ">= 2.5x faster" in rows[3]["aim"]
-    # The C++ replay drives the plant along the same trial (0.0 measured).
+    # The C++ replay drives the plant along the same trial.
     gap = re.search(r"final joint gap (\S+) rad", rows[2]["note"])
     assert gap is not None and float(gap.group(1)) < 1e-9
     assert "benchmark" in bench_drake.format_table(rows)

@@ -26,8 +26,7 @@ from SceneGraph, joint limits, velocity limits, final tip error, elbow side);
 a failed solve or check is retried with a new target.
 
 Solver: SNOPT, which the ``drake`` PyPI wheel ships. It is deterministic, so
-the same ``rng`` seed gives identical demonstrations. About 0.05 s per
-demonstration on one core.
+the same ``rng`` seed gives identical demonstrations.
 
 The distance constraints cover every geometry pair the collision filters
 allow; ``wam4.urdf`` filters the arm's self-collisions, so they are arm
@@ -37,11 +36,8 @@ versus obstacle.
 :func:`tpdrake.drake.robots.add_obstacles`, from a plant context inside any diagram
 with a SceneGraph) is meant for reuse, e.g. to check a simulated trial.
 
-:func:`make_demonstrations` is the one entry to every scenario's teacher:
-minimum-jerk reaches (:func:`tpdrake.numerics.demonstrations.generate_reaching`,
-numpy), the WAM reaches planned here, the pushing teacher simulated in Drake
-(:func:`tpdrake.drake.pushing.generate_push_demonstrations`). It lives here rather
-than in :mod:`tpdrake.numerics.demonstrations`, which is numerics and loads no Drake.
+:func:`tpdrake.drake.teachers.make_demonstrations` chooses between this
+planner and the scenarios' other teachers.
 """
 
 from dataclasses import dataclass
@@ -63,12 +59,8 @@ from pydrake.trajectories import BsplineTrajectory
 
 from tpdrake.config import PlantConfig, Scenario, WamDemoConfig, WamPlannerConfig
 from tpdrake.drake import robots
-from tpdrake.drake.pushing import generate_push_demonstrations
-from tpdrake.learner import reaching_demonstrations
+from tpdrake.drake.distances import obstacle_distance, obstacle_geometry_ids
 from tpdrake.numerics.demonstrations import DemonstrationError, Demonstrations, minimum_jerk
-
-ELBOW_JOINT = 3
-"""Zero-based index, among the robot's one-DOF joints, of the elbow (WAM joint 4)."""
 
 
 class PlanningError(DemonstrationError, RuntimeError):
@@ -120,19 +112,8 @@ def build_planning_scene(plant_config: PlantConfig) -> PlanningScene:
         context=context,
         plant_context=plant.GetMyMutableContextFromRoot(context),
         tip_frame=robots.tip_frame(plant, plant_config, robot),
-        elbow_frame=elbow_frame(plant, robot),
+        elbow_frame=robots.elbow_frame(plant, robot),
     )
-
-
-def elbow_frame(plant: MultibodyPlant, robot: ModelInstanceIndex) -> Frame:
-    """The child frame of the elbow joint (WAM joint 4); its origin is the elbow."""
-    joints = [plant.get_joint(j) for j in plant.GetJointIndices(robot)]
-    one_dof = [joint for joint in joints if joint.num_positions() == 1]
-    if len(one_dof) <= ELBOW_JOINT:
-        raise ValueError(
-            f"the robot has {len(one_dof)} one-DOF joints; the elbow is joint {ELBOW_JOINT + 1}"
-        )
-    return one_dof[ELBOW_JOINT].frame_on_child()
 
 
 def frame_position(scene: PlanningScene, frame: Frame, q) -> np.ndarray:
@@ -157,7 +138,7 @@ def min_obstacle_distance(plant: MultibodyPlant, plant_context: Context) -> floa
     """Smallest signed distance [m] between the obstacles and the robot.
 
     The obstacles are those of :func:`tpdrake.drake.robots.add_obstacles`
-    (:func:`tpdrake.drake.robots.obstacle_geometry_ids`); every pair the collision
+    (:func:`tpdrake.drake.distances.obstacle_geometry_ids`); every pair the collision
     filters allow counts. Negative means penetration, ``inf`` means no
     obstacle. Works in any diagram whose plant is connected to a SceneGraph
     (the query object is read from the plant's geometry input port), discrete
@@ -165,9 +146,7 @@ def min_obstacle_distance(plant: MultibodyPlant, plant_context: Context) -> floa
     """
     port = plant.get_geometry_query_input_port()
     inspector = cast(QueryObject, port.Eval(plant_context)).inspector()
-    return robots.obstacle_distance(
-        plant, plant_context, robots.obstacle_geometry_ids(plant, inspector)
-    )
+    return obstacle_distance(plant, plant_context, obstacle_geometry_ids(plant, inspector))
 
 
 def path_obstacle_distances(scene: PlanningScene, positions: np.ndarray) -> np.ndarray:
@@ -232,7 +211,7 @@ def solve_final_posture(
     Initial guesses: the aimed posture, ``q_start``, then uniform within the
     joint limits (``options.ik_initial_guesses`` in all). Returns the feasible
     solution of least cost, or None; with ``first_feasible``, the first
-    feasible one (a reachability check needs no more, tpdrake/reachability.py).
+    feasible one (a reachability check needs no more, :mod:`tpdrake.drake.reachability`).
     """
     options = WamPlannerConfig() if options is None else options
     plant = scene.plant
@@ -516,28 +495,3 @@ def _plan_checked(scene, q_start, q_goal, t, target, config, options, reasons):
             f"{np.round(target, 3)} (SNOPT exit {path.snopt_info}): {'; '.join(problems)}"
         )
     return None
-
-
-def make_demonstrations(
-    scenario: Scenario, rng: np.random.Generator, count: int | None = None
-) -> Demonstrations:
-    """Generate the scenario's demonstrations by its ``demonstrations.generator``.
-
-    ``reaching``: minimum-jerk Cartesian reaches; ``wam``: planned here
-    (:func:`generate_wam_demonstrations`); ``push``: the pushing teacher in
-    Drake. ``count`` overrides ``demonstrations.count``.
-
-    Raises
-    ------
-    DemonstrationError
-        Fewer than 2 demonstrations asked for, or a teacher that failed.
-    """
-    config = scenario.demonstrations
-    count = config.count if count is None else count
-    if count < 2:
-        raise DemonstrationError(f"need at least 2 demonstrations, asked for {count}")
-    if config.generator == "reaching":
-        return reaching_demonstrations(config, rng, count)
-    if config.generator == "push":
-        return generate_push_demonstrations(scenario, count, rng)
-    return generate_wam_demonstrations(scenario, count, rng)

@@ -26,11 +26,9 @@ task parameters ``(N, Np) -> bool (N,)`` for a scenario:
   geometry placed there (the 2 cm sphere of ``point3.urdf``) must not
   penetrate an obstacle (signed distance >= 0 from SceneGraph).
 
-Cost (measured on 300 targets uniform in the WAM's demonstrated box grown by
-half its width, 222 reachable, on a shared 2-core machine): 5.6 ms per target
-on average, 1.9 ms for a reachable one (the first initial guess usually
-succeeds and ends the search), 16 ms for an unreachable one (every guess is
-tried); about 12 microseconds per point-robot query.
+A reachable target usually costs one IK solve (the first initial guess
+succeeds and ends the search), an unreachable one every initial guess: the
+frontier strategy's candidate filtering pays for the unreachable ones.
 
 The predicates hold a Drake diagram and its context: build one per process,
 do not share it between threads.

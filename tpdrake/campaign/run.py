@@ -69,13 +69,7 @@ from tpdrake.config import (
 )
 from tpdrake.errors import UserError
 from tpdrake.files import save_npz_atomic, write_text_atomic
-from tpdrake.learner import (
-    Trial,
-    evaluate_predictor,
-    fit_query_mixture,
-    learn,
-    scenario_timed_like,
-)
+from tpdrake.learner import Trial, evaluate_predictor, fit_query_mixture, learn, timed_like
 from tpdrake.numerics.demonstrations import Demonstrations
 from tpdrake.numerics.regions import RegionError, demonstrated_region
 from tpdrake.numerics.task_model import TaskModel
@@ -650,7 +644,7 @@ def _prepare(scenario, runs, trials, tests, jobs, demos):
         raise CampaignError("need runs >= 1, tests >= 1, trials >= 0 and jobs >= 1")
     if demos is not None:
         demos.check_fits(scenario.n_dof, scenario.n_task_params, source="--demos")
-        scenario = scenario_timed_like(scenario, demos)
+        scenario = timed_like(scenario, demos)
     return scenario
 
 
