@@ -1,6 +1,7 @@
 """End-to-end runs of every `tpdrake` verb at a tiny size, and its bad-input contract."""
 
 import json
+import math
 import re
 import subprocess
 import sys
@@ -39,13 +40,68 @@ def reaching_model(reaching_demos_file, tmp_path_factory):
     return path
 
 
+VERBS = {"demos", "learn", "reproduce", "evaluate", "compare", "diagram"}
+"""The documented subcommands (README, docs/usage.md, the module docstring of tpdrake.cli)."""
+
+
 def test_help_lists_every_verb(capsys):
+    import argparse
+
+    from tpdrake import cli
+
+    (subcommands,) = [
+        action
+        for action in cli.build_parser()._actions
+        if isinstance(action, argparse._SubParsersAction)
+    ]
+    assert set(subcommands.choices) == VERBS
+    documented = set(re.findall(r"^    tpdrake (\w+) ", cli.__doc__ or "", flags=re.MULTILINE))
+    assert documented == VERBS
     with pytest.raises(SystemExit) as exit_info:
         main(["--help"])
     assert exit_info.value.code == 0
     out = capsys.readouterr().out
-    for verb in ("demos", "learn", "reproduce", "evaluate", "diagram"):
-        assert verb in out
+    # One line per verb in the commands section: "    VERB   its help" (or the help below).
+    listed = set(re.findall(r"^    (\w+)(?: {2,}\S|$)", out, flags=re.MULTILINE))
+    assert listed == VERBS
+
+
+def test_the_parser_loads_no_scipy_drake_or_matplotlib():
+    """``--help`` and argument errors need only the parser: no heavy library is imported."""
+    code = (
+        "import sys\n"
+        "from tpdrake.cli import build_parser\n"
+        "build_parser()\n"
+        "heavy = ('scipy', 'pydrake', 'matplotlib', 'dask')\n"
+        "print(sorted({m.split('.')[0] for m in sys.modules if m.split('.')[0] in heavy}))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "[]"
+
+
+def test_bench_cli_measures_every_command(tmp_path):
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parent.parent / "scripts" / "bench_cli.py"
+    out = tmp_path / "bench.json"
+    result = subprocess.run(
+        [sys.executable, str(script), "--repeats", "1", "--json", str(out)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    rows = json.loads(out.read_text())["rows"]
+    names = [row["name"] for row in rows]
+    assert set(names) == {
+        "import numpy", "tpdrake --help", "tpdrake evaluate --help", "tpdrake bad argument"
+    }  # fmt: skip
+    by_name = {row["name"]: row for row in rows}
+    assert by_name["import numpy"]["ratio"] == 1.0
+    for row in rows:
+        assert math.isfinite(row["best_s"]) and row["best_s"] > 0.0
+        assert math.isfinite(row["ratio"]) and row["ratio"] > 0.0
+        assert row["ratio"] == pytest.approx(row["best_s"] / by_name["import numpy"]["best_s"])
+        assert row["name"] in result.stdout
 
 
 @pytest.mark.parametrize("scenario, n_dof, n_params", [("reaching", 3, 6), ("wam", 4, 3)])

@@ -27,22 +27,26 @@ Exit status: 0 on success; 2 with a one-line message for bad input (the
 project's :class:`tpdrake.errors.UserError`; no traceback), and nothing is
 written to ``-o`` then; 1 for any other exception, a bug in tpdrake: its
 traceback and an ``internal error`` line on stderr.
+
+Building the parser imports only what its help text needs (the names of the
+test regions and strategies, from light modules); each command imports what
+it uses inside its handler, so ``--help`` and a mistyped argument answer
+before numpy's linear algebra, SciPy or Drake are loaded.
 """
 
+from __future__ import annotations
+
 import argparse
-import json
-import math
 import os
 import sys
-import traceback
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
-
-from tpdrake.config import TEST_REGIONS, Scenario, load_scenario
 from tpdrake.errors import UsageError, UserError
-from tpdrake.numerics.demonstrations import Demonstrations
-from tpdrake.numerics.exploration import STRATEGY_NAMES
+
+if TYPE_CHECKING:
+    from tpdrake.config import Scenario
+    from tpdrake.numerics.demonstrations import Demonstrations
 
 
 def _overrides(args) -> list[str]:
@@ -124,8 +128,8 @@ def _check_output_paths(args) -> None:
 
 def _load(args) -> Scenario:
     """The scenario with the command line's overrides, checked against its model files."""
-    from tpdrake.config import apply_overrides
-    from tpdrake.drake.robots import check_scenario_models
+    from tpdrake.config import apply_overrides, load_scenario
+    from tpdrake.drake.checks import check_scenario_models
 
     scenario = load_scenario(args.scenario)
     overrides = _overrides(args)
@@ -138,8 +142,11 @@ def _load(args) -> Scenario:
 def _load_demos(args, scenario: Scenario) -> Demonstrations | None:
     """The ``--demos`` file, checked against the scenario's robot and task; None if not
     given (then the scenario's generator must fit its task parameters)."""
+    import numpy as np
+
     from tpdrake.config import check_generator
     from tpdrake.drake.robots import joint_limits
+    from tpdrake.numerics.demonstrations import Demonstrations
 
     if not getattr(args, "demos", None):
         check_generator(scenario, source=str(args.scenario))
@@ -188,8 +195,10 @@ def _positive(name: str, value: int | None, minimum: int = 1) -> None:
 
 
 def cmd_demos(args) -> int:
+    import numpy as np
+
     from tpdrake.config import check_generator
-    from tpdrake.drake.planning import make_demonstrations
+    from tpdrake.drake.teachers import make_demonstrations
 
     _positive("--count", args.count, 2)
     _positive("--seed", args.seed, 0)
@@ -206,9 +215,11 @@ def cmd_demos(args) -> int:
 
 
 def cmd_learn(args) -> int:
-    from tpdrake.campaign.evaluation import LazyReachable, contact_filter
-    from tpdrake.drake.planning import make_demonstrations
+    import numpy as np
+
+    from tpdrake.campaign.run import LazyReachable, contact_filter
     from tpdrake.drake.simulation import DrakeExecutor
+    from tpdrake.drake.teachers import make_demonstrations
     from tpdrake.learner import learn
 
     _positive("--trials", args.trials, 0)
@@ -242,8 +253,10 @@ def cmd_learn(args) -> int:
     errors = [trial.error for trial in result.trials]
     summary = f"median exploration error {np.median(errors) * 1000:.1f} mm; " if errors else ""
     sizing = " (K* chosen from the data)" if scenario.task_model.n_components == "auto" else ""
+    n_components = result.step3.mixture.n_components
+    components = f"{n_components} component" + ("" if n_components == 1 else "s")
     print(
-        f"{summary}task model with {result.step3.mixture.n_components} components{sizing} "
+        f"{summary}task model with {components}{sizing} "
         f"and {result.step3.input_features} inputs over "
         f"{result.dataset.shape[0]} task vectors written to {args.output} "
         f"(strategy {scenario.exploration.strategy})"
@@ -252,6 +265,11 @@ def cmd_learn(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
+    import json
+    import math
+
+    import numpy as np
+
     from tpdrake.learner import scenario_with_timing, spring_damper_for, start_position
     from tpdrake.numerics.task_model import TaskModel
 
@@ -357,7 +375,9 @@ def _save_checked_trajectory(args, scenario: Scenario, times, q_d, v_d) -> dict:
 
 
 def _demos_for_recording(scenario: Scenario) -> Demonstrations:
-    from tpdrake.drake.planning import make_demonstrations
+    import numpy as np
+
+    from tpdrake.drake.teachers import make_demonstrations
 
     return make_demonstrations(scenario, np.random.default_rng(scenario.seed))
 
@@ -389,8 +409,8 @@ def _mm(value: float | None) -> str:
 
 
 def cmd_evaluate(args) -> int:
-    from tpdrake.campaign.evaluation import run_campaign
-    from tpdrake.campaign.reports import STEPS
+    from tpdrake.campaign.campaign import run_campaign
+    from tpdrake.campaign.summaries import STEPS
 
     scenario, demos = _scenario_and_demos(args)
     results = run_campaign(
@@ -437,7 +457,7 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from tpdrake.campaign.evaluation import run_comparison
+    from tpdrake.campaign.comparison import run_comparison
 
     names = [name.strip() for name in args.strategies.split(",")]
     scenario, demos = _scenario_and_demos(args)
@@ -479,16 +499,16 @@ def _set_option(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _strategy_option(parser: argparse.ArgumentParser) -> None:
+def _strategy_option(parser: argparse.ArgumentParser, strategies: tuple[str, ...]) -> None:
     parser.add_argument(
         "--strategy",
         metavar="NAME",
-        help=f"exploration strategy, one of {', '.join(STRATEGY_NAMES)} "
+        help=f"exploration strategy, one of {', '.join(strategies)} "
         "(= --set exploration.strategy=NAME; scenario default: demonstrated, the paper's)",
     )
 
 
-def _campaign_options(parser: argparse.ArgumentParser) -> None:
+def _campaign_options(parser: argparse.ArgumentParser, test_regions: tuple[str, ...]) -> None:
     """The options ``evaluate`` and ``compare`` share."""
     parser.add_argument("--runs", type=int, help="independent runs (scenario default)")
     parser.add_argument("--trials", type=int, help="exploration trials per run")
@@ -509,7 +529,7 @@ def _campaign_options(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--test-region",
-        choices=TEST_REGIONS,
+        choices=test_regions,
         help="where test queries come from (= --set evaluation.test_region=...): the "
         "demonstrated distribution, or the demonstrated region grown by "
         "evaluation.extension, reachable targets only",
@@ -518,7 +538,11 @@ def _campaign_options(parser: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from tpdrake.campaign.reports import REFERENCE_STRATEGY
+    """The ``tpdrake`` parser; it imports only the light modules its help text names."""
+    from tpdrake.campaign.summaries import REFERENCE_STRATEGY
+    from tpdrake.config import TEST_REGIONS
+    from tpdrake.numerics.exploration import STRATEGY_NAMES
+    from tpdrake.resources import builtin_scenarios
 
     parser = argparse.ArgumentParser(
         prog="tpdrake",
@@ -526,7 +550,9 @@ def build_parser() -> argparse.ArgumentParser:
         "self-guided exploration in a Drake simulation (Bruno, Calinon & Caldwell 2014).",
     )
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    scenario_help = "built-in scenario name (reaching, wam, push) or a path to a scenario YAML"
+    scenario_help = (
+        f"built-in scenario name ({', '.join(builtin_scenarios())}) or a path to a scenario YAML"
+    )
 
     demos = commands.add_parser("demos", help="generate demonstrations")
     demos.add_argument("scenario", help=scenario_help)
@@ -540,7 +566,7 @@ def build_parser() -> argparse.ArgumentParser:
     learn.add_argument("--demos", help="DEMOS.npz (t, positions, task_params); default: generate")
     learn.add_argument("--trials", type=int, help="exploration trials (scenario default)")
     learn.add_argument("--seed", type=int, help="random seed (scenario default)")
-    _strategy_option(learn)
+    _strategy_option(learn, STRATEGY_NAMES)
     _set_option(learn)
     learn.add_argument("-o", "--output", required=True, help="MODEL.npz to write")
     learn.set_defaults(func=cmd_learn)
@@ -577,8 +603,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     evaluate = commands.add_parser("evaluate", help="the paper's campaign: errors per step")
     evaluate.add_argument("scenario", help=scenario_help)
-    _campaign_options(evaluate)
-    _strategy_option(evaluate)
+    _campaign_options(evaluate, TEST_REGIONS)
+    _strategy_option(evaluate, STRATEGY_NAMES)
     evaluate.add_argument("--no-record", action="store_true", help="skip recording.html")
     evaluate.add_argument("-o", "--output", required=True, help="output folder DIR")
     evaluate.set_defaults(func=cmd_evaluate)
@@ -593,7 +619,7 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"comma-separated strategy names (of {', '.join(STRATEGY_NAMES)}); "
         f"{REFERENCE_STRATEGY!r} is the paper's, the reference of summary.md",
     )
-    _campaign_options(compare)
+    _campaign_options(compare, TEST_REGIONS)
     recording = compare.add_mutually_exclusive_group()
     recording.add_argument(
         "--record", action="store_true", help="write each strategy's recording.html and paths.png"
@@ -642,6 +668,8 @@ def main(argv: list[str] | None = None) -> int:
         # Not the user's input: a bug. The traceback goes to stderr (not to a log file):
         # it reaches the terminal, CI logs and Dask worker logs alike, and nothing is
         # left behind to clean up. The last line says what it is and what to do.
+        import traceback
+
         traceback.print_exc(file=sys.stderr)
         summary = " ".join(f"{type(error).__name__}: {error}".split())
         print(
