@@ -66,10 +66,9 @@ from tpdrake.files import write_text_atomic
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = REPO_ROOT / "results" / "benchmarks.json"
 
-# Aims of the issues, quoted in the notes of the rows they apply to.
-TENSOR_EM_AIM = 14e-3  # fit_tensor_gmm, P=10, M=200, D=5, K=3, 100 iterations, at most [s]:
-# 50x faster than the 719 ms that issue 10 measured for PbDlib's EM_tensorGMM under
-# Octave on this machine (Octave is not installed now: not re-measured here)
+# Aims, quoted in the notes of the rows they apply to (docs/benchmarks.md says where
+# they come from).
+TENSOR_EM_AIM = 14e-3  # fit_tensor_gmm, P=10, M=200, D=5, K=3, 100 iterations, at most [s]
 CAMPAIGN_SPEEDUP_AIM = 1.8  # campaign time at --jobs 1 / at --jobs 2, at least
 CAMPAIGN_JOBS = 2  # worker processes of the parallel campaign and memory runs
 
@@ -388,7 +387,7 @@ def _blas_threads_of_new_processes(threads: int | None) -> Iterator[None]:
 
 def _campaign(scenario, *, runs: int, trials: int, tests: int, jobs: int) -> dict:
     """``results.json`` of a campaign run into a temporary folder (seed 0, nothing recorded)."""
-    from tpdrake.campaign.evaluation import run_campaign
+    from tpdrake.campaign.campaign import run_campaign
 
     with tempfile.TemporaryDirectory(prefix="tpdrake-benchmark-") as folder:
         return run_campaign(

@@ -8,10 +8,11 @@ checks that
 - the Dask campaign wrote ``results.json`` with the requested runs, equal to
   the local campaign's errors (the runs are seeded: same numbers wherever
   they run; ``--no-compare`` skips the local campaign);
-- the workers ran tpdrake (``tpdrake.campaign.evaluation`` is loaded in them) from the
-  same files as this process, and, with ``--expect-under DIR``, from under
-  ``DIR`` (``.ci/run`` passes the site-packages of the venv where it
-  installed the wheel, so the check fails if a worker imports a checkout).
+- the workers ran tpdrake (``tpdrake.campaign.run``, whose ``execute_run``
+  the campaign sends them, is loaded in them) from the same files as this
+  process, and, with ``--expect-under DIR``, from under ``DIR`` (``.ci/run``
+  passes the site-packages of the venv where it installed the wheel, so the
+  check fails if a worker imports a checkout).
 
 Run it from an empty folder, so nothing there can shadow the installed
 package (``.ci/run`` does, with the wheel venv's Python)::
@@ -27,6 +28,9 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+
+WORKER_MODULE = "tpdrake.campaign.run"
+"""The module whose ``execute_run`` the campaign sends to its workers."""
 
 
 def tpdrake_module_files() -> dict[str, str]:
@@ -87,19 +91,13 @@ def check(args: argparse.Namespace) -> None:
         )
         files_by_worker = client.run(tpdrake_module_files)
 
-    ran = {
-        w: files for w, files in files_by_worker.items() if "tpdrake.campaign.evaluation" in files
-    }
+    ran = {w: files for w, files in files_by_worker.items() if WORKER_MODULE in files}
     if not ran:
-        raise SystemExit(
-            "FAIL: no worker loaded tpdrake.campaign.evaluation: the runs did not go to Dask"
-        )
+        raise SystemExit(f"FAIL: no worker loaded {WORKER_MODULE}: the runs did not go to Dask")
+    expected = here.joinpath(*WORKER_MODULE.split(".")[1:]).with_suffix(".py")
     for worker, files in ran.items():
-        expected = here / "campaign" / "evaluation.py"
-        if Path(files["tpdrake.campaign.evaluation"]) != expected:
-            raise SystemExit(
-                f"FAIL: worker {worker} ran {files['tpdrake.campaign.evaluation']}, not {expected}"
-            )
+        if Path(files[WORKER_MODULE]) != expected:
+            raise SystemExit(f"FAIL: worker {worker} ran {files[WORKER_MODULE]}, not {expected}")
         print(f"worker {worker}: tpdrake from {Path(files['tpdrake']).parent}")
 
     per_run = dask.get("per_run", [])

@@ -15,16 +15,10 @@ import platform
 import time
 from pathlib import Path
 
-from tpdrake.campaign.evaluation import run_campaign
-from tpdrake.campaign.reports import STEPS
+from tpdrake.campaign.campaign import run_campaign
+from tpdrake.campaign.summaries import STEPS, step_title
 from tpdrake.config import load_scenario
 from tpdrake.files import write_text_atomic
-
-STEP_LABELS = {
-    "demonstrations": "1 demonstrations",
-    "exploration": "2 exploration",
-    "task_model": "3 task model",
-}
 
 
 def markdown_table(all_results: dict[str, dict]) -> str:
@@ -37,7 +31,7 @@ def markdown_table(all_results: dict[str, dict]) -> str:
         for step in STEPS:
             stats = results["summary"][step]
             lines.append(
-                f"| {name} | {STEP_LABELS[step]} | {stats['median_m'] * 1000:.1f} | "
+                f"| {name} | {step_title(step)} | {stats['median_m'] * 1000:.1f} | "
                 f"{stats['q1_m'] * 1000:.1f} | {stats['q3_m'] * 1000:.1f} | "
                 f"{stats['max_m'] * 1000:.1f} | {results['test_contacts'][step]} |"
             )

@@ -1,6 +1,6 @@
 """Step-3 settings compared on the same explored datasets (paired by construction).
 
-Each run is the campaign's own run (:func:`tpdrake.campaign.evaluation.execute_run`,
+Each run is the campaign's own run (:func:`tpdrake.campaign.run.execute_run`,
 the seeds, demonstrations, exploration and test queries of ``tpdrake evaluate``
 with the same scenario, ``--set`` and ``--seed``); then, on the dataset that
 run gathered, the task model is fitted again for every ``--variant`` (task-model
@@ -30,13 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tpdrake.campaign.evaluation import (
-    RunSpec,
-    _executor_for,
-    _score,
-    execute_run,
-    write_json_atomic,
-)
+from tpdrake.campaign.folder import write_json_atomic
+from tpdrake.campaign.run import RunSpec, execute_run, executor_for, score_predictor
 from tpdrake.config import Scenario, apply_overrides, load_scenario
 from tpdrake.errors import UserError
 from tpdrake.learner import fit_task_model_for
@@ -76,14 +71,14 @@ def sweep_run(job: tuple) -> dict:
     output = execute_run(spec)
     record = output["record"]
     queries = np.asarray(record["queries"])
-    executor = _executor_for(spec.scenario)
+    executor = executor_for(spec.scenario)
     errors = {"campaign": float(np.mean(record["errors_m"]["task_model"]))}
     components = {"campaign": int(record["task_model_components"])}
     for index, (name, scenario) in enumerate(variants):
         # Its own stream per run and variant: adding a variant changes no other's numbers.
         rng = np.random.default_rng(np.random.SeedSequence([spec.seed, spec.run_index, 7, index]))
         model = fit_variant(scenario, output, rng)
-        errors[name] = float(np.mean(_score(executor, model, queries)[0]))
+        errors[name] = float(np.mean(score_predictor(executor, model, queries)[0]))
         components[name] = int(model.mixture.n_components)
     return {"run": spec.run_index, "errors_m": errors, "components": components}
 

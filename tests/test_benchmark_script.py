@@ -68,14 +68,35 @@ def test_quick_numerics_rows(quick_results):
     assert not any(row["quoted"] for row in rows)  # every figure is measured here
 
 
+DRAKE_ROWS = {
+    ("wam trial DrakeExecutor.run", "implicit-PD plant"),
+    ("wam trial DrakeExecutor.run", "today's trial"),
+    ("wam trial AdvanceTo: DS-GMR LeafSystem", "C++ TrajectorySource"),
+    ("reaching trial DrakeExecutor.run", "today's trial"),
+    ("attractor per step: table lookup", "TimeGMR(one time)"),
+}
+"""bench_drake's rows as (ours, baseline): its ``"<ours> vs <baseline>"`` names split."""
+
+
 def test_quick_drake_rows_come_from_bench_drake(quick_results):
-    rows, _ = quick_results
-    drake = rows["drake"]
-    assert len(drake) == 5
-    first = drake[0]
-    assert first.name == "wam trial DrakeExecutor.run" and first.baseline == "implicit-PD plant"
-    assert drake[3].name.startswith("reaching trial") and drake[3].size == "scenario reaching"
-    assert "TrajectorySource" in drake[2].baseline and first.size == "scenario wam"
+    rows, out = quick_results
+    drake = {(row.name, row.baseline): row for row in rows["drake"]}
+    assert set(drake) == DRAKE_ROWS and len(rows["drake"]) == len(DRAKE_ROWS)
+    for (name, _), row in drake.items():
+        scenario = "reaching" if name.startswith("reaching") else "wam"
+        assert row.size == f"scenario {scenario}"
+        assert row.unit == "s" and 0 < row.ours_s < 10 and 0 < row.baseline_s < 10
+        # The verdict in the note agrees with the two measured times.
+        slowdown = row.ours_s / row.baseline_s
+        verdict = f"slowdown x{slowdown:.2f}" if slowdown >= 1 else f"x{1 / slowdown:.3g} faster"
+        assert row.note.startswith(verdict + ";"), row.note
+    # Rows with an aim carry it and its verdict.
+    assert "aim <= " in drake[("wam trial DrakeExecutor.run", "implicit-PD plant")].note
+    # The JSON holds the same rows, with ratio = baseline / ours.
+    written = json.loads(out.read_text())["drake"]["rows"]
+    assert {(row["name"], row["baseline"]) for row in written} == DRAKE_ROWS
+    for row in written:
+        assert row["ratio"] == pytest.approx(row["baseline_s"] / row["ours_s"])
 
 
 def test_drake_rows_turn_bench_drakes_ratio_around(benchmark_module, monkeypatch):

@@ -11,8 +11,9 @@ import time
 import numpy as np
 import pytest
 
-from tpdrake.campaign.evaluation import CampaignError, run_campaign
-from tpdrake.campaign.reports import STEPS
+from tpdrake.campaign.campaign import run_campaign
+from tpdrake.campaign.run import CampaignError
+from tpdrake.campaign.summaries import STEP_NUMBERS, STEPS
 from tpdrake.config import apply_overrides, load_scenario
 from tpdrake.files import read_npz
 
@@ -75,9 +76,9 @@ def test_learning_curve_ends_at_the_step_errors_and_starts_at_the_demonstrations
 def test_the_campaign_scores_through_the_learners_path(reaching, one_process):
     """Run 0 of the campaign, redone by hand with learner.learn, evaluate_predictor and a
     fresh executor on the same seed streams: the same numbers, bit for bit."""
-    from tpdrake.campaign.evaluation import contact_filter, draw_test_queries, run_seeds
-    from tpdrake.drake.planning import make_demonstrations
+    from tpdrake.campaign.run import contact_filter, draw_test_queries, run_seeds
     from tpdrake.drake.simulation import DrakeExecutor
+    from tpdrake.drake.teachers import make_demonstrations
     from tpdrake.learner import evaluate_predictor, learn
 
     record = one_process["per_run"][0]
@@ -100,8 +101,10 @@ def test_the_campaign_scores_through_the_learners_path(reaching, one_process):
     assert [trial.error for trial in result.trials] == record["exploration_trial_errors_m"]
     assert [trial.query.tolist() for trial in result.trials] == record["exploration_queries"]
     layout = reaching.layout
-    for step, name in enumerate(STEPS, start=1):
-        errors, _ = evaluate_predictor(result.predictor(step), queries, executor, layout)
+    for name in STEPS:
+        errors, _ = evaluate_predictor(
+            result.predictor(STEP_NUMBERS[name]), queries, executor, layout
+        )
         assert errors.tolist() == record["errors_m"][name]
     # The learning curve's refits at the earlier checkpoints, from their own stream.
     curve_rng = np.random.default_rng(curve_seed)
@@ -117,6 +120,31 @@ def test_other_arguments_on_an_existing_folder_are_refused(reaching, tmp_path):
     other = dict(TINY, seed=6)
     with pytest.raises(CampaignError, match="other arguments"):
         run_campaign(reaching, tmp_path, jobs=1, progress=False, record=False, **other)
+
+
+def test_checkpoints_beyond_the_trial_count_are_refused_naming_it(reaching, tmp_path):
+    beyond = apply_overrides(reaching, ["evaluation.checkpoints=[1, 5]"])
+    with pytest.raises(CampaignError, match=r"checkpoints\) 5 is beyond the 2 trials"):
+        run_campaign(beyond, tmp_path / "never", jobs=1, progress=False, record=False, **TINY)
+    assert not (tmp_path / "never").exists()
+    # The final trial count itself is a checkpoint the curve always has.
+    at_end = apply_overrides(reaching, ["evaluation.checkpoints=[2]"])
+    results = run_campaign(
+        at_end, tmp_path / "end", jobs=1, progress=False, record=False, **dict(TINY, runs=1)
+    )
+    assert results["learning_curve"]["trials"] == [2]
+
+
+def test_cli_checkpoints_beyond_the_trials_exit_2_with_one_line(capsys, tmp_path):
+    from tpdrake.cli import main
+
+    out = tmp_path / "never"
+    code = main(["evaluate", "reaching", "--runs", "1", "--trials", "3", "--tests", "1",
+                 "--checkpoints", "2,10", "--no-record", "-o", str(out)])  # fmt: skip
+    assert code == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "10 is beyond the 3 trials" in line and "--checkpoints" in line
+    assert not out.exists()
 
 
 def test_killed_campaign_resumes_to_the_same_results(one_process, tmp_path):
@@ -220,7 +248,7 @@ def _in_boxes(points, boxes):
 
 
 def test_extended_wam_queries_lie_in_the_grown_region_and_are_reachable():
-    from tpdrake.campaign.evaluation import draw_test_queries
+    from tpdrake.campaign.run import draw_test_queries
     from tpdrake.drake.reachability import make_reachable
 
     scenario = apply_overrides(load_scenario("wam"), ["evaluation.test_region=extended"])
@@ -251,7 +279,7 @@ def test_extended_wam_queries_lie_in_the_grown_region_and_are_reachable():
 
 
 def test_an_unreachable_extended_region_is_a_clear_error():
-    from tpdrake.campaign.evaluation import draw_test_queries
+    from tpdrake.campaign.run import draw_test_queries
 
     scenario = apply_overrides(
         load_scenario("reaching"),
@@ -264,7 +292,7 @@ def test_an_unreachable_extended_region_is_a_clear_error():
 
 
 def test_inside_outside_split_is_exact():
-    from tpdrake.campaign.evaluation import split_errors
+    from tpdrake.campaign.run import split_errors
 
     errors = {"demonstrations": [1.0, 2.0, 3.0, 4.0], "task_model": [0.5, 0.1, 0.2, 0.9]}
     inside, outside = split_errors(errors, np.array([True, False, False, True]))
@@ -286,8 +314,8 @@ def test_extended_campaign_scores_inside_and_outside(tmp_path):
     (record,) = results["per_run"]
     queries = np.asarray(record["queries"])
     # The reaching task has one cluster: the demonstrated region is the demos' bounding box.
-    from tpdrake.campaign.evaluation import run_seeds
-    from tpdrake.drake.planning import make_demonstrations
+    from tpdrake.campaign.run import run_seeds
+    from tpdrake.drake.teachers import make_demonstrations
 
     demos = make_demonstrations(scenario, np.random.default_rng(run_seeds(2, 0)[0]))
     box = [(demos.task_params.min(axis=0), demos.task_params.max(axis=0))]
@@ -305,7 +333,7 @@ def test_extended_campaign_scores_inside_and_outside(tmp_path):
 
 
 def test_progress_shows_runs_rate_and_eta_on_a_terminal_only(capsys):
-    from tpdrake.campaign.evaluation import Progress
+    from tpdrake.campaign.pools import Progress
 
     bar = Progress(4, 1, trials=3, enabled=True)  # one run resumed
     bar.trial_done(0)

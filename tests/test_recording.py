@@ -17,10 +17,9 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from tpdrake.campaign import reports
+from tpdrake.campaign.plots import plot_paths
 from tpdrake.config import BoxObstacle, PlantConfig, Scenario, load_scenario
 from tpdrake.drake import recording
-from tpdrake.drake.planning import make_demonstrations
 from tpdrake.drake.recording import (
     CAMERA_DIRECTION,
     CAMERA_FIELD_OF_VIEW_DEG,
@@ -35,6 +34,7 @@ from tpdrake.drake.recording import (
     save_recording_html,
 )
 from tpdrake.drake.robots import add_obstacles, add_robot, tip_frame
+from tpdrake.drake.teachers import make_demonstrations
 from tpdrake.learner import reaching_demonstrations
 
 WAM = PlantConfig(
@@ -393,22 +393,29 @@ def test_recorded_reproductions_open_framed_on_the_robot_and_its_targets(tmp_pat
     assert np.linalg.norm(camera - target) < 2.0
 
 
-def test_wam_paths_plot_has_the_pillar(tmp_path, monkeypatch):
+def test_wam_paths_plot_has_the_pillar(tmp_path):
+    """record_reproductions hands its paths over; the campaign's plot draws them with the pillar."""
     scenario = load_scenario("wam")
     demos = make_demonstrations(scenario, np.random.default_rng(0), 2)
-    figures = []
-
-    def spy(*args, **kwargs):
-        figures.append(reports.plot_paths(*args, **kwargs))
-        return figures[-1]
-
-    monkeypatch.setattr(recording, "plot_paths", spy)
+    handed = []
+    queries = demos.task_params[:1]
+    (trial,) = record_reproductions(
+        scenario, Holding(), demos, queries, html_path=None, on_paths=handed.append
+    )
+    (paths,) = handed
+    assert len(paths.demonstrated) == 2 and paths.bodies == []  # the WAM measures its tip
+    np.testing.assert_array_equal(paths.reproduced[0], trial.tip_positions)
+    np.testing.assert_allclose(paths.targets, queries)  # the targets are the task parameters
     plot_path = tmp_path / "paths.png"
-    record_reproductions(
-        scenario, Holding(), demos, demos.task_params[:1], html_path=None, plot_path=plot_path
+    figure = plot_paths(
+        paths.demonstrated,
+        paths.reproduced,
+        paths.targets,
+        plot_path,
+        paths.bodies,
+        scenario.plant.obstacles,
     )
     assert plot_path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    (figure,) = figures
     pillars = [a for a in figure.findobj() if a.get_gid() == "obstacle_0"]
     assert len(pillars) == 1 and len(scenario.plant.obstacles) == 1
     assert len(pillars[0].get_paths()) == 6  # the box's faces

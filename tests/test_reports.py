@@ -1,5 +1,5 @@
-"""Reports: results.json summaries, the strategy comparison, and the plots (drawn on
-matplotlib Figures, never through pyplot), paths.png with the scenario's obstacle."""
+"""Campaign reports: results.json summaries, the strategy comparison, and the plots (drawn
+on matplotlib Figures, never through pyplot), paths.png with the scenario's obstacle."""
 
 import json
 import subprocess
@@ -9,18 +9,22 @@ import textwrap
 import numpy as np
 import pytest
 
-from tpdrake.campaign.reports import (
-    STEPS,
-    box_faces,
-    compare_results,
-    comparison_markdown,
+from tpdrake.campaign.plots import (
     plot_errors,
     plot_learning_curve,
     plot_learning_curves,
     plot_paths,
+)
+from tpdrake.campaign.summaries import (
+    STEP_NUMBERS,
+    STEPS,
+    compare_results,
+    comparison_markdown,
+    step_title,
     summarise,
 )
 from tpdrake.config import BoxObstacle, load_scenario
+from tpdrake.drake.boxes import box_corners, box_faces
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -165,7 +169,8 @@ def test_comparison_table_of_an_extended_region_has_inside_and_outside():
 
 def test_plots_are_written_without_pyplot_or_a_change_of_backend(tmp_path):
     """In a fresh interpreter whose backend is set to pdf: every plot writes a PNG
-    through its own Agg canvas, pyplot is never imported, the backend stays pdf."""
+    through its own Agg canvas, pyplot is never imported, the backend stays pdf, and
+    Drake is never loaded (the obstacles' geometry is plain numpy)."""
     results = fake_campaign()
     (tmp_path / "results.json").write_text(json.dumps(results))
     code = textwrap.dedent(
@@ -174,19 +179,20 @@ def test_plots_are_written_without_pyplot_or_a_change_of_backend(tmp_path):
         from pathlib import Path
         import matplotlib
         matplotlib.rcParams["backend"] = "pdf"
-        from tpdrake.campaign import reports
-        from tpdrake.config import load_scenario
+        from tpdrake.campaign import plots
+        from tpdrake.config import BoxObstacle
         out = Path({str(tmp_path)!r})
         results = json.loads((out / "results.json").read_text())
-        reports.plot_errors(results, out / "errors.png")
-        reports.plot_learning_curve(results, out / "curve.png")
-        reports.plot_learning_curves({{"a": results, "b": results}}, out / "curves.png")
+        plots.plot_errors(results, out / "errors.png")
+        plots.plot_learning_curve(results, out / "curve.png")
+        plots.plot_learning_curves({{"a": results, "b": results}}, out / "curves.png")
         path = [[0.3, 0.2, 0.5], [0.6, 0.3, 0.4]]
-        obstacles = load_scenario("wam").plant.obstacles
-        reports.plot_paths([path], [path], [[0.6, 0.3, 0.4]], out / "paths.png", (), obstacles)
-        reports.plot_paths([path], [path], [[0.6, 0.3, 0.4]], out / "above.png", [path])
+        obstacles = [BoxObstacle(center=[0.45, 0.0, 0.45], size=[0.2, 0.1, 0.9])]
+        plots.plot_paths([path], [path], [[0.6, 0.3, 0.4]], out / "paths.png", (), obstacles)
+        plots.plot_paths([path], [path], [[0.6, 0.3, 0.4]], out / "above.png", [path])
         print(json.dumps({{
             "pyplot": "matplotlib.pyplot" in sys.modules,
+            "pydrake": "pydrake" in sys.modules,
             "backend": matplotlib.get_backend(),
         }}))
         """
@@ -194,7 +200,7 @@ def test_plots_are_written_without_pyplot_or_a_change_of_backend(tmp_path):
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     state = json.loads(run.stdout.strip().splitlines()[-1])
-    assert state == {"pyplot": False, "backend": "pdf"}
+    assert state == {"pyplot": False, "pydrake": False, "backend": "pdf"}
     for name in ("errors", "curve", "curves", "paths", "above"):
         assert (tmp_path / f"{name}.png").read_bytes()[:8] == PNG, name
 
@@ -210,8 +216,13 @@ def test_plots_return_figures_on_their_own_agg_canvas(tmp_path):
     ]
     for figure in figures:
         assert isinstance(figure.canvas, FigureCanvasAgg)
-    # The learning curve draws the medians of the summary, in mm.
+    # The box plots: one per step, labelled by the step's number.
+    (boxes,) = figures[0].axes
+    assert [label.get_text() for label in boxes.get_xticklabels()] == ["1", "2", "3"]
+    # The learning curve draws the medians of the summary, in mm, labelled by step.
     (axes,) = figures[1].axes
+    legend = [text.get_text() for text in axes.get_legend().get_texts()]
+    assert legend == ["step 2 (exploration)", "step 3 (task model)"]
     line = axes.get_lines()[1]  # step 3
     medians = [s["median_m"] * 1000 for s in results["learning_curve_summary"]["task_model"]]
     np.testing.assert_allclose(line.get_ydata(), medians)
@@ -235,6 +246,21 @@ def test_box_faces_are_the_six_faces_of_the_box():
         assert face[0, axis] in (corners.min(axis=0)[axis], corners.max(axis=0)[axis])
     centroids = faces.mean(axis=1)
     np.testing.assert_allclose(centroids.mean(axis=0), box.center)
+    # The corners are those of the faces, corner k on the + side where bit j of k is set.
+    np.testing.assert_array_equal(np.unique(box_corners(box), axis=0), corners)
+    for k, corner in enumerate(box_corners(box)):
+        signs = np.sign(corner - np.asarray(box.center))
+        np.testing.assert_array_equal(signs > 0, [bool(k & 1), bool(k & 2), bool(k & 4)])
+
+
+def test_the_steps_results_keys_map_to_the_learners_step_numbers():
+    assert STEPS == ("demonstrations", "exploration", "task_model")  # results.json keys
+    assert [STEP_NUMBERS[name] for name in STEPS] == [1, 2, 3]
+    assert [step_title(name) for name in STEPS] == [
+        "step 1 (demonstrations)",
+        "step 2 (exploration)",
+        "step 3 (task model)",
+    ]
 
 
 def obstacle_artists(figure):

@@ -22,7 +22,7 @@ def test_reproduce_paper_tiny(tmp_path):
     for scenario in ("reaching", "wam"):
         assert (tmp_path / scenario / "results.json").is_file()
         assert (tmp_path / scenario / "errors.png").is_file()
-        for step in ("1 demonstrations", "2 exploration", "3 task model"):
+        for step in ("step 1 (demonstrations)", "step 2 (exploration)", "step 3 (task model)"):
             assert f"| {scenario} | {step} |" in summary
 
 

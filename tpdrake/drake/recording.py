@@ -35,8 +35,10 @@ Extras live under their own top-level paths (``/targets``,
 otherwise opens 3 m from the origin, the arm small in a grey expanse).
 :func:`record_reproductions` reproduces a task model for test queries in
 Drake, one trial after another, into such a recording (framed on the robot,
-its targets, the paths and the obstacles) and the paths plot
-(:func:`tpdrake.campaign.reports.plot_paths`).
+its targets, the paths and the obstacles) and hands the tip paths
+(:class:`ReproducedPaths`) to a caller that draws them, such as the
+campaign's paths plot (:func:`tpdrake.campaign.plots.plot_paths`): drawing
+figures is the layer above's business.
 """
 
 import gc
@@ -45,16 +47,17 @@ import math
 import os
 import socket
 import weakref
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams, MeshcatVisualizer, Rgba, Sphere
 from pydrake.math import RigidTransform
 
-from tpdrake.campaign.reports import box_faces, plot_paths
 from tpdrake.config import Scenario
+from tpdrake.drake.boxes import box_corners
 from tpdrake.drake.simulation import DrakeExecutor, TrialResult
 from tpdrake.files import write_text_atomic
 from tpdrake.learner import Predictor, start_position
@@ -330,6 +333,29 @@ def robot_points(executor: DrakeExecutor, task_params: np.ndarray) -> np.ndarray
     ).reshape(-1, 3)
 
 
+@dataclass(frozen=True, eq=False)
+class ReproducedPaths:
+    """The paths of recorded reproductions, in the world frame [m], for a plot of them.
+
+    Attributes
+    ----------
+    demonstrated : list of array, shape (M, 3)
+        Tip paths of the demonstrations.
+    reproduced : list of array, shape (M, 3)
+        Tip path of each reproduction, one per query.
+    bodies : list of array, shape (M, 3)
+        Path of the measured body (the push task's box) in each reproduction;
+        empty when the scenario measures the tip.
+    targets : array, shape (N, 3)
+        The queries' goal points (the tip's target, or the body's goal).
+    """
+
+    demonstrated: list[np.ndarray]
+    reproduced: list[np.ndarray]
+    bodies: list[np.ndarray]
+    targets: np.ndarray
+
+
 def record_reproductions(
     scenario: Scenario,
     model: Predictor,
@@ -337,7 +363,7 @@ def record_reproductions(
     queries: np.ndarray,
     *,
     html_path: Path | None,
-    plot_path: Path | None = None,
+    on_paths: Callable[[ReproducedPaths], object] | None = None,
 ) -> list[TrialResult]:
     """Reproduce ``model`` for each query (N, Np) in Drake, one after another, into a recording.
 
@@ -346,9 +372,9 @@ def record_reproductions(
     reproduction's tip trace in red and the measured body's trace in blue,
     growing as it plays (the body itself moves in the recording); the camera
     is framed on the robot, the targets, the paths and the obstacles
-    (:func:`frame_camera`). ``html_path`` None records nothing (trials only);
-    ``plot_path`` writes the paths plot (:func:`tpdrake.campaign.reports.plot_paths`,
-    with the scenario's obstacles). Returns the trial results.
+    (:func:`frame_camera`). ``html_path`` None records nothing (trials only).
+    ``on_paths``, when given, receives the paths once the trials are done
+    (the campaign draws its paths plot with them). Returns the trial results.
     """
     queries = np.atleast_2d(np.asarray(queries, dtype=float))
     if html_path is None:
@@ -381,16 +407,9 @@ def record_reproductions(
             finish_recording(visualizer, meshcat, html_path)
             # Drop every reference to the Meshcat so its server stops with the block.
             del visualizer, executor
-    if plot_path is not None:
+    if on_paths is not None:
         bodies = [r.body_positions for r in results if r.body_positions is not None]
-        plot_paths(
-            demo_tips,
-            [r.tip_positions for r in results],
-            targets,
-            plot_path,
-            bodies,
-            scenario.plant.obstacles,
-        )
+        on_paths(ReproducedPaths(demo_tips, [r.tip_positions for r in results], bodies, targets))
     return results
 
 
@@ -406,7 +425,7 @@ def _framed_points(
     parts = [robot_points(executor, queries[0]), executor.goal_points(queries), *demo_tips]
     parts += [result.tip_positions for result in results]
     parts += [result.body_positions for result in results if result.body_positions is not None]
-    parts += [box_faces(obstacle).reshape(-1, 3) for obstacle in scenario.plant.obstacles]
+    parts += [box_corners(obstacle) for obstacle in scenario.plant.obstacles]
     return np.vstack(parts)
 
 
