@@ -22,7 +22,8 @@ from tpdrake.config import (
     validate_scenario,
 )
 from tpdrake.numerics.exploration import STRATEGY_NAMES, StrategyConfig
-from tpdrake.numerics.task_model import INPUT_FEATURES, SELECTION_CRITERIA
+from tpdrake.numerics.features import INPUT_FEATURES
+from tpdrake.numerics.selection import SELECTION_CRITERIA
 from tpdrake.resources import builtin_scenarios, diagrams_dir
 
 REACHING_YAML = (SCENARIOS_DIR / "reaching.yaml").read_text()

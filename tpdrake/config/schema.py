@@ -281,9 +281,9 @@ class ExplorationConfig:
     # Leave out of the dataset the trials whose arm touched an obstacle (a real
     # arm would be stopped there; its resting point teaches a colliding motion).
     discard_contact_trials: bool = True
-    # How queries are chosen, a name of tpdrake.numerics.exploration's
-    # STRATEGY_NAMES: "demonstrated" is the paper's (sampled from the GMM over
-    # the demonstrated task parameters).
+    # How queries are chosen, one of STRATEGY_NAMES (tpdrake.numerics.exploration):
+    # "demonstrated" is the paper's (sampled from the GMM over the demonstrated
+    # task parameters).
     strategy: str = "demonstrated"
     # What the demonstrations' rows of the dataset store as achieved task
     # parameters (DEMONSTRATION_OUTCOMES): "recorded" (the paper's: the task
@@ -305,19 +305,21 @@ class TaskModelConfig:
     n_components: int | str = 1
     # Largest K* tried by n_components: auto.
     max_components: int = 4
-    # How n_components: auto chooses K* (tpdrake.numerics' SELECTION_CRITERIA):
-    # "cv_regression" (held-out GMR error of the trajectory vector given the
-    # task parameters, over selection_folds folds: the criterion that scores
-    # what the task model is used for), "cv" (held-out log-likelihood) or
-    # "bic" (Bayesian information criterion of a fit on all task vectors).
+    # How n_components: auto chooses K*, one of SELECTION_CRITERIA
+    # (tpdrake.numerics.selection): "cv_regression" (held-out GMR error of the
+    # trajectory vector given the task parameters, over selection_folds folds:
+    # the criterion that scores what the task model is used for), "cv"
+    # (held-out log-likelihood) or "bic" (Bayesian information criterion of a
+    # fit on all task vectors).
     selection: str = "cv_regression"
     # Folds of the cross-validated choices (K*, input features), >= 2.
     selection_folds: int = 5
-    # What GMR conditions on (tpdrake.numerics' INPUT_FEATURES): "linear" (the
-    # paper's: the task parameters), "quadratic" (the task parameters and their
-    # second-order monomials, so each component's regression bends with the
-    # task) or "auto" (per fit, whichever of the two has the smaller
-    # cross-validated regression error, over selection_folds folds).
+    # What GMR conditions on, one of INPUT_FEATURES (tpdrake.numerics.features):
+    # "linear" (the paper's: the task parameters), "quadratic" (the task
+    # parameters and their second-order monomials, so each component's
+    # regression bends with the task) or "auto" (per fit, whichever of the two
+    # has the smaller cross-validated regression error, over selection_folds
+    # folds).
     input_features: str = "linear"
     # Strength of the covariance prior (MAP EM, tpdrake.numerics.gmm):
     # reg_covar * I is added to a covariance holding an equal share of the

@@ -22,7 +22,8 @@ from tpdrake.config.schema import (
     ScenarioError,
 )
 from tpdrake.numerics.exploration import STRATEGY_NAMES
-from tpdrake.numerics.task_model import INPUT_FEATURES, SELECTION_CRITERIA
+from tpdrake.numerics.features import INPUT_FEATURES
+from tpdrake.numerics.selection import SELECTION_CRITERIA
 
 DIAGNOSTICS_PERIOD = 0.01
 """Period of a trial's diagnostic samples [s], ``DrakeExecutor``'s default
