@@ -1,11 +1,14 @@
-"""The robot models against the published WAM numbers, the loader, and the
-kinematic bounds of the robots module.
+"""The robot models against the published WAM numbers, the loader, the elbow, the
+scenario check against the model files, and the distance bounds of
+:mod:`tpdrake.drake.distances`.
 
 The reference values are typed in here from ``reference/wam4.md`` (Barrett
 manual D1001, libbarrett wam4.conf), independently of the URDF. The distance
 bounds are checked against SceneGraph's signed distances and Drake's forward
 kinematics.
 """
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -14,7 +17,8 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
 from pydrake.systems.framework import DiagramBuilder
 
-from tpdrake.config import BoxObstacle, PlantConfig, ScenarioError
+from tpdrake.config import BoxObstacle, PlantConfig, ScenarioError, load_scenario
+from tpdrake.drake.checks import check_scenario_models
 from tpdrake.drake.distances import (
     ObstacleDistanceBound,
     covering_spheres,
@@ -22,7 +26,14 @@ from tpdrake.drake.distances import (
     obstacle_distance,
     obstacle_geometry_ids,
 )
-from tpdrake.drake.robots import MODELS_DIR, add_obstacles, add_robot, tip_frame
+from tpdrake.drake.robots import (
+    ELBOW_JOINT,
+    MODELS_DIR,
+    add_obstacles,
+    add_robot,
+    elbow_frame,
+    tip_frame,
+)
 
 # Standard (Spong) DH rows (alpha, a, d) of joints 1-4 and the tool; theta_i = q_i.
 WAM_DH = [
@@ -207,6 +218,34 @@ def test_point3_tip_is_q():
         plant.SetPositions(context, q)
         np.testing.assert_allclose(tool.CalcPoseInWorld(context).translation(), q, atol=1e-15)
     assert plant.GetBodyByName("point_body").default_mass() == 1.0
+
+
+def test_elbow_frame_is_at_the_dh_elbow(wam):
+    """The elbow's frame (joint ELBOW_JOINT + 1 = 4) has its origin at DH frame 3, on the
+    joint-4 axis, at every posture."""
+    _, plant, _, robot = wam
+    assert ELBOW_JOINT == 3
+    elbow = elbow_frame(plant, robot)
+    context = plant.CreateDefaultContext()
+    for q in np.random.default_rng(4).uniform(WAM_LOWER, WAM_UPPER, size=(10, 4)):
+        plant.SetPositions(context, q)
+        p_WE = elbow.CalcPoseInWorld(context).translation()
+        np.testing.assert_allclose(p_WE, wam_dh_frames(q)[3][:3, 3], atol=1e-9)
+
+
+def test_a_robot_without_an_elbow_is_refused_by_the_wam_planner_check():
+    _, plant, _, robot = build_plant(POINT)
+    with pytest.raises(ScenarioError, match=r"needs an arm with an elbow \(joint 4\); 'point3'"):
+        elbow_frame(plant, robot)
+    reaching = load_scenario("reaching")
+    planned = reaching.replace(
+        demonstrations=dataclasses.replace(reaching.demonstrations, generator="wam")
+    )
+    with pytest.raises(
+        ScenarioError, match=r"^mine\.yaml: demonstrations\.generator wam: .*has 3 one-DOF joints"
+    ):
+        check_scenario_models(planned, source="mine.yaml")
+    assert check_scenario_models(reaching).n_dof == 3  # the reaching teacher needs no elbow
 
 
 def test_robot_from_filesystem_path():
