@@ -13,6 +13,7 @@ from scipy.stats import chi2
 from tpdrake.config import ScenarioError, load_scenario, validate_scenario
 from tpdrake.learner import IdealExecutor, encode, exploration_context, scenario_strategy
 from tpdrake.numerics.demonstrations import Demonstrations, reaching_paths
+from tpdrake.numerics.elitist import elite_indices, elitist_regression
 from tpdrake.numerics.exploration import (
     STRATEGIES,
     STRATEGY_NAMES,
@@ -33,7 +34,6 @@ from tpdrake.numerics.exploration import (
 from tpdrake.numerics.gmm import GaussianMixture
 from tpdrake.numerics.layout import TaskLayout
 from tpdrake.numerics.regions import Region, demonstrated_region
-from tpdrake.numerics.task_model import elite_indices, elitist_regression
 from tpdrake.numerics.trajectory import TrajectoryModel
 
 SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"

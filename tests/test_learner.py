@@ -12,7 +12,7 @@ from tpdrake.learner import (
     reaching_demonstrations,
 )
 from tpdrake.numerics.demonstrations import generate_reaching
-from tpdrake.numerics.task_model import elitist_regression
+from tpdrake.numerics.elitist import elitist_regression
 from tpdrake.numerics.trajectory import TrajectoryModel
 
 N_TRAJ = 32  # K = 4 components over [t, x, y, z]: 2 K D = 32

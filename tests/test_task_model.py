@@ -1,4 +1,4 @@
-"""Elitist regression and the task model (tpdrake.numerics.task_model) against plain computations."""
+"""Elitist regression, model selection and the task model against plain computations."""
 
 import math
 
@@ -7,20 +7,20 @@ import pytest
 from gmr import GMM
 from scipy.stats import multivariate_normal
 
+from tpdrake.numerics.elitist import elite_indices, elitist_regression
+from tpdrake.numerics.features import QuadraticFeatures
 from tpdrake.numerics.gmm import GaussianMixture
-from tpdrake.numerics.task_model import (
-    MODEL_FORMAT_VERSION,
-    OUT_OF_DISTRIBUTION_PROBABILITY,
-    ModelFileError,
-    QuadraticFeatures,
-    TaskModel,
+from tpdrake.numerics.model_file import MODEL_FORMAT_VERSION, ModelFileError
+from tpdrake.numerics.selection import (
     choose_input_features,
     cv_regression_score,
-    elite_indices,
-    elitist_regression,
-    fit_task_model,
     n_gmm_parameters,
     select_n_components,
+)
+from tpdrake.numerics.task_model import (
+    OUT_OF_DISTRIBUTION_PROBABILITY,
+    TaskModel,
+    fit_task_model,
 )
 
 
@@ -512,12 +512,36 @@ def test_mahalanobis_distances_match_a_plain_solve(two_component_model):
 
 
 def test_out_of_distribution_threshold_is_the_chi_square_quantile(two_component_model):
-    assert OUT_OF_DISTRIBUTION_PROBABILITY == 0.999
     threshold = two_component_model.out_of_distribution_threshold()
     assert threshold == pytest.approx(np.sqrt(13.815510557964274))  # chi2(0.999, 2 dof)
     assert two_component_model.out_of_distribution_threshold(0.5) == pytest.approx(
         np.sqrt(2 * np.log(2))  # chi2 with 2 dof is exponential with mean 2
     )
+
+
+def test_default_threshold_flags_queries_drawn_from_the_model_at_the_quantile_rate():
+    """Task parameters drawn from a one-component model are flagged with probability 1 - p.
+
+    The default quantile makes the warning rare on queries like the training data.
+    """
+    rng = np.random.default_rng(3)
+    dim = N_TRAJ + N_PARAMS
+    factor = rng.normal(size=(dim, dim))
+    mixture = GaussianMixture(
+        np.ones(1), rng.normal(size=(1, dim)), [factor @ factor.T + np.eye(dim)]
+    )
+    model = TaskModel(
+        scenario="t", mixture=mixture, n_traj=N_TRAJ, trajectory_priors=np.ones(1),
+        reconstruction_covar=1e-4,
+    )  # fmt: skip
+    n_draws = 1500
+    draws = mixture.marginal(model.param_dims).sample(n_draws, rng)
+    for probability in (0.9, None):  # None: the default quantile
+        rate = 1.0 - (probability or OUT_OF_DISTRIBUTION_PROBABILITY)
+        flagged = sum(model.out_of_distribution(query, probability)[0] for query in draws)
+        # binomial: within 4 standard deviations (and 2 queries for the default's rare flags)
+        assert abs(flagged - n_draws * rate) <= max(4.0 * np.sqrt(n_draws * rate), 2.0)
+    assert model.out_of_distribution(mixture.means[0, N_TRAJ:])[0] is False
 
 
 def box_model(rng, n_params, n_points=400):

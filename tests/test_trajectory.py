@@ -321,23 +321,6 @@ def test_principal_vectors_give_best_rank_one_approximation():
             assert w[j, i, 0] >= 0
 
 
-def test_principal_vectors_flip_a_negative_time_component():
-    rng = np.random.default_rng(0)
-    flipped = 0
-    for _ in range(20):
-        covariance = random_spd(rng, 3)
-        eigenvalues, eigenvectors = np.linalg.eigh(covariance)
-        raw = np.sqrt(eigenvalues[-1]) * eigenvectors[:, -1]
-        w = principal_vectors(covariance)
-        assert w[0] >= 0
-        if raw[0] < 0:  # eigh happened to return the eigenvector pointing back in time
-            np.testing.assert_allclose(w, -raw, atol=1e-14)
-            flipped += 1
-        else:
-            np.testing.assert_allclose(w, raw, atol=1e-14)
-    assert 0 < flipped < 20  # both orientations came out of eigh at least once
-
-
 def test_principal_vectors_orient_a_constructed_negative_eigenvector():
     v = np.array([-0.6, 0.8, 0.0])  # principal direction pointing back in time
     covariance = 4.0 * np.outer(v, v) + np.diag([0.01, 0.01, 0.02])

@@ -38,10 +38,11 @@ import numpy as np
 
 from tpdrake.config import DemonstrationConfig, Scenario
 from tpdrake.numerics.demonstrations import Demonstrations, generate_reaching
+from tpdrake.numerics.elitist import elitist_regression
 from tpdrake.numerics.exploration import ExplorationContext, QueryStrategy, make_strategy
 from tpdrake.numerics.gmm import GaussianMixture, fit_gmm
 from tpdrake.numerics.layout import TaskLayout
-from tpdrake.numerics.task_model import TaskModel, elitist_regression, fit_task_model
+from tpdrake.numerics.task_model import TaskModel, fit_task_model
 from tpdrake.numerics.trajectory import (
     EncodedDemonstrations,
     SpringDamper,

@@ -21,7 +21,8 @@ from functools import cached_property
 import numpy as np
 
 from tpdrake.numerics.demonstrations import Demonstrations
-from tpdrake.numerics.gmm import LOG_2PI, GaussianMixture, TensorGMMFitResult, fit_tensor_gmm
+from tpdrake.numerics.gmm import GaussianMixture, TensorGMMFitResult, fit_tensor_gmm
+from tpdrake.numerics.linalg import LOG_2PI
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ from tpdrake.numerics.exploration.settings import StrategyConfig
 from tpdrake.numerics.gmm import GaussianMixture
 from tpdrake.numerics.layout import TaskLayout
 from tpdrake.numerics.regions import Reachable
-from tpdrake.numerics.task_model import elite_count
+from tpdrake.numerics.elitist import elite_count
 
 CANDIDATE_ROUNDS = 10
 """Fresh sets of candidates a candidate strategy draws when none of a set is reachable."""
