@@ -17,7 +17,7 @@ the benchmark.
   scikit-learn and gmr; aim: the tensor EM in at most 14 ms per 100
   iterations (P = 10, M = 200, D = 5, K = 3).
 - ``drake``: a WAM and a reaching trial through ``DrakeExecutor.run`` against
-  the implicit-PD plant alone, today's trial (implicit PD, diagnostics
+  the implicit-PD plant alone, a sampled trial (implicit PD, diagnostics
   sampled from Python every 10 ms) and a C++ ``TrajectorySource`` replaying
   the same desired states (``scripts/bench_drake.py``, which also runs on its
   own and says what each row aims at).

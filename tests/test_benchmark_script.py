@@ -70,9 +70,9 @@ def test_quick_numerics_rows(quick_results):
 
 DRAKE_ROWS = {
     ("wam trial DrakeExecutor.run", "implicit-PD plant"),
-    ("wam trial DrakeExecutor.run", "today's trial"),
+    ("wam trial DrakeExecutor.run", "sampled trial"),
     ("wam trial AdvanceTo: DS-GMR LeafSystem", "C++ TrajectorySource"),
-    ("reaching trial DrakeExecutor.run", "today's trial"),
+    ("reaching trial DrakeExecutor.run", "sampled trial"),
     ("attractor per step: table lookup", "TimeGMR(one time)"),
 }
 """bench_drake's rows as (ours, baseline): its ``"<ours> vs <baseline>"`` names split."""

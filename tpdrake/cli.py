@@ -524,8 +524,8 @@ def _campaign_options(parser: argparse.ArgumentParser, test_regions: tuple[str, 
     parser.add_argument(
         "--checkpoints",
         metavar="N,N,...",
-        help="trial counts of the learning curve (= --set evaluation.checkpoints=[N, ...]; "
-        "the final trial count is always added)",
+        help="trial counts of the learning curve, at most the trial count (= --set "
+        "evaluation.checkpoints=[N, ...]; the final trial count is always added)",
     )
     parser.add_argument(
         "--test-region",
