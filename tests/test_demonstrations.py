@@ -1,4 +1,4 @@
-"""The demonstrations dataset (tpdrake.numerics.demonstrations): checks, files, reaching generator."""
+"""Demonstrations (tpdrake.numerics.demonstrations): checks, files and the reaching generator."""
 
 from types import SimpleNamespace
 

@@ -13,7 +13,7 @@ from scipy.stats import chi2
 from tpdrake.config import ScenarioError, load_scenario, validate_scenario
 from tpdrake.learner import IdealExecutor, encode, exploration_context, scenario_strategy
 from tpdrake.numerics.demonstrations import Demonstrations, reaching_paths
-from tpdrake.numerics.elitist import elite_indices, elitist_regression
+from tpdrake.numerics.elitist import elitist_regression
 from tpdrake.numerics.exploration import (
     STRATEGIES,
     STRATEGY_NAMES,
@@ -27,7 +27,6 @@ from tpdrake.numerics.exploration import (
     TrialHistory,
     UncertaintyStrategy,
     central_samples,
-    elitist_predictive_traces,
     first_reachable,
     make_strategy,
 )
@@ -79,7 +78,7 @@ def fake_measurement(query):
 
 
 def drive(name, seed, n_trials=12, reachable=None, scenario=None, measure=None):
-    """Loop propose -> measure (default fake_measurement) -> observe; the proposals (n_trials, 3)."""
+    """Loop propose -> measure (default: fake_measurement) -> observe; the proposals (n, 3)."""
     scenario = load_scenario("wam") if scenario is None else scenario
     scenario.exploration.strategy = name
     context, rows = synthetic_context(0, reachable)
@@ -197,34 +196,6 @@ def test_max_error_picks_the_area_where_past_trials_missed_most():
     np.testing.assert_allclose(
         strategy.predicted_errors(probe), strategy.history.errors[nearest].mean(axis=1)
     )
-
-
-def reference_predictive_trace(task_vectors, n_traj, query, fraction, regularization):
-    """One query, the plain way: elite_indices, covariance, conditional with solve."""
-    elite = task_vectors[elite_indices(task_vectors[:, n_traj:], query, fraction)]
-    n = elite.shape[0]
-    mean = elite.mean(axis=0)
-    cov = (elite - mean).T @ (elite - mean) / n
-    s_tt, s_tp = cov[:n_traj, :n_traj], cov[:n_traj, n_traj:]
-    s_pp = cov[n_traj:, n_traj:] + regularization * np.eye(len(query))
-    conditional = s_tt - s_tp @ np.linalg.solve(s_pp, s_tp.T)
-    offset = query - mean[n_traj:]
-    d2 = offset @ np.linalg.solve(s_pp, offset)
-    return np.trace(conditional) * (1.0 + (1.0 + d2) / n)
-
-
-def test_elitist_predictive_traces_match_the_plain_computation():
-    rng = np.random.default_rng(3)
-    context, rows = synthetic_context(3)
-    dataset = np.vstack([np.asarray(rows), synthetic_rows(rng.normal(0.6, 0.1, (30, 3)), rng)])
-    queries = context.query_mixture.sample(25, rng)
-    traces = elitist_predictive_traces(dataset, N_TRAJ, queries, fraction=0.5, regularization=1e-6)
-    expected = [reference_predictive_trace(dataset, N_TRAJ, q, 0.5, 1e-6) for q in queries]
-    np.testing.assert_allclose(traces, expected, rtol=1e-8)
-    # With exactly linear data the residual spread vanishes.
-    params = rng.normal(size=(20, 3))
-    linear = np.hstack([params @ rng.normal(size=(3, 4)) + 1.0, params])
-    assert np.all(elitist_predictive_traces(linear, 4, params[:3], regularization=1e-12) < 1e-9)
 
 
 def test_uncertainty_picks_the_sparse_area_where_the_conditional_covariance_is_largest():

@@ -53,7 +53,6 @@ from tpdrake.numerics.exploration.candidates import (
     LeastExploredStrategy,
     MaxErrorStrategy,
     UncertaintyStrategy,
-    elitist_predictive_traces,
 )
 from tpdrake.numerics.exploration.demonstrated import DemonstratedStrategy
 from tpdrake.numerics.exploration.frontier import FrontierStrategy, demonstrated_widths
@@ -81,7 +80,6 @@ __all__ = [
     "UncertaintyStrategy",
     "central_samples",
     "demonstrated_widths",
-    "elitist_predictive_traces",
     "first_reachable",
     "make_strategy",
 ]

@@ -17,6 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from tpdrake.numerics.elitist import elitist_predictive_traces
 from tpdrake.numerics.exploration.base import (
     ExplorationContext,
     ExplorationError,
@@ -29,7 +30,6 @@ from tpdrake.numerics.exploration.settings import StrategyConfig
 from tpdrake.numerics.gmm import GaussianMixture
 from tpdrake.numerics.layout import TaskLayout
 from tpdrake.numerics.regions import Reachable
-from tpdrake.numerics.elitist import elite_count
 
 CANDIDATE_ROUNDS = 10
 """Fresh sets of candidates a candidate strategy draws when none of a set is reachable."""
@@ -221,79 +221,6 @@ class MaxErrorStrategy(CandidateStrategy):
             reachable=context.reachable,
             layout=context.layout,
         )
-
-
-def elitist_predictive_traces(
-    task_vectors: np.ndarray,
-    n_traj: int,
-    queries: np.ndarray,
-    *,
-    fraction: float = 0.5,
-    regularization: float = 1e-6,
-) -> np.ndarray:
-    r"""Trace of the elitist regression's predictive covariance of ``x[t]`` at each query.
-
-    For a query, the elite are the ``N`` dataset points nearest in task
-    space (as :func:`tpdrake.numerics.task_model.elite_indices`: Euclidean, ties by
-    index); their Gaussian (biased covariance, ``Sigma_0 = regularization I``
-    on the task block, Eq. 12-13) gives the conditional covariance
-    :math:`\Sigma^{[t|p]} = \Sigma^{[t]} - \Sigma^{[tp]} (\Sigma^{[p]})^{-1} \Sigma^{[pt]}`,
-    the residual spread of the linear fit. The prediction at the query adds
-    the uncertainty of the fitted line (ordinary least squares with an
-    intercept):
-
-    .. math::
-        \operatorname{tr} \Sigma^{[t|p]} \left(1 + \frac{1 + d^2}{N}\right),
-        \qquad d^2 = (x^{[p]} - \mu^{[p]})^\top (\Sigma^{[p]})^{-1} (x^{[p]} - \mu^{[p]}),
-
-    large where the neighbourhood is curved or noisy, and where the query
-    lies far from its elite (sparse data). Vectorised over the queries;
-    Cholesky factors, no inverse.
-
-    Parameters
-    ----------
-    task_vectors : array, shape (P, N_t + Np)
-    n_traj : int
-        N_t.
-    queries : array, shape (C, Np)
-    fraction, regularization : float
-        ``exploration.elite_fraction`` and ``exploration.elite_regularization``.
-
-    Returns
-    -------
-    traces : array, shape (C,)
-    """
-    task_vectors = np.asarray(task_vectors, dtype=float)
-    queries = np.asarray(queries, dtype=float)
-    n_points, n_params = task_vectors.shape[0], task_vectors.shape[1] - n_traj
-    count = elite_count(n_points, fraction)
-    elite = np.argsort(squared_distances(queries, task_vectors[:, n_traj:]), axis=1, kind="stable")[
-        :, :count
-    ]  # (C, N)
-    # Elite moments as products with a (C, P) averaging matrix (BLAS, no (C, N, D) copy),
-    # on the dataset centred once (keeps E[x y] - E[x] E[y] free of cancellation).
-    centre = task_vectors.mean(axis=0)
-    data = task_vectors - centre
-    traj, params = data[:, :n_traj], data[:, n_traj:]
-    averaging = np.zeros((queries.shape[0], n_points))
-    np.put_along_axis(averaging, elite, 1.0 / count, axis=1)
-    mean = averaging @ data  # (C, N_t + Np)
-    mean_t, mean_p = mean[:, :n_traj], mean[:, n_traj:]
-    second_pp = averaging @ (params[:, :, None] * params[:, None, :]).reshape(n_points, -1)
-    second_pt = averaging @ (params[:, :, None] * traj[:, None, :]).reshape(n_points, -1)
-    sigma_pp = second_pp.reshape(-1, n_params, n_params) - mean_p[:, :, None] * mean_p[:, None, :]
-    sigma_pp += regularization * np.eye(n_params)
-    sigma_pt = second_pt.reshape(-1, n_params, n_traj) - mean_p[:, :, None] * mean_t[:, None, :]
-    trace_t = averaging @ np.sum(traj * traj, axis=1) - np.sum(mean_t * mean_t, axis=1)
-    cholesky = np.linalg.cholesky(sigma_pp)
-    # Solves with the lower triangular factor L: whitened = L^{-1} [Sigma_pt, x - mu_p].
-    offsets = queries - centre[n_traj:] - mean_p
-    right = np.concatenate([sigma_pt, offsets[:, :, None]], axis=2)
-    whitened = np.linalg.solve(cholesky, right)
-    explained = np.einsum("cpd,cpd->c", whitened[:, :, :-1], whitened[:, :, :-1])
-    conditional = np.maximum(trace_t - explained, 0.0)
-    mahalanobis_sq = np.einsum("cp,cp->c", whitened[:, :, -1], whitened[:, :, -1])
-    return conditional * (1.0 + (1.0 + mahalanobis_sq) / count)
 
 
 class UncertaintyStrategy(CandidateStrategy):
