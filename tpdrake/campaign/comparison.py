@@ -26,6 +26,7 @@ from tpdrake.numerics.demonstrations import Demonstrations
 
 
 def _with_strategy(scenario: Scenario, name: str) -> Scenario:
+    """``scenario`` exploring with strategy ``name``, checked like the YAML."""
     changed = scenario.replace(exploration=replace(scenario.exploration, strategy=name))
     validate_scenario(changed, source="--strategies")
     return changed
@@ -75,8 +76,9 @@ def run_comparison(
 
     Every strategy gets the same seeds, hence the same demonstrations and
     test queries; ``out_dir/<strategy>/`` is an ordinary campaign folder (the
-    :func:`run_campaign` format: ``tpdrake evaluate --strategy NAME`` with the
-    same arguments on it resumes or reproduces it). All (strategy, run)
+    format of :func:`tpdrake.campaign.campaign.run_campaign`: ``tpdrake
+    evaluate --strategy NAME`` with the same arguments on it resumes or
+    reproduces it). All (strategy, run)
     pairs go to one pool of ``jobs`` processes (or the Dask scheduler), run
     by run, so a worker plans a run's demonstrations once for all strategies.
     Writes ``comparison.json``, ``learning_curves.png`` (step 3, median and

@@ -20,8 +20,8 @@ the data gathered so far are scored on the same queries: the learning curve
 
 A run depends on its :class:`RunSpec` alone (picklable, no Drake objects), so
 it gives the same numbers in any process. :class:`CampaignError`, the
-campaign layer's user error, lives here, at the bottom of the layer, for
-every campaign module to raise.
+campaign layer's user error, lives here: every module that raises it (the
+pools, the folder, the campaign and the comparison) builds on the run.
 """
 
 import math
