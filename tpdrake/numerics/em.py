@@ -12,7 +12,9 @@ Two covariance regularisations (``covariance_prior``): ``"map"``, the EM of a
 maximum a posteriori objective (:func:`run_em`), and ``"additive"``, PbDlib's
 ``EM_tensorGMM`` (``+ reg I`` on every covariance, its stopping rule).
 A fit whose covariances become singular raises :class:`FitError` telling what
-to change; nothing here returns NaN.
+to change; nothing here returns NaN. The module runs a little over 500 lines:
+the loop, its steps and the buffers they share belong together, and most of
+it is the derivation of the two M-steps.
 """
 
 from __future__ import annotations

@@ -80,7 +80,8 @@ class GMMFitResult:
         ``-(reg_covar / (2 K)) sum_i tr(Sigma_i^{-1})`` (see the notes of
         :func:`fit_gmm`). Entry 0 at the initial parameters, entry ``k`` after
         ``k`` M-steps; it never decreases (to round-off). Equal to
-        ``log_likelihood`` for ``reg_covar = 0``.
+        ``log_likelihood`` for ``reg_covar = 0`` and for
+        ``covariance_prior="additive"``.
     log_likelihood : array, shape (n_iter + 1,)
         Mean log-likelihood per datapoint, at the same parameters. It may
         decrease by small amounts where ``reg_covar`` matters.
@@ -116,7 +117,8 @@ class TensorGMMFitResult:
         (the log-prior over ``M``, see the notes of :func:`fit_gmm`). Entry 0 at
         the initial parameters, entry ``k`` after ``k`` M-steps; it never
         decreases (to round-off). Equal to ``log_likelihood`` for
-        ``reg_covar = 0``.
+        ``reg_covar = 0`` and for ``covariance_prior="additive"`` (which
+        maximises no fixed objective, see :func:`fit_tensor_gmm`).
     log_likelihood : array, shape (n_iter + 1,)
         ``(1/M) sum_n log sum_i pi_i prod_j N(xi_n^j | mu_i^j, Sigma_i^j)``: per
         time step, summed over demonstrations, at the same parameters. It may
@@ -124,8 +126,8 @@ class TensorGMMFitResult:
     n_iter : int
         Number of M-steps (``len(objective) - 1``).
     converged : bool
-        Whether the fit stopped before ``max_iter`` because the objective's
-        gain fell below ``tol``. Always False for ``tol = 0``.
+        Whether the fit stopped before ``max_iter`` because the stopping
+        rule's gain fell below ``tol``. Always False for ``tol = 0``.
     """
 
     priors: np.ndarray
