@@ -400,11 +400,12 @@ def test_every_schema_field_has_a_comment():
     assert uncommented == []
 
 
-def test_importing_the_config_loads_no_pydrake():
-    # The CLI imports the config to build --help; pydrake's YAML reader is loaded
-    # only when a scenario is read.
+def test_importing_the_config_loads_neither_pydrake_nor_scipy():
+    # The CLI imports the config to build --help: pydrake's YAML reader is loaded
+    # only when a scenario is read, and the numerics' registries come without scipy.
     code = "import sys, tpdrake.config; print(sorted({m.split('.')[0] for m in sys.modules}))"
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     loaded = set(ast.literal_eval(result.stdout))
-    assert "tpdrake" in loaded and "pydrake" not in loaded
+    assert {"tpdrake", "numpy"} <= loaded
+    assert not loaded & {"pydrake", "scipy", "matplotlib"}
