@@ -26,7 +26,10 @@ the numerics, which never read one: :func:`spring_damper_for`,
 :func:`scenario_with_timing`, :func:`exploration_context`,
 :func:`reaching_demonstrations`, :func:`fit_query_mixture`, :func:`encode`,
 :func:`make_elitist` and :func:`fit_task_model_for` turn its sections into
-the numerics' arguments.
+the numerics' arguments. They stay in this module, longer than most, because
+the learner's layer is this one file: the steps, their results, the
+executors' protocol and the adapters the steps call belong together between
+the numerics and config below and Drake above.
 """
 
 import dataclasses
@@ -195,9 +198,11 @@ class LearningResult:
     trials : list of Trial
         The exploration trials in order.
     step1, step2 : ElitistPredictor
-        Elitist regression on the demonstrations / on demonstrations + trials.
+        Elitist regression on the demonstrations / on demonstrations + trials
+        (the results' ``demonstrations`` and ``exploration``,
+        :data:`tpdrake.campaign.summaries.STEPS`).
     step3 : TaskModel
-        The final GMM + GMR.
+        The final GMM + GMR (the results' ``task_model``).
     dataset : array, shape (P', N_t + Np)
         Demonstrations and accepted trials, in order.
     checkpoints : tuple of Checkpoint

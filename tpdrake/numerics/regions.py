@@ -20,13 +20,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tpdrake.errors import UserError
 from tpdrake.numerics.gmm import GaussianMixture
 
 Reachable = Callable[[np.ndarray], np.ndarray]
 """``reachable(task_params (N, Np)) -> bool (N,)``: which task parameters the robot can reach."""
 
 
-class RegionError(ValueError):
+class RegionError(UserError, ValueError):
     """A region that cannot be built or sampled (the message says what to change)."""
 
 

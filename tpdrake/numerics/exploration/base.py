@@ -104,7 +104,11 @@ class BuiltinStrategy(QueryStrategy, Protocol):
 
 
 def squared_distances(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
-    """``|X_i - Y_j|^2`` for X (N, D) and Y (M, D), shape (N, M), never negative."""
+    """``|X_i - Y_j|^2`` for X (N, D) and Y (M, D), shape (N, M), never negative.
+
+    Expanded as ``(|x|^2 + |y|^2) - 2 x.y`` in this order: ``frontier``'s steps
+    scale with these distances, so their rounding is part of its proposals.
+    """
     squared = np.sum(X * X, axis=1)[:, None] + np.sum(Y * Y, axis=1)[None, :] - 2.0 * (X @ Y.T)
     return np.maximum(squared, 0.0)
 
