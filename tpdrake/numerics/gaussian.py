@@ -295,6 +295,8 @@ class Gaussian:
             raise ValueError(
                 f"x must have shape (..., N, {regression.inputs.n_features}), got {x.shape}"
             )
+        if not np.all(np.isfinite(x)):
+            raise ValueError("x contains NaN or inf values")
         offsets = x - regression.inputs.mean[..., None, :]
         mean = regression.means_out[..., None, :] + np.matmul(offsets, regression.coefficients)
         return Conditional(mean, regression.covariance)

@@ -210,8 +210,10 @@ def log_det_cholesky(cholesky: np.ndarray) -> np.ndarray:
 def squared_distances(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
     """Squared Euclidean distances between two point sets, never negative.
 
-    ``|x|^2 - 2 x.y + |y|^2`` with matrix products (one BLAS call for the
-    cross terms); clipped at 0 against the round-off of the expansion.
+    ``|x|^2 + |y|^2 - 2 x.y`` with one BLAS call for the cross terms (no
+    (N, C, D) array of differences); clipped at 0 against the round-off of the
+    expansion. The elite selection, which must order near-ties exactly, uses
+    the differences instead (:func:`tpdrake.numerics.elitist.elite_indices`).
 
     Parameters
     ----------
@@ -223,12 +225,8 @@ def squared_distances(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
     distances : array, shape (N, C)
         ``|X_n - Y_c|^2`` at ``[n, c]``.
     """
-    distances = (
-        np.einsum("nd,nd->n", X, X)[:, None]
-        - 2.0 * (X @ Y.T)
-        + np.einsum("cd,cd->c", Y, Y)[None, :]
-    )
-    return np.maximum(distances, 0.0)
+    squared = np.sum(X * X, axis=1)[:, None] + np.sum(Y * Y, axis=1)[None, :] - 2.0 * (X @ Y.T)
+    return np.maximum(squared, 0.0)
 
 
 def squared_mahalanobis(
