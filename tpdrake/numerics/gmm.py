@@ -427,9 +427,10 @@ def fit_tensor_gmm(
     ``model.params_diagRegFact`` (``reg_covar``, 1e-8 by default there),
     ``model.params_maxDiffLL`` (``tol``, 1e-5), ``model.params_nbMinSteps``
     (``min_iter``, 5) and ``model.params_nbMaxSteps`` (``max_iter + 1``: it
-    stops at iteration ``nbMaxSteps - 1`` at the latest). PbDlib's ``LL``
-    history is ``log_likelihood[:-1]``: it records each iteration's
-    log-likelihood before the M-step. ``objective`` is the log-likelihood.
+    stops at iteration ``nbMaxSteps - 1`` at the latest, when that exceeds
+    ``nbMinSteps``). PbDlib's ``LL`` history is ``log_likelihood[:-1]``: it
+    records each iteration's log-likelihood before the M-step. ``objective``
+    is the log-likelihood.
     Pass ``init`` for PbDlib's own initialisation (``init_tensorGMM_*``); the
     default here bins as described above, with ``reg_covar I`` added.
 
