@@ -192,9 +192,7 @@ class GaussianMixture:
         cached = self._regressions.get(key)
         if cached is not None:
             return key, cached
-        if len(key) == 0 or len(set(key)) != len(key):
-            raise ValueError(f"input_dims must be non-empty and without repeats, got {key}")
-        conditional = self.components.regression(key)
+        conditional = self.components.regression(key)  # checks the dimensions
         inputs = conditional.inputs
         n_in, n_components = len(key), self.n_components
         log_weight_offsets = self._log_priors - 0.5 * inputs.log_det - 0.5 * n_in * LOG_2PI
