@@ -15,17 +15,15 @@ callable.
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from typing import Protocol
 
 import numpy as np
 
 from tpdrake.errors import UserError
+from tpdrake.numerics.exploration.settings import StrategyConfig
 from tpdrake.numerics.gmm import GaussianMixture
 from tpdrake.numerics.layout import TaskLayout
 from tpdrake.numerics.regions import Reachable, Region
-
-if TYPE_CHECKING:
-    from tpdrake.numerics.exploration.settings import StrategyConfig
 
 
 class ExplorationError(UserError, ValueError):
@@ -73,9 +71,10 @@ class ExplorationContext:
         ``reachable(task_params (N, Np)) -> bool (N,)``: which task parameters
         the robot can reach without touching an obstacle; None: all of them.
     region : Region or None
-        Target region of ``frontier`` (``exploration.region``); None: the
-        demonstrated region (:func:`tpdrake.numerics.regions.demonstrated_region`)
-        grown by ``extension``.
+        Target region of ``frontier`` chosen by the caller (e.g. the part of
+        the workspace to cover); None: the demonstrated region
+        (:func:`tpdrake.numerics.regions.demonstrated_region`) grown by
+        ``extension``.
     """
 
     demo_task_params: np.ndarray
@@ -97,20 +96,10 @@ class BuiltinStrategy(QueryStrategy, Protocol):
 
     @classmethod
     def from_context(
-        cls, context: ExplorationContext, settings: "StrategyConfig"
+        cls, context: ExplorationContext, settings: StrategyConfig
     ) -> "BuiltinStrategy":
         """The strategy for ``context`` with ``settings`` (``exploration.strategies``)."""
         ...
-
-
-def squared_distances(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
-    """``|X_i - Y_j|^2`` for X (N, D) and Y (M, D), shape (N, M), never negative.
-
-    Expanded as ``(|x|^2 + |y|^2) - 2 x.y`` in this order: ``frontier``'s steps
-    scale with these distances, so their rounding is part of its proposals.
-    """
-    squared = np.sum(X * X, axis=1)[:, None] + np.sum(Y * Y, axis=1)[None, :] - 2.0 * (X @ Y.T)
-    return np.maximum(squared, 0.0)
 
 
 def check_reachable(reachable: Reachable, points: np.ndarray) -> np.ndarray:
@@ -169,13 +158,8 @@ def central_samples(
     while have < n:
         draws = mixture.sample(n, rng)
         labels = np.argmax(mixture.log_component_densities(draws), axis=1)
-        squared = np.empty(n)
-        for k in np.unique(labels):
-            rows = labels == k
-            # A solve with the lower Cholesky factor L_k (3 x 3 to 6 x 6; numpy's
-            # solve is faster here than a LAPACK triangular call through scipy).
-            whitened = np.linalg.solve(mixture.cholesky[k], (draws[rows] - mixture.means[k]).T)
-            squared[rows] = np.sum(whitened**2, axis=0)
+        # Each draw's squared distance to its own component, of the (K, n) to all.
+        squared = mixture.components.squared_mahalanobis(draws)[labels, np.arange(n)]
         kept.append(draws[squared <= limit])
         have += kept[-1].shape[0]
     return np.concatenate(kept)[:n]

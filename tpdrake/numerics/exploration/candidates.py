@@ -24,11 +24,11 @@ from tpdrake.numerics.exploration.base import (
     TrialHistory,
     central_samples,
     first_reachable,
-    squared_distances,
 )
 from tpdrake.numerics.exploration.settings import StrategyConfig
 from tpdrake.numerics.gmm import GaussianMixture
 from tpdrake.numerics.layout import TaskLayout
+from tpdrake.numerics.linalg import squared_distances
 from tpdrake.numerics.regions import Reachable
 
 CANDIDATE_ROUNDS = 10

@@ -15,10 +15,10 @@ from tpdrake.numerics.exploration.base import (
     TrialHistory,
     check_reachable,
     first_reachable,
-    squared_distances,
 )
 from tpdrake.numerics.exploration.settings import StrategyConfig
 from tpdrake.numerics.layout import TaskLayout
+from tpdrake.numerics.linalg import squared_distances
 from tpdrake.numerics.regions import Reachable, Region, demonstrated_region
 
 
