@@ -1,4 +1,4 @@
-"""Regions of task-parameter space (tpdrake.numerics.regions): boxes, growth, membership, sampling."""
+"""Task-parameter regions (tpdrake.numerics.regions): boxes, growth, membership, sampling."""
 
 import numpy as np
 import pytest
