@@ -12,6 +12,8 @@ import pytest
 
 import tpdrake
 import tpdrake.cli as cli
+import tpdrake.cli.arguments as cli_arguments
+import tpdrake.cli.parser as cli_parser
 from tpdrake.config import SCENARIOS_DIR
 from tpdrake.errors import UserError
 from tpdrake.numerics.demonstrations import DemonstrationError, Demonstrations
@@ -51,7 +53,11 @@ def _all_subclasses(base: type) -> set[type]:
 
 def _import_every_tpdrake_module() -> list[str]:
     """Import every module of the package, so every exception class is defined; their names."""
-    names = [info.name for info in pkgutil.walk_packages(tpdrake.__path__, "tpdrake.")]
+    names = [
+        info.name
+        for info in pkgutil.walk_packages(tpdrake.__path__, "tpdrake.")
+        if not info.name.endswith(".__main__")  # running it is the command itself
+    ]
     for name in names:
         importlib.import_module(name)
     return names
@@ -94,7 +100,7 @@ def test_an_internal_error_is_exit_1_with_its_traceback(capsys, monkeypatch, tmp
     def broken(args):
         raise error
 
-    monkeypatch.setattr(cli, "cmd_diagram", broken)
+    monkeypatch.setattr(cli_parser, "cmd_diagram", broken)
     code, _, err = run_cli(capsys, "diagram", "reaching", "-o", tmp_path / "d.svg")
     assert code == 1
     assert err.startswith("Traceback (most recent call last):")
@@ -109,7 +115,7 @@ def test_keyboard_interrupt_is_130(capsys, monkeypatch, tmp_path):
     def interrupted(args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "cmd_diagram", interrupted)
+    monkeypatch.setattr(cli_parser, "cmd_diagram", interrupted)
     code, _, err = run_cli(capsys, "diagram", "reaching", "-o", tmp_path / "d.svg")
     assert code == 130 and err.strip() == "tpdrake: interrupted"
 
@@ -376,7 +382,9 @@ def test_unwritable_output_folder(capsys, tmp_path, monkeypatch):
     locked.mkdir()
     real_access = os.access
     monkeypatch.setattr(
-        cli.os, "access", lambda path, mode: False if path == locked else real_access(path, mode)
+        cli_arguments.os,
+        "access",
+        lambda path, mode: False if path == locked else real_access(path, mode),
     )
     output = locked / "new" / "d.npz"
     assert_user_error(

@@ -1,8 +1,8 @@
-"""The package's layers: every import points down (or sideways), and no module imports itself in a circle.
+"""The package's layers: every import points down or sideways, and no import closes a circle.
 
 The layers, bottom to top, are the folders of ``tpdrake/`` (docs/architecture.md):
-base modules (errors, files, resources), ``numerics/``, ``config/``,
-``learner.py``, ``drake/``, ``campaign/``, ``cli.py``. Every ``import``
+the base modules (errors, files, resources), ``numerics/``, ``config/``,
+``learner/``, ``drake/``, ``campaign/``, ``cli/``. Every ``import``
 statement counts, at module level, inside a function or under
 ``TYPE_CHECKING``: a function-level import may defer loading, never hide an
 upward edge or a circle.
@@ -97,7 +97,7 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
         stack.append(node)
         for nxt in sorted(graph.get(node, ())):
             if state.get(nxt) == 1:
-                return stack[stack.index(nxt) :] + [nxt]
+                return [*stack[stack.index(nxt) :], nxt]
             if nxt not in state and (cycle := visit(nxt)):
                 return cycle
         stack.pop()
@@ -112,8 +112,8 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 def test_every_module_belongs_to_a_layer():
     top = {p.stem for p in PACKAGE.glob("*.py")} | {p.name for p in PACKAGE.iterdir() if p.is_dir()}
-    expected_base = {"__init__", "errors", "files", "resources", "learner", "cli"}
-    folders = {"numerics", "config", "drake", "campaign", "_models", "_diagrams", "__pycache__"}
+    expected_base = {"__init__", "errors", "files", "resources"}
+    folders = {*LAYERS[1:], "_models", "_diagrams", "__pycache__"}
     assert top <= expected_base | folders, (
         f"a module outside the layers: {top - expected_base - folders}"
     )

@@ -1,0 +1,293 @@
+"""The handlers of the ``tpdrake`` subcommands; each imports what it uses when it runs."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from tpdrake.errors import UsageError
+
+if TYPE_CHECKING:
+    from tpdrake.config import Scenario
+    from tpdrake.numerics.demonstrations import Demonstrations
+
+
+from tpdrake.cli.arguments import (
+    campaign_arguments,
+    check_positive,
+    check_sizes,
+    format_mm,
+    load_demos_of,
+    load_scenario_of,
+    scenario_and_demos,
+)
+
+
+def cmd_demos(args) -> int:
+    import numpy as np
+
+    from tpdrake.config import check_generator
+    from tpdrake.drake.teachers import make_demonstrations
+
+    check_positive("--count", args.count, 2)
+    check_positive("--seed", args.seed, 0)
+    scenario = load_scenario_of(args)
+    check_generator(scenario, source=str(args.scenario))
+    seed = scenario.seed if args.seed is None else args.seed
+    demos = make_demonstrations(scenario, np.random.default_rng(seed), args.count)
+    demos.save(args.output)
+    print(
+        f"wrote {demos.n_demos} demonstrations ({demos.n_samples} samples, "
+        f"{demos.n_dof} DOF, {demos.n_task_params} task parameters) to {args.output}"
+    )
+    return 0
+
+
+def cmd_learn(args) -> int:
+    import numpy as np
+
+    from tpdrake.campaign.run import LazyReachable, contact_filter
+    from tpdrake.drake.simulation import DrakeExecutor
+    from tpdrake.drake.teachers import make_demonstrations
+    from tpdrake.learner import learn
+
+    check_positive("--trials", args.trials, 0)
+    check_positive("--seed", args.seed, 0)
+    scenario, demos = scenario_and_demos(args)
+    seed = scenario.seed if args.seed is None else args.seed
+    trials = scenario.exploration.n_trials if args.trials is None else args.trials
+    n_demos = scenario.demonstrations.count if demos is None else demos.n_demos
+    check_sizes(scenario, n_demos, trials)
+    demo_seed, learn_seed = np.random.SeedSequence(seed).spawn(2)
+    if demos is None:
+        demos = make_demonstrations(scenario, np.random.default_rng(demo_seed))
+    executor = DrakeExecutor(scenario)
+
+    def report(index, trial):
+        failure = trial.diagnostics.failure
+        note = "" if trial.accepted else f" ({failure}: discarded)"
+        print(f"trial {index + 1}/{trials}: final-point error {trial.error * 1000:.1f} mm{note}")
+
+    result = learn(
+        demos,
+        scenario,
+        executor,
+        np.random.default_rng(learn_seed),
+        n_trials=trials,
+        on_trial=report,
+        accept_trial=contact_filter(scenario),
+        reachable=LazyReachable(scenario),
+    )
+    result.step3.save(args.output)
+    errors = [trial.error for trial in result.trials]
+    summary = f"median exploration error {np.median(errors) * 1000:.1f} mm; " if errors else ""
+    sizing = " (K* chosen from the data)" if scenario.task_model.n_components == "auto" else ""
+    n_components = result.step3.mixture.n_components
+    components = f"{n_components} component" + ("" if n_components == 1 else "s")
+    print(
+        f"{summary}task model with {components}{sizing} "
+        f"and {result.step3.input_features} inputs over "
+        f"{result.dataset.shape[0]} task vectors written to {args.output} "
+        f"(strategy {scenario.exploration.strategy})"
+    )
+    return 0
+
+
+def cmd_reproduce(args) -> int:
+    import json
+    import math
+
+    import numpy as np
+
+    from tpdrake.learner import scenario_with_timing, spring_damper_for, start_position
+    from tpdrake.numerics.task_model import TaskModel
+
+    if not (math.isfinite(args.time_scale) and args.time_scale >= 1.0):
+        raise UsageError(
+            f"--time-scale must be a number >= 1 (it slows the trajectory down), "
+            f"got {args.time_scale}"
+        )
+    if not args.save_trajectory and (args.time_scale != 1.0 or args.ignore_limits):
+        raise UsageError("--time-scale and --ignore-limits apply to --save-trajectory; give it")
+    scenario = load_scenario_of(args)
+    model = TaskModel.load(
+        args.model,
+        scenario=scenario.name,
+        n_dof=scenario.n_dof,
+        n_params=scenario.n_task_params,
+    )
+    # The motion lasts as long as the demonstrations the model was learnt from.
+    scenario = scenario_with_timing(scenario, model.motion_samples, model.motion_dt)
+    params = np.asarray(args.params, dtype=float)
+    if params.size != scenario.n_task_params:
+        raise UsageError(
+            f"--params needs {scenario.n_task_params} values for scenario {scenario.name!r}, "
+            f"got {params.size}"
+        )
+    if not np.all(np.isfinite(params)):
+        raise UsageError("--params must be finite numbers")
+    # Beyond the training data GMR extrapolates linearly: say so, then reproduce.
+    warning = model.out_of_distribution_warning(params)
+    if warning is not None:
+        print(f"tpdrake reproduce: {warning}", file=sys.stderr)
+    # The demonstrations drawn in the recording, checked before anything is written.
+    demos = load_demos_of(args, scenario) if args.record else None
+    trajectory = model.predict(params)
+    saved: dict = {}
+    if args.save_trajectory:
+        times, q_d, v_d = trajectory.rollout(
+            spring_damper_for(scenario),
+            start_position(scenario, params),
+            scenario.duration,
+            scenario.plant.time_step,
+            hold_after=scenario.duration,
+        )
+        saved = _save_checked_trajectory(args, scenario, times, q_d, v_d)
+    if args.record:
+        from tpdrake.drake.recording import record_reproductions
+
+        if demos is None:
+            demos = _demos_for_recording(scenario)
+        (trial,) = record_reproductions(
+            scenario, model, demos, params[None, :], html_path=Path(args.record)
+        )
+    else:
+        from tpdrake.drake.simulation import DrakeExecutor
+
+        trial = DrakeExecutor(scenario).run(trajectory, params)
+    error = scenario.layout.final_point_error(params, trial.measured)
+    print(
+        json.dumps(
+            {
+                "measured_task_params": trial.measured.tolist(),
+                "final_point_error_m": error,
+                "final_joint_positions": trial.joint_positions[-1].tolist(),
+                **trial.diagnostics.as_dict(),
+                **saved,
+            }
+        )
+    )
+    return 0
+
+
+def _save_checked_trajectory(args, scenario: Scenario, times, q_d, v_d) -> dict:
+    """Check the reference against the robot's limits, slowed down by ``--time-scale``;
+    write it unless it exceeds them (then refuse, or warn with ``--ignore-limits``).
+
+    Returns the ``saved_trajectory`` entry of ``reproduce``'s report.
+    """
+    from tpdrake.drake.export import JointTrajectory, LimitError, prepare_export
+    from tpdrake.files import save_npz_atomic
+
+    export = prepare_export(JointTrajectory(times, q_d, v_d), scenario, time_scale=args.time_scale)
+    if not export.passes:
+        if not args.ignore_limits:
+            raise LimitError(
+                f"--save-trajectory {args.save_trajectory}: {export.summary()}; nothing written"
+            )
+        print(
+            f"tpdrake reproduce: warning: {export.problem()}; written anyway (--ignore-limits): "
+            "the real arm would not follow it",
+            file=sys.stderr,
+        )
+    result = export.trajectory
+    save_npz_atomic(args.save_trajectory, t=result.t, q_desired=result.q, v_desired=result.v)
+    return {
+        "saved_trajectory": {
+            "path": str(args.save_trajectory),
+            "time_scale": export.time_scale,
+            "duration_s": float(result.t[-1] - result.t[0]),
+            "peak_fraction_of_limits": export.peak_fraction,
+            "limits_exceeded": [violation.describe() for violation in export.violations],
+        }
+    }
+
+
+def _demos_for_recording(scenario: Scenario) -> Demonstrations:
+    import numpy as np
+
+    from tpdrake.drake.teachers import make_demonstrations
+
+    return make_demonstrations(scenario, np.random.default_rng(scenario.seed))
+
+
+def cmd_evaluate(args) -> int:
+    from tpdrake.campaign.campaign import run_campaign
+    from tpdrake.campaign.summaries import STEPS
+
+    scenario, demos = scenario_and_demos(args)
+    results = run_campaign(
+        scenario,
+        args.output,
+        record=not args.no_record,
+        **campaign_arguments(args, scenario, demos, 1),
+    )
+    print(
+        f"{results['scenario']} ({results['strategy']}, {results['test_region']} test region): "
+        f"{results['runs']} runs in {results['wall_time_s']:.1f} s"
+    )
+    for step, name in enumerate(STEPS, start=1):
+        stats = results["summary"][name]
+        print(
+            f"  step {step} ({name}): median {stats['median_m'] * 1000:.1f} mm "
+            f"[{stats['q1_m'] * 1000:.1f}, {stats['q3_m'] * 1000:.1f}], "
+            f"{results['test_contacts'][name]} obstacle contacts"
+        )
+    curve = results["learning_curve_summary"]["task_model"]
+    points = ", ".join(
+        f"{n}: {format_mm(stats['median_m'])}"
+        for n, stats in zip(results["learning_curve"]["trials"], curve, strict=True)
+    )
+    print(f"  learning curve, step-3 median after N trials: {points}")
+    if results["test_region"] == "extended":
+        for side in ("inside", "outside"):
+            stats = results[f"summary_{side}"]["task_model"]
+            print(
+                f"  step 3 {side} the demonstrated region: median "
+                f"{format_mm(stats['median_m'] if stats else None)}"
+            )
+        print(
+            f"  {results['queries_inside']} of {results['runs'] * results['tests']} test queries "
+            f"inside; {results['test_candidates_dropped']} unreachable candidates dropped"
+        )
+    if scenario.task_model.n_components == "auto":
+        print(f"  K* per run: {results['task_model_components']}")
+    files = "results.json, errors.png, learning_curve.png" + (
+        "" if args.no_record else ", paths.png, recording.html"
+    )
+    print(f"results in {args.output}: {files}")
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from tpdrake.campaign.comparison import run_comparison
+
+    names = [name.strip() for name in args.strategies.split(",")]
+    scenario, demos = scenario_and_demos(args)
+    comparison = run_comparison(
+        scenario,
+        args.output,
+        strategies=names,
+        record=args.record,
+        reference=args.reference,
+        **campaign_arguments(args, scenario, demos, len(names)),
+    )
+    print((Path(args.output) / "summary.md").read_text(), end="")
+    print(
+        f"{len(names)} strategies x {comparison['runs']} runs in "
+        f"{comparison['wall_time_s']:.1f} s; results in {args.output}: comparison.json, "
+        f"summary.md, learning_curves.png, and <strategy>/results.json"
+        + (" with recordings" if args.record else " (recordings skipped; --record to add them)")
+    )
+    return 0
+
+
+def cmd_diagram(args) -> int:
+    from tpdrake.drake.diagrams import diagram_dot, render_svg
+    from tpdrake.files import write_text_atomic
+
+    scenario = load_scenario_of(args)
+    write_text_atomic(args.output, render_svg(diagram_dot(scenario)))
+    print(f"wrote {args.output}")
+    return 0

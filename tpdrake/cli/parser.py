@@ -1,0 +1,169 @@
+"""The ``tpdrake`` argument parser; building it imports only the light modules its help names."""
+
+from __future__ import annotations
+
+import argparse
+
+from tpdrake.cli.commands import (
+    cmd_compare,
+    cmd_demos,
+    cmd_diagram,
+    cmd_evaluate,
+    cmd_learn,
+    cmd_reproduce,
+)
+
+
+def _set_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a scenario field by its dotted path, e.g. exploration.n_trials=50 "
+        "(repeatable; VALUE is YAML, checked like the scenario file)",
+    )
+
+
+def _strategy_option(parser: argparse.ArgumentParser, strategies: tuple[str, ...]) -> None:
+    parser.add_argument(
+        "--strategy",
+        metavar="NAME",
+        help=f"exploration strategy, one of {', '.join(strategies)} "
+        "(= --set exploration.strategy=NAME; scenario default: demonstrated, the paper's)",
+    )
+
+
+def _campaign_options(parser: argparse.ArgumentParser, test_regions: tuple[str, ...]) -> None:
+    """The options ``evaluate`` and ``compare`` share."""
+    parser.add_argument("--runs", type=int, help="independent runs (scenario default)")
+    parser.add_argument("--trials", type=int, help="exploration trials per run")
+    parser.add_argument("--tests", type=int, help="test queries per run and step")
+    parser.add_argument(
+        "--jobs", type=int, help="worker processes (default: one per core); same results"
+    )
+    parser.add_argument("--demos", help="DEMOS.npz used by every run; default: generate")
+    parser.add_argument("--seed", type=int, help="campaign seed (scenario default)")
+    parser.add_argument(
+        "--scheduler", help="address of a Dask distributed scheduler to send the runs to"
+    )
+    parser.add_argument(
+        "--checkpoints",
+        metavar="N,N,...",
+        help="trial counts of the learning curve, at most the trial count (= --set "
+        "evaluation.checkpoints=[N, ...]; the final trial count is always added)",
+    )
+    parser.add_argument(
+        "--test-region",
+        choices=test_regions,
+        help="where test queries come from (= --set evaluation.test_region=...): the "
+        "demonstrated distribution, or the demonstrated region grown by "
+        "evaluation.extension, reachable targets only",
+    )
+    _set_option(parser)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``tpdrake`` parser; it imports only the light modules its help text names."""
+    from tpdrake.campaign.summaries import REFERENCE_STRATEGY
+    from tpdrake.config import TEST_REGIONS
+    from tpdrake.numerics.exploration import STRATEGY_NAMES
+    from tpdrake.resources import builtin_scenarios
+
+    parser = argparse.ArgumentParser(
+        prog="tpdrake",
+        description="Learn a task-parameterized movement from demonstrations and "
+        "self-guided exploration in a Drake simulation (Bruno, Calinon & Caldwell 2014).",
+    )
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    scenario_help = (
+        f"built-in scenario name ({', '.join(builtin_scenarios())}) or a path to a scenario YAML"
+    )
+
+    demos = commands.add_parser("demos", help="generate demonstrations")
+    demos.add_argument("scenario", help=scenario_help)
+    demos.add_argument("--count", type=int, help="number of demonstrations (scenario default)")
+    demos.add_argument("--seed", type=int, help="random seed (scenario default)")
+    demos.add_argument("-o", "--output", required=True, help="DEMOS.npz to write")
+    demos.set_defaults(func=cmd_demos)
+
+    learn = commands.add_parser("learn", help="run the three steps, save the task model")
+    learn.add_argument("scenario", help=scenario_help)
+    learn.add_argument("--demos", help="DEMOS.npz (t, positions, task_params); default: generate")
+    learn.add_argument("--trials", type=int, help="exploration trials (scenario default)")
+    learn.add_argument("--seed", type=int, help="random seed (scenario default)")
+    _strategy_option(learn, STRATEGY_NAMES)
+    _set_option(learn)
+    learn.add_argument("-o", "--output", required=True, help="MODEL.npz to write")
+    learn.set_defaults(func=cmd_learn)
+
+    reproduce = commands.add_parser("reproduce", help="reproduce a model for task parameters")
+    reproduce.add_argument("scenario", help=scenario_help)
+    reproduce.add_argument("--model", required=True, help="MODEL.npz from `tpdrake learn`")
+    reproduce.add_argument(
+        "--params", required=True, nargs="+", type=float, metavar="V", help="task parameters"
+    )
+    reproduce.add_argument("--record", help="write a Meshcat recording to this HTML file")
+    reproduce.add_argument("--demos", help="demonstrations drawn in grey in the recording")
+    reproduce.add_argument(
+        "--save-trajectory",
+        help="write the desired joint trajectory (t, q_desired, v_desired) to this .npz, "
+        "refused when it exceeds the robot's position, velocity, effort (URDF) or "
+        "acceleration (plant.acceleration_limits) limits",
+    )
+    reproduce.add_argument(
+        "--time-scale",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="slow the saved trajectory down S >= 1 times (velocities / S, accelerations "
+        "/ S^2), resampled at the plant's period",
+    )
+    reproduce.add_argument(
+        "--ignore-limits",
+        action="store_true",
+        help="write the saved trajectory even when it exceeds the robot's limits (a warning)",
+    )
+    _set_option(reproduce)
+    reproduce.set_defaults(func=cmd_reproduce)
+
+    evaluate = commands.add_parser("evaluate", help="the paper's campaign: errors per step")
+    evaluate.add_argument("scenario", help=scenario_help)
+    _campaign_options(evaluate, TEST_REGIONS)
+    _strategy_option(evaluate, STRATEGY_NAMES)
+    evaluate.add_argument("--no-record", action="store_true", help="skip recording.html")
+    evaluate.add_argument("-o", "--output", required=True, help="output folder DIR")
+    evaluate.set_defaults(func=cmd_evaluate)
+
+    compare = commands.add_parser(
+        "compare", help="exploration strategies side by side on the same (paired) runs"
+    )
+    compare.add_argument("scenario", help=scenario_help)
+    compare.add_argument(
+        "--strategies",
+        required=True,
+        help=f"comma-separated strategy names (of {', '.join(STRATEGY_NAMES)}); "
+        f"{REFERENCE_STRATEGY!r} is the paper's, the reference of summary.md",
+    )
+    _campaign_options(compare, TEST_REGIONS)
+    recording = compare.add_mutually_exclusive_group()
+    recording.add_argument(
+        "--record", action="store_true", help="write each strategy's recording.html and paths.png"
+    )
+    recording.add_argument(
+        "--no-record", action="store_true", help="skip the recordings (the default for compare)"
+    )
+    compare.add_argument(
+        "--reference",
+        metavar="DIR",
+        help="a finished campaign (folder or results.json) run with the same --seed, --runs "
+        "and --tests, e.g. the paper's settings: the reference of summary.md instead of the "
+        "comparison's own 'demonstrated'",
+    )
+    compare.add_argument("-o", "--output", required=True, help="output folder DIR")
+    compare.set_defaults(func=cmd_compare)
+
+    diagram = commands.add_parser("diagram", help="render the trial diagram as SVG")
+    diagram.add_argument("scenario", help=scenario_help)
+    diagram.add_argument("-o", "--output", required=True, help="OUT.svg to write")
+    diagram.set_defaults(func=cmd_diagram)
+    return parser
