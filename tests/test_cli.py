@@ -41,7 +41,7 @@ def reaching_model(reaching_demos_file, tmp_path_factory):
 
 
 VERBS = {"demos", "learn", "reproduce", "evaluate", "compare", "diagram"}
-"""The documented subcommands (README, docs/usage.md, the module docstring of tpdrake.cli)."""
+"""The documented subcommands (README, docs/usage.md, the docstring of tpdrake.cli)."""
 
 
 def test_help_lists_every_verb(capsys):

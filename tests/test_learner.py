@@ -333,7 +333,8 @@ def test_checkpoint_counts_are_sorted_distinct_and_end_with_the_trial_count():
     from tpdrake.learner import checkpoint_counts
 
     assert checkpoint_counts([20, 5, 5, 10], 20) == [5, 10, 20]
-    assert checkpoint_counts([5, 10, 50], 30) == [5, 10, 30]  # beyond the trials: left out
+    with pytest.raises(ValueError, match="checkpoint 50 is beyond the 30 trials"):
+        checkpoint_counts([5, 10, 50], 30)
     assert checkpoint_counts([], 7) == [7]
     assert checkpoint_counts([0], 0) == [0]
     with pytest.raises(ValueError, match=">= 0"):

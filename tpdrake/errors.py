@@ -11,19 +11,21 @@ traceback (``tpdrake.cli.main``).
 The subclasses live with the code that raises them and keep ``ValueError`` as
 a second base, so ``except ValueError`` in older callers still catches them:
 
-- :class:`tpdrake.config.scenario.ScenarioError`: a scenario name, file or value,
+- :class:`tpdrake.config.ScenarioError`: a scenario name, file or value,
   including its robot and object models (checked on the Drake side by
-  :func:`tpdrake.drake.robots.check_scenario_models`);
+  :func:`tpdrake.drake.checks.check_scenario_models`);
 - :class:`tpdrake.numerics.demonstrations.DemonstrationError`: a demonstrations file,
   or demonstrations that cannot be planned (``PlanningError``);
-- :class:`tpdrake.numerics.task_model.ModelFileError`: a model file;
-- :class:`tpdrake.campaign.evaluation.CampaignError`: a campaign that cannot run as asked;
+- :class:`tpdrake.numerics.model_file.ModelFileError`: a model file;
+- :class:`tpdrake.campaign.run.CampaignError`: a campaign that cannot run as asked;
 - :class:`tpdrake.numerics.exploration.ExplorationError`: settings under which a
   strategy cannot propose a query (an extended test region that cannot be
   sampled becomes a ``CampaignError``);
 - :class:`tpdrake.numerics.gmm.FitError`: a mixture that cannot be fitted to the data
   given (degenerate, or more components than datapoints), with the settings
   to change;
+- :class:`tpdrake.numerics.regions.RegionError`: a task-parameter region that
+  cannot be built from the data or settings given;
 - :class:`UsageError`: a command-line option or an output path;
 - :class:`tpdrake.drake.export.LimitError`: a trajectory for the real arm over the
   robot's limits.

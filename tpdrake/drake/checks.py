@@ -1,6 +1,6 @@
 """A scenario checked against its model files, where the scenario enters a command.
 
-:func:`tpdrake.config.scenario.validate_scenario` checks what the scenario
+:func:`tpdrake.config.validate_scenario` checks what the scenario
 file alone can tell; what needs the model files (the robot, the scene
 objects, the measured body) is checked here, on a plant built from them,
 before any work starts. It sits above :mod:`tpdrake.drake.robots` and
@@ -17,7 +17,7 @@ from tpdrake.drake.robots import JointLimits, add_robot, elbow_frame, first_line
 def check_scenario_models(scenario: Scenario, source: str = "scenario") -> JointLimits:
     """Check a scenario against its model files; return the robot's joint limits.
 
-    What the scenario file alone cannot tell (:func:`tpdrake.config.scenario.validate_scenario`
+    What the scenario file alone cannot tell (:func:`tpdrake.config.validate_scenario`
     checks the rest): the robot model reads as one robot of revolute and
     prismatic joints, has the tip frame, one actuator per PD gain and the
     WAM planner's elbow when ``demonstrations.generator`` is ``wam``; the

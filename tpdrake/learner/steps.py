@@ -103,12 +103,17 @@ class LearningResult:
 def checkpoint_counts(checkpoints: Iterable[int], n_trials: int) -> list[int]:
     """Sorted distinct trial counts of a learning curve, ending with ``n_trials``.
 
-    Counts above ``n_trials`` are left out (a campaign run with fewer trials
-    than its scenario's checkpoints); negative counts are an error.
+    A count below 0 or above ``n_trials`` is an error: it names a point of
+    the curve that this run never reaches.
     """
     counts = sorted({int(n) for n in checkpoints})
     if counts and counts[0] < 0:
         raise ValueError(f"checkpoint trial counts must be >= 0, got {counts[0]}")
+    if counts and counts[-1] > n_trials:
+        raise ValueError(
+            f"checkpoint {counts[-1]} is beyond the {n_trials} trials of the run; "
+            f"give trial counts up to {n_trials}"
+        )
     return [n for n in counts if n < n_trials] + [n_trials]
 
 
@@ -290,7 +295,7 @@ def evaluate_predictor(
     """Execute the predictor's trajectory for each query (T, Np).
 
     ``layout`` says which task parameters are the goal (the final-point error
-    compares those). The campaign scores its test queries with this (tpdrake.campaign.evaluation).
+    compares those). The campaign scores its test queries with this (:mod:`tpdrake.campaign.run`).
 
     Returns
     -------

@@ -4,7 +4,7 @@ Every task vector ends with its task parameters ``x[p]`` (Np,). A task whose
 start point varies (reaching) lays them out as ``[start (3), goal]``; a task
 that starts from a fixed posture (the WAM, push) as ``[goal]``. The learner,
 the strategies and the executors all read this one object, built from the
-scenario (:attr:`tpdrake.config.scenario.Scenario.layout`) and passed
+scenario (:attr:`tpdrake.config.Scenario.layout`) and passed
 explicitly, so no code guesses how many trailing parameters are the goal.
 """
 

@@ -124,7 +124,10 @@ class TimeGMR:
     For a mixture over ``[t, y]`` the conditional mean is
     ``y(t) = sum_i h_i(t) (mu_i^y + Sigma_i^{yt} / Sigma_i^{tt} (t - mu_i^t))``
     with ``h_i(t)`` proportional to ``pi_i N(t | mu_i^t, Sigma_i^{tt})``; all
-    scalar divisions, so evaluation is a few vector operations.
+    scalar divisions, so evaluation is a few vector operations. It is the
+    scalar-input case of :meth:`tpdrake.numerics.gaussian.Gaussian.condition`,
+    kept apart because a rollout evaluates it at every control step without
+    a Cholesky factor; tests compare it with :meth:`GaussianMixture.predict`.
 
     Parameters
     ----------
