@@ -454,3 +454,29 @@ def test_measured_outcomes_with_the_ideal_executor_store_the_rollouts_end(reachi
     # is the inconsistency the measured outcomes remove from the dataset.
     misses = np.linalg.norm(result.dataset[:, -3:] - demos.task_params[:, -3:], axis=1)
     assert np.median(misses) > 1e-3
+
+
+@pytest.mark.parametrize("prior", ["map", "additive"])
+def test_encode_fits_the_tensor_gmm_with_the_scenarios_covariance_prior(reaching_scenario, prior):
+    from tpdrake.config import apply_overrides
+    from tpdrake.learner import encode, spring_damper_for
+    from tpdrake.numerics.gmm import fit_tensor_gmm
+    from tpdrake.numerics.trajectory import attractor_datapoints
+
+    settings = [f"trajectory.covariance_prior={prior}", "trajectory.min_iter=3"]
+    scenario = apply_overrides(reaching_scenario, settings)
+    demos = reaching_demos_for(scenario, 0)
+    config = scenario.trajectory
+    expected = fit_tensor_gmm(
+        attractor_datapoints(demos, spring_damper_for(scenario)),
+        config.n_components,
+        max_iter=config.max_iter,
+        tol=config.tol,
+        reg_covar=config.reg_covar,
+        covariance_prior=prior,
+        min_iter=3,
+    )
+    fit = encode(demos, scenario).fit
+    np.testing.assert_array_equal(fit.priors, expected.priors)
+    np.testing.assert_array_equal(fit.means, expected.means)
+    np.testing.assert_array_equal(fit.covariances, expected.covariances)

@@ -23,6 +23,7 @@ from tpdrake.config import (
 )
 from tpdrake.numerics.exploration import STRATEGY_NAMES, StrategyConfig
 from tpdrake.numerics.features import INPUT_FEATURES
+from tpdrake.numerics.gmm import COVARIANCE_PRIORS
 from tpdrake.numerics.selection import SELECTION_CRITERIA
 from tpdrake.resources import builtin_scenarios, diagrams_dir
 
@@ -321,6 +322,12 @@ def test_unknown_input_features_list_the_registrys_names():
     with pytest.raises(ScenarioError) as error:
         apply_overrides(load_scenario("reaching"), ["task_model.input_features=cubic"])
     assert _listed(str(error.value), "; use ") == list(INPUT_FEATURES)
+
+
+def test_unknown_covariance_prior_lists_the_ems_choices():
+    with pytest.raises(ScenarioError) as error:
+        apply_overrides(load_scenario("reaching"), ["trajectory.covariance_prior=ridge"])
+    assert _listed(str(error.value), "use one of ") == list(COVARIANCE_PRIORS)
 
 
 def test_unknown_selection_criterion_lists_the_registrys_names():

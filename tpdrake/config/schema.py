@@ -253,6 +253,14 @@ class TrajectoryConfig:
     # EM stops when the gain of its objective (log-likelihood plus log-prior,
     # per datapoint) falls below this [nats].
     tol: float = 1e-8
+    # How reg_covar regularises the tensor GMM's covariances: "map" (a prior:
+    # reg_covar * I weighs as an equal share of the data, and EM climbs the
+    # posterior) or "additive" (PbDlib's EM_tensorGMM, the authors' code:
+    # reg_covar * I added after every M-step, with its stopping rule).
+    covariance_prior: str = "map"
+    # M-steps the stopping rule cannot stop before (PbDlib's nbMinSteps; 0:
+    # none).
+    min_iter: int = 0
 
     @property
     def damping_gain(self) -> float:

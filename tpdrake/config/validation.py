@@ -23,6 +23,7 @@ from tpdrake.config.schema import (
 )
 from tpdrake.numerics.exploration import STRATEGY_NAMES
 from tpdrake.numerics.features import INPUT_FEATURES
+from tpdrake.numerics.gmm import COVARIANCE_PRIORS
 from tpdrake.numerics.selection import SELECTION_CRITERIA
 
 DIAGNOSTICS_PERIOD = 0.01
@@ -204,8 +205,13 @@ def _validate_trajectory(scenario: Scenario, fail: Fail) -> None:
         fail("trajectory", "needs n_components >= 1, stiffness > 0 and damping >= 0")
     if traj.reg_covar < 0 or traj.reconstruction_covar <= 0:
         fail("trajectory", "needs reg_covar >= 0 and reconstruction_covar > 0")
-    if traj.max_iter < 0 or traj.tol < 0:
-        fail("trajectory", "needs max_iter >= 0 and tol >= 0")
+    if traj.max_iter < 0 or traj.tol < 0 or traj.min_iter < 0:
+        fail("trajectory", "needs max_iter >= 0, tol >= 0 and min_iter >= 0")
+    if traj.covariance_prior not in COVARIANCE_PRIORS:
+        fail(
+            "trajectory.covariance_prior",
+            f"is {traj.covariance_prior!r}; use one of {', '.join(COVARIANCE_PRIORS)}",
+        )
     n_samples = scenario.demonstrations.n_samples
     if traj.n_components > n_samples:
         fail(

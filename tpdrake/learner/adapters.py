@@ -124,6 +124,8 @@ def encode(demos: Demonstrations, scenario: Scenario) -> EncodedDemonstrations:
         reconstruction_covar=config.reconstruction_covar,
         max_iter=config.max_iter,
         tol=config.tol,
+        covariance_prior=config.covariance_prior,
+        min_iter=config.min_iter,
     )
 
 

@@ -387,8 +387,13 @@ def encode_demonstrations(
     reconstruction_covar: float = 1e-4,
     max_iter: int = 200,
     tol: float = 1e-8,
+    covariance_prior: str = "map",
+    min_iter: int = 0,
 ) -> EncodedDemonstrations:
     """Encode all demonstrations jointly with a tensor GMM and vectorise each (Eq. 5-11).
+
+    ``reg_covar``, ``max_iter``, ``tol``, ``covariance_prior`` and ``min_iter``
+    are :func:`tpdrake.numerics.gmm.fit_tensor_gmm`'s.
 
     Raises
     ------
@@ -401,7 +406,15 @@ def encode_demonstrations(
             "decrease trajectory.n_components"
         )
     data = attractor_datapoints(demos, spring_damper)
-    fit = fit_tensor_gmm(data, n_components, max_iter=max_iter, tol=tol, reg_covar=reg_covar)
+    fit = fit_tensor_gmm(
+        data,
+        n_components,
+        max_iter=max_iter,
+        tol=tol,
+        reg_covar=reg_covar,
+        covariance_prior=covariance_prior,
+        min_iter=min_iter,
+    )
     directions = principal_vectors(fit.covariances)  # (P, K, D)
     vectors = np.stack([fit.means, directions], axis=2).reshape(demos.n_demos, -1)
     return EncodedDemonstrations(
