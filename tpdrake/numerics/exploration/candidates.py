@@ -25,7 +25,7 @@ from tpdrake.numerics.exploration.base import (
     central_samples,
     first_reachable,
 )
-from tpdrake.numerics.exploration.settings import StrategyConfig
+from tpdrake.numerics.exploration.settings import DEFAULTS, StrategyConfig
 from tpdrake.numerics.gmm import GaussianMixture
 from tpdrake.numerics.layout import TaskLayout
 from tpdrake.numerics.linalg import squared_distances
@@ -53,8 +53,8 @@ class CandidateStrategy(ABC):
         mixture: GaussianMixture,
         demo_task_params: np.ndarray,
         *,
-        candidates: int = 10,
-        coverage: float = 0.95,
+        candidates: int = DEFAULTS.candidates,
+        coverage: float = DEFAULTS.candidate_coverage,
         reachable: Reachable | None = None,
         layout: TaskLayout,
     ):
@@ -172,9 +172,9 @@ class MaxErrorStrategy(CandidateStrategy):
         mixture: GaussianMixture,
         demo_task_params: np.ndarray,
         *,
-        candidates: int = 10,
-        coverage: float = 0.95,
-        neighbours: int = 3,
+        candidates: int = DEFAULTS.candidates,
+        coverage: float = DEFAULTS.candidate_coverage,
+        neighbours: int = DEFAULTS.neighbours,
         reachable: Reachable | None = None,
         layout: TaskLayout,
     ):
@@ -254,8 +254,8 @@ class UncertaintyStrategy(CandidateStrategy):
         dataset: Callable[[], np.ndarray],
         n_traj: int,
         *,
-        candidates: int = 10,
-        coverage: float = 0.95,
+        candidates: int = DEFAULTS.candidates,
+        coverage: float = DEFAULTS.candidate_coverage,
         elite_fraction: float = 0.5,
         regularization: float = 1e-6,
         reachable: Reachable | None = None,

@@ -16,7 +16,7 @@ from tpdrake.numerics.exploration.base import (
     check_reachable,
     first_reachable,
 )
-from tpdrake.numerics.exploration.settings import StrategyConfig
+from tpdrake.numerics.exploration.settings import DEFAULTS, StrategyConfig
 from tpdrake.numerics.layout import TaskLayout
 from tpdrake.numerics.linalg import squared_distances
 from tpdrake.numerics.regions import Reachable, Region, demonstrated_region
@@ -84,13 +84,13 @@ class FrontierStrategy:
         target: Region,
         scale: np.ndarray,
         *,
-        step: float = 0.25,
-        min_step: float = 0.02,
-        max_step: float = 1.0,
-        shrink: float = 0.5,
-        grow: float = 1.5,
-        miss_error: float = 0.05,
-        targets: int = 20,
+        step: float = DEFAULTS.frontier_step,
+        min_step: float = DEFAULTS.frontier_min_step,
+        max_step: float = DEFAULTS.frontier_max_step,
+        shrink: float = DEFAULTS.frontier_shrink,
+        grow: float = DEFAULTS.frontier_grow,
+        miss_error: float = DEFAULTS.miss_error,
+        targets: int = DEFAULTS.frontier_targets,
         reachable: Reachable | None = None,
         layout: TaskLayout,
     ):

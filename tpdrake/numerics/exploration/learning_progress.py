@@ -15,7 +15,7 @@ from tpdrake.numerics.exploration.base import (
     TrialHistory,
     first_reachable,
 )
-from tpdrake.numerics.exploration.settings import StrategyConfig
+from tpdrake.numerics.exploration.settings import DEFAULTS, StrategyConfig
 from tpdrake.numerics.gmm import GaussianMixture
 from tpdrake.numerics.layout import TaskLayout
 from tpdrake.numerics.regions import Reachable
@@ -81,12 +81,12 @@ class LearningProgressStrategy:
         mixture: GaussianMixture,
         demo_task_params: np.ndarray,
         *,
-        capacity: int = 8,
-        window: int = 8,
-        random_share: float = 0.2,
-        temperature: float = 0.25,
-        margin: float = 0.1,
-        draws: int = 200,
+        capacity: int = DEFAULTS.cell_capacity,
+        window: int = DEFAULTS.progress_window,
+        random_share: float = DEFAULTS.random_share,
+        temperature: float = DEFAULTS.progress_temperature,
+        margin: float = DEFAULTS.cell_margin,
+        draws: int = DEFAULTS.cell_draws,
         reachable: Reachable | None = None,
         layout: TaskLayout,
     ):

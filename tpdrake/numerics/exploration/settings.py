@@ -63,3 +63,7 @@ class StrategyConfig:
     # Targets drawn in the target region per proposal; each gives one step
     # from its nearest reached point, the first reachable one is proposed (frontier).
     frontier_targets: int = 20
+
+
+DEFAULTS = StrategyConfig()
+"""The default settings: the strategies' keyword defaults are read from it once, when defined."""
