@@ -119,6 +119,16 @@ def test_every_module_belongs_to_a_layer():
     )
 
 
+def test_every_module_says_its_role_in_its_first_line():
+    missing = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        docstring = ast.get_docstring(ast.parse(path.read_text())) or ""
+        lines = docstring.splitlines()
+        if not lines or not lines[0].strip() or (len(lines) > 1 and lines[1].strip()):
+            missing.append(str(path.relative_to(PACKAGE)))
+    assert missing == [], "modules whose docstring does not open with a one-line role"
+
+
 def test_no_import_points_up():
     assert graph_edges_up(import_graph()) == []
 

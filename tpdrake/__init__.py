@@ -1,5 +1,7 @@
-"""tpdrake: task-parameterized movement skills learned from demonstration and
-self-guided exploration (Bruno, Calinon & Caldwell, 2014), simulated in Drake.
+"""tpdrake: movement skills learned from demonstration and self-guided exploration, in Drake.
+
+The method of Bruno, Calinon & Caldwell (2014), "Learning adaptive movements
+from demonstration and self-guided exploration".
 
 The package's folders are its layers, each importing only from those below
 (docs/architecture.md; tests/test_layering.py checks it):

@@ -1,5 +1,8 @@
-"""File input and output: atomic writes (nothing half-written is ever left under a
-final name) and strict ``.npz`` reading (arrays only, never pickles)."""
+"""File input and output: atomic writes and strict ``.npz`` reading.
+
+Nothing half-written is ever left under a final name, and an ``.npz`` is read
+as arrays only, never pickles.
+"""
 
 import os
 import tempfile
