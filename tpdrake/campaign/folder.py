@@ -29,6 +29,7 @@ from tpdrake.campaign.plots import plot_errors, plot_learning_curve, plot_paths
 from tpdrake.campaign.run import CampaignError, RunSpec
 from tpdrake.campaign.summaries import summarise
 from tpdrake.config import Scenario
+from tpdrake.drake.recording import ReproducedPaths, record_reproductions
 from tpdrake.files import save_npz_atomic, write_text_atomic
 from tpdrake.numerics.demonstrations import Demonstrations
 from tpdrake.numerics.task_model import TaskModel
@@ -183,7 +184,6 @@ class CampaignFolder:
 
     def _record(self) -> None:
         """recording.html and paths.png: run 0's model on its recording queries, in Drake."""
-        from tpdrake.drake.recording import ReproducedPaths, record_reproductions
 
         model = (
             self.first_run["model"]

@@ -38,6 +38,9 @@ from tpdrake.config import (
     Scenario,
     TaskModelConfig,
 )
+from tpdrake.drake.reachability import make_reachable
+from tpdrake.drake.simulation import DrakeExecutor
+from tpdrake.drake.teachers import make_demonstrations
 from tpdrake.errors import UserError
 from tpdrake.learner import Trial, evaluate_predictor, fit_query_mixture, learn
 from tpdrake.numerics.demonstrations import Demonstrations
@@ -73,7 +76,6 @@ def _trial_setup_key(scenario: Scenario, seed: bool = False) -> str:
 def executor_for(scenario: Scenario):
     """The scenario's :class:`~tpdrake.drake.simulation.DrakeExecutor`, built once per process
     and trial setup (the learning settings do not change the trial diagram)."""
-    from tpdrake.drake.simulation import DrakeExecutor
 
     key = _trial_setup_key(scenario)
     if key not in _EXECUTORS:
@@ -84,7 +86,6 @@ def executor_for(scenario: Scenario):
 
 def reachable_for(scenario: Scenario) -> Callable[[np.ndarray], np.ndarray]:
     """The scenario's reachability check (tpdrake.drake.reachability), built once per process."""
-    from tpdrake.drake.reachability import make_reachable
 
     key = _trial_setup_key(scenario, seed=True)
     if key not in _REACHABLE:
@@ -112,7 +113,6 @@ def _demonstrations_for(scenario: Scenario, seed: int, run_index: int, stream) -
     if key not in _DEMOS:
         while len(_DEMOS) >= _DEMOS_KEPT:
             _DEMOS.pop(next(iter(_DEMOS)))
-        from tpdrake.drake.teachers import make_demonstrations
 
         _DEMOS[key] = make_demonstrations(scenario, np.random.default_rng(stream))
     return _DEMOS[key]
