@@ -14,7 +14,7 @@ Subcommands::
                       [--test-region demonstrated|extended] [--set KEY=VALUE ...] -o DIR
     tpdrake compare   SCENARIO --strategies A,B,... [every evaluate option but --strategy]
                       [--record] -o DIR
-    tpdrake diagram   SCENARIO -o OUT.svg
+    tpdrake diagram   SCENARIO [--set KEY=VALUE ...] -o OUT.svg
 
 SCENARIO is a built-in name (``reaching``, ``wam``, ``push``) or a path to a YAML file.
 ``--set KEY=VALUE`` (repeatable) overrides a scenario field by its dotted

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -178,8 +179,13 @@ def _save_checked_trajectory(args, scenario: Scenario, times, q_d, v_d) -> dict:
     Returns the ``saved_trajectory`` entry of ``reproduce``'s report.
     """
     from tpdrake.drake.export import JointTrajectory, LimitError, prepare_export
+    from tpdrake.drake.robots import acceleration_limits, joint_limits
     from tpdrake.files import save_npz_atomic
 
+    # An empty plant.acceleration_limits: the model's drake:acceleration limits.
+    limits = acceleration_limits(scenario.plant, joint_limits(scenario.plant))
+    plant = dataclasses.replace(scenario.plant, acceleration_limits=limits.tolist())
+    scenario = scenario.replace(plant=plant)
     export = prepare_export(JointTrajectory(times, q_d, v_d), scenario, time_scale=args.time_scale)
     if not export.passes:
         if not args.ignore_limits:

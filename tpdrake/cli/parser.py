@@ -164,6 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     diagram = commands.add_parser("diagram", help="render the trial diagram as SVG")
     diagram.add_argument("scenario", help=scenario_help)
+    _set_option(diagram)
     diagram.add_argument("-o", "--output", required=True, help="OUT.svg to write")
     diagram.set_defaults(func=cmd_diagram)
     return parser

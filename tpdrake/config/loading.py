@@ -74,8 +74,24 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         scenario = yaml_load_typed(schema=Scenario, filename=str(path))
     except _LOADER_ERRORS as error:
         raise ScenarioError(f"{path}: {_first_line(error)}") from None
+    _resolve_package_paths(scenario, path.parent)
     validate_scenario(scenario, source=str(path))
     return scenario
+
+
+def _resolve_package_paths(scenario: Scenario, folder: Path) -> None:
+    """Make the relative folders of ``plant.package_paths`` relative to ``folder``.
+
+    A scenario file names its packages' folders relative to itself, so that
+    the file and its models move together; the loaded scenario holds absolute
+    folders, which mean the same from any working folder and worker process.
+    """
+    paths = scenario.plant.package_paths
+    for name, text in paths.items():
+        if text and not Path(text).expanduser().is_absolute():
+            paths[name] = str((folder / text).resolve())
+        elif text:
+            paths[name] = str(Path(text).expanduser())
 
 
 def apply_overrides(scenario: Scenario, overrides: Sequence[str]) -> Scenario:

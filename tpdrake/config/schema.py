@@ -35,6 +35,9 @@ DEMONSTRATION_OUTCOMES = ("recorded", "measured")
 TEST_REGIONS = ("demonstrated", "extended")
 """Values of ``evaluation.test_region``."""
 
+MODELS_PACKAGE = "tpdrake"
+"""The package name of the project's ``models/`` folder (``package://tpdrake/wam4.urdf``)."""
+
 
 class ScenarioError(UserError, ValueError):
     """A scenario file or name that cannot be used (the message says why)."""
@@ -68,8 +71,20 @@ class SceneObject:
 class PlantConfig:
     """The simulated robot: a URDF under PD joint-position control."""
 
-    # URDF of the robot, a package:// URL (package "tpdrake" = models/) or a path.
+    # URDF or SDFormat file of the robot: a package:// URL (package "tpdrake" =
+    # models/, others from package_paths or ROS_PACKAGE_PATH) or a path.
     model: str = "package://tpdrake/point3.urdf"
+    # Folder of each ROS-style package the robot's and the objects' model files
+    # name in package:// URLs (package name -> folder); a relative folder is
+    # resolved against the scenario file's folder. Packages on ROS_PACKAGE_PATH
+    # are found too; these entries win over them.
+    package_paths: dict[str, str] = field(default_factory=dict)
+    # Where the robot's root body (its base link) is welded in the world: the
+    # position of its frame [m] ...
+    base_position: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    # ... and its orientation, roll-pitch-yaw about the world's fixed x, y, z
+    # axes [rad]. The default welds the base at the world origin, unrotated.
+    base_rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     # Name of the frame whose origin is the measured tip.
     tip_frame: str = "point_tool"
     # Discrete time step of the MultibodyPlant, also the joint controller's
@@ -83,9 +98,10 @@ class PlantConfig:
     kd: list[float] = field(default_factory=lambda: [40.0, 40.0, 40.0])
     # Largest acceleration of each joint in a trajectory sent to the real robot:
     # `tpdrake reproduce --save-trajectory` refuses one beyond it unless slowed
-    # down, since URDF carries no acceleration limits [m/s^2 for a prismatic
-    # joint, rad/s^2 for a revolute one].
-    acceleration_limits: list[float] = field(default_factory=lambda: [10.0, 10.0, 10.0])
+    # down. Empty: the model's own limits (drake:acceleration in the URDF's
+    # <limit>, or SDFormat's axis/limit) [m/s^2 for a prismatic joint, rad/s^2
+    # for a revolute one].
+    acceleration_limits: list[float] = field(default_factory=list)
     # Gravity on (True) or off.
     gravity: bool = True
     # Feed the plant's gravity torques forward to the actuators (Drake's

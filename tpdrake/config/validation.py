@@ -11,12 +11,14 @@ added there is accepted here without a second list.
 
 import dataclasses
 import math
+import re
 from collections.abc import Callable
 
 from tpdrake.config.schema import (
     CONTROL_MODES,
     DEMONSTRATION_OUTCOMES,
     GENERATORS,
+    MODELS_PACKAGE,
     TEST_REGIONS,
     Scenario,
     ScenarioError,
@@ -106,10 +108,12 @@ def _validate_plant(scenario: Scenario, fail: Fail) -> None:
         fail("plant", "needs a model (a URDF or SDFormat file) and its tip_frame")
     if not plant.kp or min(plant.kp) <= 0 or min(plant.kd, default=0.0) < 0:
         fail("plant.kp", "needs one gain > 0 per joint, and plant.kd one gain >= 0 per joint")
-    if len(plant.acceleration_limits) != len(plant.kp) or min(plant.acceleration_limits) <= 0:
+    limits = plant.acceleration_limits
+    if limits and (len(limits) != len(plant.kp) or min(limits) <= 0):
         fail(
             "plant.acceleration_limits",
-            f"needs {len(plant.kp)} entries > 0, one per joint [rad/s^2 or m/s^2]",
+            f"needs {len(plant.kp)} entries > 0, one per joint [rad/s^2 or m/s^2], or none "
+            "(the model's drake:acceleration limits)",
         )
     if len(plant.kd) != len(plant.kp):
         fail("plant.kd", f"has {len(plant.kd)} entries but plant.kp has {len(plant.kp)}")
@@ -133,6 +137,32 @@ def _validate_plant(scenario: Scenario, fail: Fail) -> None:
     for i, box in enumerate(plant.obstacles):
         if len(box.center) != 3 or len(box.size) != 3 or min(box.size) <= 0:
             fail(f"plant.obstacles[{i}]", "needs a 3-vector center and a positive 3-vector size")
+    _validate_robot_placement(scenario, fail)
+
+
+def _validate_robot_placement(scenario: Scenario, fail: Fail) -> None:
+    """Where the robot's base is welded, and the packages its model files name."""
+    plant = scenario.plant
+    if len(plant.base_position) != 3 or len(plant.base_rpy) != 3:
+        fail("plant.base_position", "and plant.base_rpy need 3 entries each ([x, y, z] m, rad)")
+    moved = any(plant.base_position) or any(plant.base_rpy)
+    if moved and not plant.start_posture:
+        fail(
+            "plant.base_position",
+            "must stay at the origin (and plant.base_rpy zero) without a plant.start_posture: "
+            "the Cartesian point robot's joint positions are its tip's world coordinates",
+        )
+    for name, folder in plant.package_paths.items():
+        if not re.fullmatch(r"[A-Za-z0-9_.\-]+", name) or not folder:
+            fail(
+                f"plant.package_paths.{name}",
+                "needs a package name (letters, digits, _ . -) and a folder",
+            )
+        if name == MODELS_PACKAGE:
+            fail(
+                f"plant.package_paths.{name}",
+                "is the project's own package (models/); give your package another name",
+            )
 
 
 def _validate_demonstrations(scenario: Scenario, fail: Fail) -> None:

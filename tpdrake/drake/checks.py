@@ -7,6 +7,7 @@ before any work starts. It sits above :mod:`tpdrake.drake.robots` and
 :mod:`tpdrake.drake.objects` because it needs both.
 """
 
+from pydrake.geometry import SceneGraph
 from pydrake.multibody.plant import MultibodyPlant
 
 from tpdrake.config import Scenario, ScenarioError
@@ -35,6 +36,11 @@ def check_scenario_models(scenario: Scenario, source: str = "scenario") -> Joint
 
     config = scenario.plant
     plant = MultibodyPlant(time_step=0.0)
+    # With a SceneGraph the parser reads the geometry too, so a mesh of a package
+    # that is not mapped fails here, before any work starts (the plant keeps no
+    # reference to it: it must outlive the parsing).
+    scene_graph = SceneGraph()
+    plant.RegisterAsSourceForSceneGraph(scene_graph)
     try:
         robot = add_robot(plant, config)
     except ScenarioError as error:

@@ -20,16 +20,14 @@ tipped over, or dropped off the table. Typical use, after
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from pydrake.math import RigidTransform
-from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, ModelInstanceIndex, RigidBody
 
 from tpdrake.config import MeasurementConfig, PlantConfig, Scenario, SceneObject
-from tpdrake.drake.robots import add_tpdrake_package, tip_frame
+from tpdrake.drake.robots import parse_models, tip_frame
 
 
 def add_scene_objects(plant: MultibodyPlant, plant_config: PlantConfig) -> list[ModelInstanceIndex]:
@@ -46,7 +44,7 @@ def add_scene_objects(plant: MultibodyPlant, plant_config: PlantConfig) -> list[
     """
     instances = []
     for i, item in enumerate(plant_config.objects):
-        instance = _parse_one(plant, item, f"plant.objects[{i}]")
+        instance = _parse_one(plant, plant_config, item, f"plant.objects[{i}]")
         body = root_body(plant, instance)
         X_WB = RigidTransform(np.asarray(item.position, dtype=float))
         if item.fixed:
@@ -57,17 +55,10 @@ def add_scene_objects(plant: MultibodyPlant, plant_config: PlantConfig) -> list[
     return instances
 
 
-def _parse_one(plant: MultibodyPlant, item: SceneObject, where: str) -> ModelInstanceIndex:
-    parser = Parser(plant)
-    add_tpdrake_package(parser.package_map())
-    if "://" in item.model:
-        instances = parser.AddModelsFromUrl(item.model)
-    else:
-        if not Path(item.model).is_file():
-            raise FileNotFoundError(
-                f"{where}.model {item.model!r} is not a file or a package:// URL"
-            )
-        instances = parser.AddModels(item.model)
+def _parse_one(
+    plant: MultibodyPlant, plant_config: PlantConfig, item: SceneObject, where: str
+) -> ModelInstanceIndex:
+    instances = parse_models(plant, plant_config, item.model, f"{where}.model")
     if len(instances) != 1:
         raise ValueError(f"{where}.model {item.model} defines {len(instances)} models; give one")
     return instances[0]
