@@ -35,7 +35,7 @@ plant:
   # pillar). IK finds no collision-free posture with the elbow on the other
   # side, and the straight joint-space line from the start to a planned goal
   # passes through the pillar (the tip descends before the base has turned):
-  # the demonstrations need the planner (tpdrake.drake.planning).
+  # the demonstrations need the arm planner (tpdrake.drake.planning).
   obstacles:
     - center: [0.5, 0.0, 0.45]
       size: [0.2, 0.1, 0.9]
@@ -43,21 +43,27 @@ demonstrations:
   count: 10
   n_samples: 200
   dt: 0.01
-  generator: wam
+  # The arm planner (tpdrake.drake.planning): IK of the final posture, then
+  # B-spline trajectory optimisation, for any fixed-start arm.
+  generator: planner
   # Targets 0.5-0.7 m ahead and 0.2-0.4 m to either side, at 0.3-0.5 m high
   # (about shoulder height, 0.4-0.6 m below the pillar's top so no reach goes
   # over it): 0.65-0.81 m from the shoulder, inside the 0.9 m reach, with
   # 0.15 m between the pillar's side and the nearest target. Demonstrations
   # keep every link 3 cm from the pillar (the final posture 4.5 cm).
-  wam:
+  planner:
     target_x: [0.5, 0.7]
     target_abs_y: [0.2, 0.4]
     target_z: [0.3, 0.5]
     clearance: 0.03
+    # wam4.urdf filters the arm's self-collisions: nothing to keep apart.
+    self_clearance: 0.0
     target_tolerance: 1.0e-3
-    # Planner settings (WamPlannerConfig in tpdrake.config.schema).
-    planner:
-      elbow_side_margin: 0.05
+    # The WAM's rule: the elbow ends 5 cm or more to the target's side, as
+    # the reaches pass the pillar with the upper arm on that side.
+    elbow_side_margin: 0.05
+    # Solver settings (PlannerSolverConfig in tpdrake.config.schema).
+    solver:
       planning_margin: 0.005
       posture_margin: 0.015
       influence_distance: 0.05
@@ -68,6 +74,19 @@ demonstrations:
       max_attempts: 5
       major_iterations: 300
       optimality_tolerance: 0.001
+# Which targets the WAM reaches (the extended test region and every strategy
+# but the paper's keep only those): an IK posture with the tip within 1 mm,
+# every link 3 cm from the pillar (the demonstrations' clearance) and the
+# elbow on the target's side, as in every demonstration.
+reachability:
+  tolerance: 1.0e-3
+  clearance: 0.03
+  self_clearance: 0.0
+  elbow_side_margin: 0.05
+  ik_initial_guesses: 6
+  influence_distance: 0.05
+  major_iterations: 300
+  optimality_tolerance: 0.001
 trajectory:
   n_components: 3
   stiffness: 100.0

@@ -49,7 +49,7 @@ def synthetic_context(scenario, rng: np.random.Generator, n_traj: int = 30):
     """A WAM-sized ExplorationContext and its growing list of dataset rows."""
     from tpdrake.learner import exploration_context, fit_query_mixture
 
-    config = scenario.demonstrations.wam
+    config = scenario.demonstrations.planner
     count = scenario.demonstrations.count
     side = np.where(np.arange(count) < count // 2, 1.0, -1.0)
     demos = np.column_stack(

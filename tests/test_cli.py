@@ -270,7 +270,7 @@ def test_unplannable_scenario_is_a_one_line_error(capsys, tmp_path):
     output = tmp_path / "d.npz"
     code, _, err = run_cli(capsys, "demos", scenario, "--count", 2, "-o", output)
     assert code == 2
-    assert "could not plan WAM demonstration" in err and len(err.strip().splitlines()) == 1
+    assert "could not plan demonstration" in err and len(err.strip().splitlines()) == 1
     assert not output.exists()
 
 

@@ -233,19 +233,32 @@ def test_elbow_frame_is_at_the_dh_elbow(wam):
         np.testing.assert_allclose(p_WE, wam_dh_frames(q)[3][:3, 3], atol=1e-9)
 
 
-def test_a_robot_without_an_elbow_is_refused_by_the_wam_planner_check():
+def test_a_robot_without_an_elbow_is_refused_by_an_elbow_rule():
     _, plant, _, robot = build_plant(POINT)
     with pytest.raises(ScenarioError, match=r"needs an arm with an elbow \(joint 4\); 'point3'"):
         elbow_frame(plant, robot)
     reaching = load_scenario("reaching")
+    demos = reaching.demonstrations
     planned = reaching.replace(
-        demonstrations=dataclasses.replace(reaching.demonstrations, generator="wam")
+        demonstrations=dataclasses.replace(
+            demos,
+            generator="planner",
+            planner=dataclasses.replace(demos.planner, elbow_side_margin=0.05),
+        )
     )
     with pytest.raises(
-        ScenarioError, match=r"^mine\.yaml: demonstrations\.generator wam: .*has 3 one-DOF joints"
+        ScenarioError,
+        match=r"^mine\.yaml: demonstrations\.planner\.elbow_side_margin > 0: .*has 3 one-DOF",
     ):
         check_scenario_models(planned, source="mine.yaml")
+    elbow_reach = reaching.replace(
+        reachability=dataclasses.replace(reaching.reachability, elbow_side_margin=0.05)
+    )
+    with pytest.raises(ScenarioError, match=r"reachability\.elbow_side_margin > 0"):
+        check_scenario_models(elbow_reach, source="mine.yaml")
     assert check_scenario_models(reaching).n_dof == 3  # the reaching teacher needs no elbow
+    no_rule = reaching.replace(demonstrations=dataclasses.replace(demos, generator="planner"))
+    assert check_scenario_models(no_rule).n_dof == 3  # nor the planner without its elbow rule
 
 
 def test_robot_from_filesystem_path():

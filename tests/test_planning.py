@@ -1,9 +1,9 @@
-"""The planned WAM demonstrations, checked independently of the planner.
+"""The arm planner's demonstrations of the WAM, checked independently of the planner.
 
 Distances come from the SceneGraph query object of a plant built here (pairs
 with the world-anchored obstacle geometry), the tip from the plant's forward
 kinematics and the elbow from the published DH parameters
-(``reference/wam4.md``), not from :mod:`tpdrake.drake.planning`'s helpers.
+(``reference/wam4.md``), not from :mod:`tpdrake.drake.postures`' helpers.
 """
 
 import dataclasses
@@ -15,8 +15,8 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.trajectories import BsplineTrajectory
 
-from tpdrake.config import WamPlannerConfig, load_scenario
-from tpdrake.drake import planning
+from tpdrake.config import load_scenario
+from tpdrake.drake import planning, postures
 from tpdrake.drake.robots import add_obstacles, add_robot, tip_frame
 from tpdrake.numerics.demonstrations import minimum_jerk
 
@@ -88,7 +88,7 @@ def scenario():
 
 @pytest.fixture(scope="module")
 def demos(scenario):
-    return planning.generate_wam_demonstrations(scenario, COUNT, np.random.default_rng(SEED))
+    return planning.generate_planned_demonstrations(scenario, COUNT, np.random.default_rng(SEED))
 
 
 @pytest.fixture(scope="module")
@@ -105,7 +105,7 @@ def test_shapes_and_times(scenario, demos):
 
 
 def test_targets_alternate_sides_within_ranges(scenario, demos):
-    config = scenario.demonstrations.wam
+    config = scenario.demonstrations.planner
     x, y, z = demos.task_params.T
     np.testing.assert_array_equal(np.sign(y), [1, -1, 1, -1])
     for values, (low, high) in (
@@ -122,19 +122,21 @@ def test_starts_at_the_start_posture(scenario, demos):
 
 
 def test_final_tip_at_target(scenario, demos, checker):
-    tolerance = scenario.demonstrations.wam.target_tolerance
+    tolerance = scenario.demonstrations.planner.target_tolerance
     for positions, target in zip(demos.positions, demos.task_params, strict=True):
         assert np.linalg.norm(checker.tip_position(positions[-1]) - target) <= tolerance
 
 
-def test_elbow_on_target_side(demos):
+def test_elbow_on_target_side(scenario, demos):
+    margin = scenario.demonstrations.planner.elbow_side_margin
+    assert margin == 0.05  # the built-in WAM's rule
     for positions, target in zip(demos.positions, demos.task_params, strict=True):
         elbow_y = dh_elbow(positions[-1])[1]
-        assert np.sign(target[1]) * elbow_y >= WamPlannerConfig().elbow_side_margin - 1e-6
+        assert np.sign(target[1]) * elbow_y >= margin - 1e-6
 
 
 def test_every_sample_keeps_the_clearance(scenario, demos, checker):
-    clearance = scenario.demonstrations.wam.clearance
+    clearance = scenario.demonstrations.planner.clearance
     for positions in demos.positions:
         distances = [checker.obstacle_distance(q) for q in positions]
         assert min(distances) >= clearance - DISTANCE_TOLERANCE
@@ -167,21 +169,21 @@ def test_straight_joint_line_would_hit_the_obstacle(demos, checker):
 
 
 def test_same_seed_same_demonstrations(scenario, demos):
-    again = planning.generate_wam_demonstrations(scenario, COUNT, np.random.default_rng(SEED))
+    again = planning.generate_planned_demonstrations(scenario, COUNT, np.random.default_rng(SEED))
     np.testing.assert_array_equal(again.positions, demos.positions)
     np.testing.assert_array_equal(again.task_params, demos.task_params)
 
 
 def test_min_obstacle_distance_matches_scene_graph(scenario, demos, checker):
-    scene = planning.build_planning_scene(scenario.plant)
+    scene = postures.build_planning_scene(scenario.plant)
     samples = demos.positions[0, ::20]
     expected = [checker.obstacle_distance(q) for q in samples]
     np.testing.assert_allclose(
-        planning.path_obstacle_distances(scene, samples), expected, atol=1e-9
+        postures.path_obstacle_distances(scene, samples), expected, atol=1e-9
     )
     # The same helper on the checker's discrete plant, in its own diagram.
     checker.plant.SetPositions(checker.plant_context, samples[3])
-    distance = planning.min_obstacle_distance(checker.plant, checker.plant_context)
+    distance = postures.min_obstacle_distance(checker.plant, checker.plant_context)
     assert distance == pytest.approx(expected[3], abs=1e-9)
 
 
@@ -201,24 +203,26 @@ def test_retime_follows_minimum_jerk_on_a_line():
 def test_odd_count_and_short_demos(scenario):
     demos_config = dataclasses.replace(scenario.demonstrations, n_samples=30, dt=0.05)
     short = scenario.replace(demonstrations=demos_config)
-    demos = planning.generate_wam_demonstrations(short, 3, np.random.default_rng(1))
+    demos = planning.generate_planned_demonstrations(short, 3, np.random.default_rng(1))
     assert demos.positions.shape == (3, 30, 4)
     np.testing.assert_array_equal(np.sign(demos.task_params[:, 1]), [1, -1, 1])
 
 
 def test_unreachable_targets_raise(scenario):
     # Targets inside the pillar: no posture keeps the clearance.
-    wam = dataclasses.replace(
-        scenario.demonstrations.wam, target_x=[0.45, 0.55], target_abs_y=[0.0, 0.01]
+    planned = dataclasses.replace(
+        scenario.demonstrations.planner, target_x=[0.45, 0.55], target_abs_y=[0.0, 0.01]
     )
-    bad = scenario.replace(demonstrations=dataclasses.replace(scenario.demonstrations, wam=wam))
-    with pytest.raises(RuntimeError, match="could not plan WAM demonstration 0"):
-        planning.generate_wam_demonstrations(bad, 2, np.random.default_rng(0))
+    bad = scenario.replace(
+        demonstrations=dataclasses.replace(scenario.demonstrations, planner=planned)
+    )
+    with pytest.raises(RuntimeError, match="could not plan demonstration 0"):
+        planning.generate_planned_demonstrations(bad, 2, np.random.default_rng(0))
 
 
 def test_start_posture_in_collision_raises(scenario):
     plant = dataclasses.replace(scenario.plant, start_posture=[0.0, 0.6, 0.0, 1.0])
     with pytest.raises(RuntimeError, match=r"start_posture is -?[0-9.]+ m from the obstacles"):
-        planning.generate_wam_demonstrations(
+        planning.generate_planned_demonstrations(
             scenario.replace(plant=plant), 2, np.random.default_rng(0)
         )

@@ -1,13 +1,13 @@
-"""Reachability of task parameters (tpdrake.drake.reachability): the WAM by IK, the point
-by its limits."""
+"""Reachability of task parameters (tpdrake.drake.reachability): a fixed-start arm by IK,
+the point by its limits."""
 
 import dataclasses
 
 import numpy as np
 import pytest
 
-from tpdrake.config import BoxObstacle, load_scenario
-from tpdrake.drake import planning
+from tpdrake.config import BoxObstacle, ScenarioError, load_scenario
+from tpdrake.drake import planning, postures
 from tpdrake.drake.reachability import ArmReachability, CartesianReachability, make_reachable
 
 
@@ -33,7 +33,9 @@ def test_wam_demonstrated_targets_are_reachable_and_far_or_colliding_ones_are_no
 ):
     assert isinstance(wam_reachable, ArmReachability)
     rng = np.random.default_rng(0)
-    sampled = [planning.sample_target(wam.demonstrations.wam, side, rng) for side in (1, -1) * 3]
+    sampled = [
+        planning.sample_target(wam.demonstrations.planner, side, rng) for side in (1, -1) * 3
+    ]
     targets = np.array(DEMONSTRATED + sampled + [PILLAR_INSIDE, TWO_METRES_AWAY])
     reachable = wam_reachable(targets)
     assert reachable.dtype == bool and reachable.shape == (len(targets),)
@@ -42,16 +44,16 @@ def test_wam_demonstrated_targets_are_reachable_and_far_or_colliding_ones_are_no
 
 def test_wam_posture_puts_the_tip_on_the_target_clear_of_the_pillar(wam, wam_reachable):
     scene = wam_reachable.scene
-    config = wam.demonstrations.wam
+    config = wam.reachability
     for target in np.array(DEMONSTRATED):
         q = wam_reachable.posture(target)
         assert q is not None
-        assert np.linalg.norm(planning.tip_position(scene, q) - target) <= config.target_tolerance
-        assert planning.path_obstacle_distances(scene, q[None])[0] >= config.clearance - 1e-6
+        assert np.linalg.norm(postures.tip_position(scene, q) - target) <= config.tolerance
+        assert postures.path_obstacle_distances(scene, q[None])[0] >= config.clearance - 1e-6
         lower, upper = scene.plant.GetPositionLowerLimits(), scene.plant.GetPositionUpperLimits()
         assert np.all(q >= lower) and np.all(q <= upper)
         # The elbow on the target's side, as in every demonstration.
-        assert np.sign(planning.elbow_position(scene, q)[1]) == np.sign(target[1])
+        assert np.sign(postures.elbow_position(scene, q)[1]) == np.sign(target[1])
 
 
 def test_wam_reachability_is_deterministic_and_independent_of_the_batch(wam, wam_reachable):
@@ -68,9 +70,8 @@ def test_wam_reachability_is_deterministic_and_independent_of_the_batch(wam, wam
 def test_wam_reachability_keeps_the_scenarios_clearance(wam, wam_reachable):
     beside_pillar = np.array([[0.5, 0.15, 0.4]])  # the tip 0.10 m from the pillar's side
     assert wam_reachable(beside_pillar).tolist() == [True]
-    wide = dataclasses.replace(wam.demonstrations.wam, clearance=0.12)
     strict = make_reachable(
-        wam.replace(demonstrations=dataclasses.replace(wam.demonstrations, wam=wide))
+        wam.replace(reachability=dataclasses.replace(wam.reachability, clearance=0.12))
     )
     assert strict(beside_pillar).tolist() == [False]
     assert strict(np.array([[0.6, 0.4, 0.4]])).tolist() == [True]  # 0.35 m from the side
@@ -83,11 +84,30 @@ def test_reachability_rejects_bad_queries(wam, wam_reachable):
         wam_reachable(np.array([[0.6, np.nan, 0.4]]))
     assert wam_reachable(np.array(DEMONSTRATED[0])).tolist() == [True]  # one query (Np,)
     assert wam_reachable(np.empty((0, 3))).shape == (0,)
-    not_wam = wam.replace(
-        demonstrations=dataclasses.replace(wam.demonstrations, generator="reaching")
-    )
-    with pytest.raises(ValueError, match=r"needs demonstrations\.generator: wam"):
-        make_reachable(not_wam)
+    planar = wam.replace(measurement=dataclasses.replace(wam.measurement, dims=[0, 1]))
+    with pytest.raises(ScenarioError, match=r"measurement\.dims is \[0, 1\].*tip's x, y, z"):
+        make_reachable(planar)
+
+
+@pytest.mark.parametrize("generator", ["none", "reaching"])
+def test_arm_reachability_does_not_depend_on_the_generator(wam, wam_reachable, generator):
+    """The check has its own settings (``reachability``): a scenario without the arm
+    planner (the user's demonstrations) gets the same answers."""
+    other = wam.replace(demonstrations=dataclasses.replace(wam.demonstrations, generator=generator))
+    targets = np.array([DEMONSTRATED[0], PILLAR_INSIDE, DEMONSTRATED[3]])
+    reachable = make_reachable(other)
+    assert isinstance(reachable, ArmReachability)
+    np.testing.assert_array_equal(reachable(targets), wam_reachable(targets))
+
+
+def test_the_elbow_rule_is_an_option(wam):
+    """With elbow_side_margin 0 no elbow constraint applies; a margin beyond the elbow's
+    reach (the upper arm is 0.55 m long) makes every target unreachable."""
+    beside = np.array([[0.55, 0.2, 0.4], [0.55, -0.2, 0.4]])
+    free = wam.replace(reachability=dataclasses.replace(wam.reachability, elbow_side_margin=0.0))
+    assert make_reachable(free)(beside).tolist() == [True, True]
+    far = wam.replace(reachability=dataclasses.replace(wam.reachability, elbow_side_margin=0.6))
+    assert make_reachable(far)(beside).tolist() == [False, False]
 
 
 # --- the point robot: joint limits and obstacles ------------------------------------------

@@ -51,7 +51,7 @@ def test_reaching_scenario_matches_the_paper_setup():
 
 def test_wam_scenario_matches_the_paper_setup():
     scenario = load_scenario("wam")
-    assert scenario.name == "wam" and scenario.demonstrations.generator == "wam"
+    assert scenario.name == "wam" and scenario.demonstrations.generator == "planner"
     assert scenario.demonstrations.count == 10
     assert scenario.n_dof == 4 and not scenario.start_in_task_params
     assert scenario.n_task_params == 3  # the target
@@ -129,7 +129,7 @@ def test_unknown_key_fails_at_any_depth(tmp_path, old, new, unknown):
     [
         ("kd: [100.0, 100.0, 100.0]", "kd: [100.0, 100.0]", "plant.kd has 2 entries but plant.kp"),
         ("elite_fraction: 0.5", "elite_fraction: 0.0", r"exploration\.elite_fraction must be"),
-        ("generator: reaching", "generator: spline", "use 'reaching', 'wam' or 'push'"),
+        ("generator: reaching", "generator: spline", "use 'reaching', 'planner', 'push' or 'none'"),
         ("time_step: 0.002", "time_step: 0.0", r"plant\.time_step must be > 0"),
         ("count: 12", "count: 1", r"demonstrations\.count must be at least 2"),
     ],

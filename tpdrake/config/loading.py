@@ -14,8 +14,8 @@ import re
 from collections.abc import Sequence
 from pathlib import Path
 
-from tpdrake.config.schema import Scenario, ScenarioError
-from tpdrake.config.validation import validate_scenario
+from tpdrake.config.schema import RENAMED_FIELDS, Scenario, ScenarioError
+from tpdrake.config.validation import renamed_fields_message, validate_scenario
 from tpdrake.resources import builtin_scenarios, diagrams_dir
 
 SCENARIOS_DIR = diagrams_dir()
@@ -73,7 +73,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     try:
         scenario = yaml_load_typed(schema=Scenario, filename=str(path))
     except _LOADER_ERRORS as error:
-        raise ScenarioError(f"{path}: {_first_line(error)}") from None
+        message = renamed_fields_message(_untyped_yaml(path)) or _first_line(error)
+        raise ScenarioError(f"{path}: {message}") from None
     _resolve_package_paths(scenario, path.parent)
     validate_scenario(scenario, source=str(path))
     return scenario
@@ -135,6 +136,16 @@ def apply_overrides(scenario: Scenario, overrides: Sequence[str]) -> Scenario:
     return result
 
 
+def _untyped_yaml(path: Path) -> object:
+    """The file as plain YAML data (None when it does not parse), to name renamed fields."""
+    from pydrake.common.yaml import yaml_load
+
+    try:
+        return yaml_load(filename=str(path))
+    except Exception:  # the YAML parser's own error types: the typed loader reports them
+        return None
+
+
 def _first_line(error: Exception) -> str:
     """The first line of an error's message (the loader's are several lines long)."""
     text = str(error).strip()
@@ -150,6 +161,9 @@ def _override_target(data: dict, key: str) -> tuple[dict | list, str | int]:
         match = re.fullmatch(r"([A-Za-z_]\w*)((?:\[\d+\])*)", part)
         if match is None or not isinstance(node, dict) or match[1] not in node:
             where = ".".join([*parts[:depth], match[1] if match else part])
+            renamed = RENAMED_FIELDS.get(where)
+            if renamed is not None:
+                raise ScenarioError(f"--set {key}: {where} is now {renamed}; rename it")
             raise ScenarioError(f"--set {key}: unknown scenario field {where!r}")
         container: dict | list = node
         name: str | int = match[1]

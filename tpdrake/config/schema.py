@@ -26,8 +26,19 @@ from tpdrake.numerics.layout import START_DIMS, TaskLayout
 CONTROL_MODES = ("explicit", "implicit")
 """Values of ``plant.control``."""
 
-GENERATORS = ("reaching", "wam", "push")
-"""Values of ``demonstrations.generator``."""
+GENERATORS = ("reaching", "planner", "push", "none")
+"""Values of ``demonstrations.generator`` ("none": the user brings demonstrations)."""
+
+RENAMED_FIELDS = {
+    "demonstrations.wam": "demonstrations.planner",
+    "demonstrations.wam.planner": "demonstrations.planner.solver",
+    "demonstrations.wam.planner.elbow_side_margin": "demonstrations.planner.elbow_side_margin",
+}
+"""Scenario fields that have a new name: old dotted path -> new one. A scenario
+using an old name is refused with the new one (no alias)."""
+
+RENAMED_GENERATORS = {"wam": "planner"}
+"""Values of ``demonstrations.generator`` that have a new name."""
 
 DEMONSTRATION_OUTCOMES = ("recorded", "measured")
 """Values of ``exploration.demonstration_outcomes``."""
@@ -143,15 +154,11 @@ class ReachingDemoConfig:
 
 
 @dataclass
-class WamPlannerConfig:
-    """Settings of the WAM demonstration planner (IK, then trajectory optimisation)."""
+class PlannerSolverConfig:
+    """Settings of the arm planner's solves: IK of the final posture, trajectory optimisation."""
 
-    # Smallest |y| of the elbow (joint-4 origin) on the target's side at the
-    # final posture [m].
-    elbow_side_margin: float = 0.05
-    # Extra distance added to the scenario's clearance while planning the path,
-    # so that the samples between the constrained path parameters keep the
-    # clearance [m].
+    # Extra distance added to the clearance while planning the path, so that the
+    # samples between the constrained path parameters keep the clearance [m].
     planning_margin: float = 0.005
     # Extra distance added to the clearance for the final posture [m]: the goal
     # lies strictly inside the path's distance constraint, and the arm rests
@@ -159,8 +166,9 @@ class WamPlannerConfig:
     posture_margin: float = 0.015
     # Influence distance offset of the minimum-distance constraints [m].
     influence_distance: float = 0.05
-    # Number of initial guesses of the final-posture IK (the aimed start
-    # posture, the start posture, then uniform within the joint limits).
+    # Number of initial guesses of the final-posture IK (the start posture
+    # turned towards the target, the start posture, then uniform within the
+    # joint limits).
     ik_initial_guesses: int = 6
     # Control points of the cubic B-spline path (at least 4).
     control_points: int = 10
@@ -179,8 +187,13 @@ class WamPlannerConfig:
 
 
 @dataclass
-class WamDemoConfig:
-    """Collision-free WAM reaches to targets left and right of the obstacle."""
+class PlannedReachConfig:
+    """Collision-free reaches of a fixed-start arm to targets on its left and right.
+
+    Any arm with a ``plant.start_posture`` whose tip position is the goal:
+    IK of the final posture, then B-spline trajectory optimisation
+    (tpdrake.drake.planning).
+    """
 
     # Target x range (ahead of the robot), [low, high] [m].
     target_x: list[float] = field(default_factory=lambda: [0.5, 0.7])
@@ -189,12 +202,19 @@ class WamDemoConfig:
     target_abs_y: list[float] = field(default_factory=lambda: [0.2, 0.4])
     # Target z range, [low, high] [m].
     target_z: list[float] = field(default_factory=lambda: [0.3, 0.5])
-    # Minimum distance of every arm link to the obstacle along the path [m].
+    # Minimum distance of every arm link to the obstacles along the path [m].
     clearance: float = 0.03
+    # Minimum distance between the robot's own links along the path [m]
+    # (pairs the model's collision filters allow: not adjacent links).
+    self_clearance: float = 0.0
     # Maximum distance of the planned final tip from its target [m].
     target_tolerance: float = 1e-3
-    # Settings of the IK + trajectory-optimisation planner.
-    planner: WamPlannerConfig = field(default_factory=WamPlannerConfig)
+    # Smallest |y| of the elbow (the origin of joint 4's child frame) on the
+    # target's side at the final posture [m]; 0: no elbow rule. The WAM's
+    # reaches pass the pillar with the elbow on the target's side.
+    elbow_side_margin: float = 0.0
+    # Settings of the IK and trajectory-optimisation solves.
+    solver: PlannerSolverConfig = field(default_factory=PlannerSolverConfig)
 
 
 @dataclass
@@ -236,15 +256,56 @@ class DemonstrationConfig:
     n_samples: int = 200
     # Sampling period of the demonstrations (and the paper's dt) [s].
     dt: float = 0.01
-    # Generator (GENERATORS): "reaching" (minimum-jerk 3D paths), "wam"
-    # (planned in Drake) or "push" (a closed-loop pushing teacher in Drake).
+    # Generator (GENERATORS): "reaching" (minimum-jerk 3D paths), "planner"
+    # (collision-free arm reaches planned in Drake), "push" (a closed-loop
+    # pushing teacher in Drake) or "none" (the user brings demonstrations:
+    # every command that needs them takes --demos).
     generator: str = "reaching"
     # Parameters of the reaching generator.
     reaching: ReachingDemoConfig = field(default_factory=ReachingDemoConfig)
-    # Parameters of the WAM generator.
-    wam: WamDemoConfig = field(default_factory=WamDemoConfig)
+    # Parameters of the arm planner.
+    planner: PlannedReachConfig = field(default_factory=PlannedReachConfig)
     # Parameters of the pushing teacher.
     push: PushDemoConfig = field(default_factory=PushDemoConfig)
+
+
+@dataclass
+class ReachabilityConfig:
+    """Which task parameters the robot can reach (tpdrake.drake.reachability).
+
+    Asked by the strategies that keep only reachable queries (least_explored,
+    max_error, uncertainty, frontier) and by the extended test region. A
+    fixed-start arm (a ``plant.start_posture``, the tip's x, y, z measured)
+    reaches a target when Drake's IK finds a posture within the joint limits
+    with the tip within ``tolerance`` of it, every link ``clearance`` from the
+    obstacles, its non-adjacent links ``self_clearance`` from each other and,
+    when ``elbow_side_margin`` > 0, the elbow on the target's side. The
+    Cartesian point robot (the start in the task parameters) reaches both of
+    its points when they are within its joint limits and ``clearance`` from
+    the obstacles. A measured body's goals are all admitted.
+    """
+
+    # Largest distance of the posture's tip from the target [m].
+    tolerance: float = 1e-3
+    # Smallest signed distance of the robot to every obstacle [m] (0: no penetration).
+    clearance: float = 0.0
+    # Smallest signed distance between the robot's own links [m], over the
+    # pairs its model's collision filters allow (never adjacent links).
+    self_clearance: float = 0.0
+    # Smallest |y| of the elbow (the origin of joint 4's child frame) on the
+    # target's side [m]; 0: no elbow rule. An arm-specific rule: the WAM's
+    # demonstrations pass the pillar with the elbow on the target's side.
+    elbow_side_margin: float = 0.0
+    # Initial guesses of the IK per target (the start posture turned towards
+    # the target, the start posture, then uniform within the joint limits, the
+    # same for every target); the first feasible posture ends the search.
+    ik_initial_guesses: int = 6
+    # Influence distance offset of the IK's minimum-distance constraints [m].
+    influence_distance: float = 0.05
+    # SNOPT major iteration limit of each IK solve.
+    major_iterations: int = 300
+    # SNOPT major optimality tolerance of each IK solve (dimensionless).
+    optimality_tolerance: float = 1e-3
 
 
 @dataclass
@@ -443,6 +504,9 @@ class Scenario:
     exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
     # Step 3: the task-space GMM and its GMR.
     task_model: TaskModelConfig = field(default_factory=TaskModelConfig)
+    # Which task parameters the robot can reach (strategies and test regions
+    # that keep only reachable ones).
+    reachability: ReachabilityConfig = field(default_factory=ReachabilityConfig)
     # How one trial is run before it is measured.
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
     # The campaign: runs, test queries and learning-curve checkpoints.

@@ -19,6 +19,8 @@ from tpdrake.config.schema import (
     DEMONSTRATION_OUTCOMES,
     GENERATORS,
     MODELS_PACKAGE,
+    RENAMED_FIELDS,
+    RENAMED_GENERATORS,
     TEST_REGIONS,
     Scenario,
     ScenarioError,
@@ -75,6 +77,7 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
     _validate_evaluation(scenario, fail)
     _validate_objects_and_measurement(scenario, fail)
 
+    _validate_reachability(scenario, fail)
 
 def _non_finite_field(node, path: str = "") -> str | None:
     """The dotted path of the first NaN or infinite number in a scenario, or None."""
@@ -173,6 +176,12 @@ def _validate_demonstrations(scenario: Scenario, fail: Fail) -> None:
     if demos.n_samples < 3 or demos.dt <= 0:
         fail("demonstrations", "needs n_samples >= 3 and dt > 0")
     if demos.generator not in GENERATORS:
+    if demos.generator in RENAMED_GENERATORS:
+        fail(
+            "demonstrations.generator",
+            f"{demos.generator!r} is now called {RENAMED_GENERATORS[demos.generator]!r} "
+            "(the arm planner, any fixed-start arm); rename it",
+        )
         fail(
             "demonstrations.generator",
             f"is {demos.generator!r}; use {_alternatives(GENERATORS, quote=True)}",
@@ -194,34 +203,39 @@ def _validate_generators(scenario: Scenario, fail: Fail) -> None:
                 "demonstrations.reaching",
                 "needs 3-vector start_low <= start_high and end_low <= end_high",
             )
-    if demos.generator == "wam":
-        wam = demos.wam
-        _check_range(fail, "demonstrations.wam.target_x", wam.target_x)
-        _check_range(fail, "demonstrations.wam.target_abs_y", wam.target_abs_y, minimum=0.0)
-        _check_range(fail, "demonstrations.wam.target_z", wam.target_z)
-        if wam.clearance < 0 or not wam.target_tolerance > 0:
-            fail("demonstrations.wam", "needs clearance >= 0 and target_tolerance > 0 [m]")
-        planner = wam.planner
-        margins = (planner.elbow_side_margin, planner.planning_margin, planner.posture_margin)
-        if min(margins) < 0 or not planner.influence_distance > 0:
+    if demos.generator == "planner":
+        planned = demos.planner
+        _check_range(fail, "demonstrations.planner.target_x", planned.target_x)
+        _check_range(fail, "demonstrations.planner.target_abs_y", planned.target_abs_y, minimum=0.0)
+        _check_range(fail, "demonstrations.planner.target_z", planned.target_z)
+        if min(planned.clearance, planned.self_clearance, planned.elbow_side_margin) < 0:
             fail(
-                "demonstrations.wam.planner",
-                "needs elbow_side_margin, planning_margin, posture_margin >= 0 and "
-                "influence_distance > 0 [m]",
+                "demonstrations.planner",
+                "needs clearance, self_clearance and elbow_side_margin >= 0 [m]",
+            )
+        if not planned.target_tolerance > 0:
+            fail("demonstrations.planner.target_tolerance", "must be > 0 [m]")
+        solver = planned.solver
+        if min(solver.planning_margin, solver.posture_margin) < 0 or not (
+            solver.influence_distance > 0
+        ):
+            fail(
+                "demonstrations.planner.solver",
+                "needs planning_margin, posture_margin >= 0 and influence_distance > 0 [m]",
             )
         counts = {
-            "ik_initial_guesses": (planner.ik_initial_guesses, 1),
-            "control_points": (planner.control_points, 4),  # a cubic B-spline needs 4
-            "collision_samples": (planner.collision_samples, 1),
-            "arc_length_samples": (planner.arc_length_samples, 2),
-            "max_attempts": (planner.max_attempts, 1),
-            "major_iterations": (planner.major_iterations, 1),
+            "ik_initial_guesses": (solver.ik_initial_guesses, 1),
+            "control_points": (solver.control_points, 4),  # a cubic B-spline needs 4
+            "collision_samples": (solver.collision_samples, 1),
+            "arc_length_samples": (solver.arc_length_samples, 2),
+            "max_attempts": (solver.max_attempts, 1),
+            "major_iterations": (solver.major_iterations, 1),
         }
         for name, (value, minimum) in counts.items():
             if value < minimum:
-                fail(f"demonstrations.wam.planner.{name}", f"is {value}; use {minimum} or more")
-        if not planner.optimality_tolerance > 0:
-            fail("demonstrations.wam.planner.optimality_tolerance", "must be > 0")
+                fail(f"demonstrations.planner.solver.{name}", f"is {value}; use {minimum} or more")
+        if not solver.optimality_tolerance > 0:
+            fail("demonstrations.planner.solver.optimality_tolerance", "must be > 0")
     if demos.generator == "push":
         push = demos.push
         if push.approach_gap < 0 or push.feedback_gain < 0:
@@ -413,12 +427,94 @@ def _alternatives(names: tuple[str, ...], quote: bool = False) -> str:
     return shown[0] if len(shown) == 1 else f"{', '.join(shown[:-1])} or {shown[-1]}"
 
 
+def _validate_reachability(scenario: Scenario, fail: Fail) -> None:
+    """The reachability check's settings, and that the scenario can give one when asked."""
+    config = scenario.reachability
+    if not config.tolerance > 0:
+        fail("reachability.tolerance", "must be > 0 [m]")
+    if min(config.clearance, config.self_clearance, config.elbow_side_margin) < 0:
+        fail("reachability", "needs clearance, self_clearance and elbow_side_margin >= 0 [m]")
+    if config.ik_initial_guesses < 1 or config.major_iterations < 1:
+        fail("reachability", "needs ik_initial_guesses >= 1 and major_iterations >= 1")
+    if not (config.influence_distance > 0 and config.optimality_tolerance > 0):
+        fail("reachability", "needs influence_distance > 0 and optimality_tolerance > 0")
+    problem = reachability_problem(scenario)
+    if problem is not None:
+        key, what = problem
+        fail(key, what)
+
+
+def reachability_user(scenario: Scenario) -> str | None:
+    """What in the scenario asks which task parameters are reachable, or None.
+
+    Every built-in strategy but the paper's ``demonstrated`` keeps only
+    reachable queries (:mod:`tpdrake.numerics.exploration`), and the
+    ``extended`` test region only reachable test queries.
+    """
+    if scenario.exploration.strategy != "demonstrated":
+        return f"exploration.strategy {scenario.exploration.strategy}"
+    if scenario.evaluation.test_region == "extended":
+        return "evaluation.test_region extended"
+    return None
+
+
+def reachability_problem(scenario: Scenario, user: str | None = None) -> tuple[str, str] | None:
+    """Why the scenario cannot give the reachability check it asks for, as (key, what), or None.
+
+    The check (:mod:`tpdrake.drake.reachability`) admits a measured body's
+    goals, and otherwise tests the tip's x, y, z: IK for a fixed-start arm,
+    the joint limits for the Cartesian point robot (the start in the task
+    parameters). ``user`` names what asks for the check; None: what in the
+    scenario does (:func:`reachability_user`; nothing asks, no problem).
+    """
+    user = user or reachability_user(scenario)
+    measurement = scenario.measurement
+    if user is None or (measurement.body and not scenario.start_in_task_params):
+        return None
+    if measurement.body:
+        return (
+            "measurement.body",
+            f"is {measurement.body!r} with an empty plant.start_posture, but {user} needs a "
+            "reachability check, which tests the start and goal of the tip (measurement.body "
+            '"") or a measured body\'s goals from a plant.start_posture; change them, or use '
+            "exploration.strategy demonstrated and evaluation.test_region demonstrated",
+        )
+    if list(measurement.dims) != [0, 1, 2]:
+        return (
+            "measurement.dims",
+            f"is {list(measurement.dims)}, but {user} needs a reachability check, which tests "
+            "the tip's x, y, z (measurement.dims [0, 1, 2]) or admits a measured body's goals "
+            "(measurement.body); change measurement, or use exploration.strategy demonstrated "
+            "and evaluation.test_region demonstrated",
+        )
+    return None
+
+
+def renamed_fields_message(data: object) -> str | None:
+    """One line naming the old field names in raw scenario data and their new names, or None.
+
+    ``data`` is the scenario as untyped YAML (nested dicts). An old name is an
+    unknown key to the typed loader; this says what it is called now.
+    """
+    found = []
+    for old, new in RENAMED_FIELDS.items():
+        node = data
+        for part in old.split("."):
+            node = node.get(part) if isinstance(node, dict) else None
+        if node is not None:
+            found.append(f"{old} is now {new}")
+    if not found:
+        return None
+    return "renamed fields: " + "; ".join(found) + " (and demonstrations.generator wam is planner)"
+
+
 def check_generator(scenario: Scenario, source: str = "scenario") -> None:
     """Raise unless ``demonstrations.generator`` makes the scenario's task parameters.
 
     Checked only where demonstrations are generated: a scenario whose user
-    brings recorded demonstrations may leave the generator at any value.
-    (The push generator's needs are checked by :func:`validate_scenario`.)
+    brings recorded demonstrations may leave the generator at any value
+    (``none`` included). (The push generator's needs are checked by
+    :func:`validate_scenario`.)
 
     Raises
     ------
@@ -432,9 +528,15 @@ def check_generator(scenario: Scenario, source: str = "scenario") -> None:
             "end (3)]: it needs an empty plant.start_posture, no measurement.body and "
             "measurement.dims [0, 1, 2] (or bring demonstrations with --demos)"
         )
-    if generator == "wam" and (scenario.start_in_task_params or not tip_xyz):
+    if generator == "none":
         raise ScenarioError(
-            f"{source}: demonstrations.generator wam makes task parameters [target (3)]: it "
-            "needs a plant.start_posture, no measurement.body and measurement.dims [0, 1, 2] "
-            "(or bring demonstrations with --demos)"
+            f"{source}: demonstrations.generator is none, so the scenario generates no "
+            "demonstrations: give yours with --demos DEMOS.npz (learn, evaluate, compare, "
+            "reproduce), or name a generator (reaching, planner or push)"
+        )
+    if generator == "planner" and (scenario.start_in_task_params or not tip_xyz):
+        raise ScenarioError(
+            f"{source}: demonstrations.generator planner makes task parameters [target (3)]: "
+            "it needs a plant.start_posture, no measurement.body and measurement.dims "
+            "[0, 1, 2] (or bring demonstrations with --demos)"
         )

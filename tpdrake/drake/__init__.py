@@ -14,8 +14,9 @@ the layers below ``drake/``):
 - :mod:`~tpdrake.drake.diagrams`: the trial diagram;
 - :mod:`~tpdrake.drake.diagnostics`: what a trial did, from its logged states;
 - :mod:`~tpdrake.drake.simulation`: the executor that runs trials for the learner;
+- :mod:`~tpdrake.drake.postures`: arm postures by IK, clear of obstacles and of itself;
 - :mod:`~tpdrake.drake.pushing`, :mod:`~tpdrake.drake.planning`: the push
-  teacher and the WAM planner;
+  teacher and the arm planner;
 - :mod:`~tpdrake.drake.teachers`: a scenario's demonstrations by its generator;
 - :mod:`~tpdrake.drake.reachability`, :mod:`~tpdrake.drake.export`: reachable
   task parameters, trajectories for the real arm;

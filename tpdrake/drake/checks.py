@@ -20,8 +20,10 @@ def check_scenario_models(scenario: Scenario, source: str = "scenario") -> Joint
 
     What the scenario file alone cannot tell (:func:`tpdrake.config.validate_scenario`
     checks the rest): the robot model reads as one robot of revolute and
-    prismatic joints, has the tip frame, one actuator per PD gain and the
-    WAM planner's elbow when ``demonstrations.generator`` is ``wam``; the
+    prismatic joints, has the tip frame, one actuator per PD gain and an
+    elbow (a fourth joint) when an elbow rule asks for one
+    (``demonstrations.planner.elbow_side_margin`` or
+    ``reachability.elbow_side_margin`` > 0); the
     start posture lies within the joint limits; every ``plant.objects`` model
     reads as one model; ``measurement.body`` is a body of the plant.
 
@@ -68,11 +70,17 @@ def check_scenario_models(scenario: Scenario, source: str = "scenario") -> Joint
             f"plant.tip_frame {config.tip_frame!r} is no frame of {config.model}; name one "
             f"of its frames, e.g. a body: {', '.join(bodies)}"
         )
-    if scenario.demonstrations.generator == "wam":
-        try:
-            elbow_frame(plant, robot)
-        except ScenarioError as error:
-            raise fail(f"demonstrations.generator wam: {error}") from None
+    elbow_rules = {
+        "demonstrations.planner.elbow_side_margin": scenario.demonstrations.generator == "planner"
+        and scenario.demonstrations.planner.elbow_side_margin > 0,
+        "reachability.elbow_side_margin": scenario.reachability.elbow_side_margin > 0,
+    }
+    for key, needed in elbow_rules.items():
+        if needed:
+            try:
+                elbow_frame(plant, robot)
+            except ScenarioError as error:
+                raise fail(f"{key} > 0: {error}; set it to 0 for this robot") from None
     for j, value in enumerate(config.start_posture):
         if not limits.position_lower[j] <= value <= limits.position_upper[j]:
             unit = limits.unit(j, "position")

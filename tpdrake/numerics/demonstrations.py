@@ -5,7 +5,7 @@ A demonstration set is ``t`` (M,) uniform sample times [s], ``positions``
 (P, Np) the task parameters of each demonstration. Users bring their own
 recorded demonstrations as an ``.npz`` with exactly these three arrays.
 
-The WAM generator needs Drake's planners and lives in :mod:`tpdrake.drake.planning`.
+The arm planner needs Drake and lives in :mod:`tpdrake.drake.planning`.
 """
 
 import os
