@@ -498,15 +498,15 @@ class Scenario:
     plant: PlantConfig = field(default_factory=PlantConfig)
     # How demonstrations are generated when the user brings none.
     demonstrations: DemonstrationConfig = field(default_factory=DemonstrationConfig)
+    # Which task parameters the robot can reach (strategies and test regions
+    # that keep only reachable ones).
+    reachability: ReachabilityConfig = field(default_factory=ReachabilityConfig)
     # The DS-GMR encoding of each demonstration (step 1's trajectory models).
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     # Step 2: elitist regression and the exploration trials.
     exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
     # Step 3: the task-space GMM and its GMR.
     task_model: TaskModelConfig = field(default_factory=TaskModelConfig)
-    # Which task parameters the robot can reach (strategies and test regions
-    # that keep only reachable ones).
-    reachability: ReachabilityConfig = field(default_factory=ReachabilityConfig)
     # How one trial is run before it is measured.
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
     # The campaign: runs, test queries and learning-curve checkpoints.

@@ -76,8 +76,8 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
         fail("simulation", "needs settle >= 0 and ds_period >= 0")
     _validate_evaluation(scenario, fail)
     _validate_objects_and_measurement(scenario, fail)
-
     _validate_reachability(scenario, fail)
+
 
 def _non_finite_field(node, path: str = "") -> str | None:
     """The dotted path of the first NaN or infinite number in a scenario, or None."""
@@ -175,13 +175,13 @@ def _validate_demonstrations(scenario: Scenario, fail: Fail) -> None:
         fail("demonstrations.count", "must be at least 2")
     if demos.n_samples < 3 or demos.dt <= 0:
         fail("demonstrations", "needs n_samples >= 3 and dt > 0")
-    if demos.generator not in GENERATORS:
     if demos.generator in RENAMED_GENERATORS:
         fail(
             "demonstrations.generator",
             f"{demos.generator!r} is now called {RENAMED_GENERATORS[demos.generator]!r} "
             "(the arm planner, any fixed-start arm); rename it",
         )
+    if demos.generator not in GENERATORS:
         fail(
             "demonstrations.generator",
             f"is {demos.generator!r}; use {_alternatives(GENERATORS, quote=True)}",
@@ -421,12 +421,6 @@ def _validate_objects_and_measurement(scenario: Scenario, fail: Fail) -> None:
             )
 
 
-def _alternatives(names: tuple[str, ...], quote: bool = False) -> str:
-    """``"a, b or c"`` (``"'a', 'b' or 'c'"`` with ``quote``) for an error message."""
-    shown = [repr(name) if quote else name for name in names]
-    return shown[0] if len(shown) == 1 else f"{', '.join(shown[:-1])} or {shown[-1]}"
-
-
 def _validate_reachability(scenario: Scenario, fail: Fail) -> None:
     """The reachability check's settings, and that the scenario can give one when asked."""
     config = scenario.reachability
@@ -508,6 +502,12 @@ def renamed_fields_message(data: object) -> str | None:
     return "renamed fields: " + "; ".join(found) + " (and demonstrations.generator wam is planner)"
 
 
+def _alternatives(names: tuple[str, ...], quote: bool = False) -> str:
+    """``"a, b or c"`` (``"'a', 'b' or 'c'"`` with ``quote``) for an error message."""
+    shown = [repr(name) if quote else name for name in names]
+    return shown[0] if len(shown) == 1 else f"{', '.join(shown[:-1])} or {shown[-1]}"
+
+
 def check_generator(scenario: Scenario, source: str = "scenario") -> None:
     """Raise unless ``demonstrations.generator`` makes the scenario's task parameters.
 
@@ -522,17 +522,17 @@ def check_generator(scenario: Scenario, source: str = "scenario") -> None:
     """
     generator = scenario.demonstrations.generator
     tip_xyz = not scenario.measurement.body and list(scenario.measurement.dims) == [0, 1, 2]
-    if generator == "reaching" and not (scenario.start_in_task_params and tip_xyz):
-        raise ScenarioError(
-            f"{source}: demonstrations.generator reaching makes task parameters [start (3), "
-            "end (3)]: it needs an empty plant.start_posture, no measurement.body and "
-            "measurement.dims [0, 1, 2] (or bring demonstrations with --demos)"
-        )
     if generator == "none":
         raise ScenarioError(
             f"{source}: demonstrations.generator is none, so the scenario generates no "
             "demonstrations: give yours with --demos DEMOS.npz (learn, evaluate, compare, "
             "reproduce), or name a generator (reaching, planner or push)"
+        )
+    if generator == "reaching" and not (scenario.start_in_task_params and tip_xyz):
+        raise ScenarioError(
+            f"{source}: demonstrations.generator reaching makes task parameters [start (3), "
+            "end (3)]: it needs an empty plant.start_posture, no measurement.body and "
+            "measurement.dims [0, 1, 2] (or bring demonstrations with --demos)"
         )
     if generator == "planner" and (scenario.start_in_task_params or not tip_xyz):
         raise ScenarioError(
