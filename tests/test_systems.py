@@ -250,3 +250,54 @@ def test_ports_and_state_are_declared(scenario):
     assert context.num_discrete_state_groups() == 1
     assert context.get_discrete_state(0).size() == 6
     assert system.period == PERIOD
+
+
+# --- Rollout: the system's update without a simulator, and how the attractor ends -----
+
+
+@pytest.mark.parametrize("end_of_motion", ["extrapolate", "hold", "brake"])
+def test_rollout_is_a_simulation_of_the_system_bit_for_bit(scenario, models, end_of_motion):
+    """Every state of a Drake simulation of the system alone, from a later start time too,
+    is the rollout's: the same update on the same arrays."""
+    from pydrake.systems.analysis import Simulator
+
+    system = make_system(scenario, period=0.002)
+    model, start = models[1], np.array([0.05, -0.02, 0.07])
+    horizon, hold = scenario.duration + 0.3, scenario.duration
+    times, states = system.Rollout(model, start, horizon, hold, end_of_motion)
+    assert times.size == round(horizon / 0.002) + 1 and states.shape == (times.size, 6)
+    np.testing.assert_array_equal(times, 0.002 * np.arange(times.size))
+    for start_time in (0.0, 3.0):
+        simulator = Simulator(system)
+        context = simulator.get_mutable_context()
+        context.SetTime(start_time)
+        system.SetModel(context, model, horizon, start_time, hold, end_of_motion)
+        system.SetSpringDamperState(context, start)
+        simulator.Initialize()
+        for k in (1, 2, 150, 296, times.size - 1):  # AdvanceTo(t_k) leaves x_k
+            simulator.AdvanceTo(start_time + times[k])
+            np.testing.assert_array_equal(context.get_discrete_state(0).get_value(), states[k])
+
+
+def test_parameters_evaluate_the_attractor_on_the_end_of_motion_clock(scenario, models):
+    model = models[0]
+    hold = scenario.duration
+    for end_of_motion in ("extrapolate", "hold", "brake"):
+        parameters = DsGmrParameters(model, PERIOD, 0.8, 0.0, hold, None, end_of_motion)
+        times = PERIOD * np.arange(parameters.attractor_table.shape[0])
+        np.testing.assert_array_equal(
+            parameters.attractor_table,
+            model.attractor(model.attractor_clock(times, hold, end_of_motion)),
+        )
+        # Beyond the table, the same clock: the held attractor.
+        np.testing.assert_allclose(
+            parameters.attractor(200), parameters.attractor_table[-1], rtol=0, atol=1e-15
+        )
+    paper = DsGmrParameters(model, PERIOD, 0.8, 0.0, hold)
+    braked = DsGmrParameters(model, PERIOD, 0.8, 0.0, hold, None, "brake")
+    last = int(model.last_mean_time // PERIOD)
+    assert 0 < last < round(hold / PERIOD)
+    np.testing.assert_array_equal(
+        braked.attractor_table[: last + 1], paper.attractor_table[: last + 1]
+    )
+    assert not np.allclose(braked.attractor_table[-1], paper.attractor_table[-1], atol=1e-4)

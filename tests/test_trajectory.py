@@ -11,9 +11,12 @@ from scipy.stats import norm
 from tpdrake.numerics.demonstrations import reaching_paths
 from tpdrake.numerics.gmm import GaussianMixture
 from tpdrake.numerics.trajectory import (
+    END_OF_MOTION,
     SpringDamper,
     TimeGMR,
     TrajectoryModel,
+    attractor_clock,
+    attractor_hold_time,
     encode_demonstrations,
     principal_vectors,
 )
@@ -393,3 +396,121 @@ def test_encoding_is_deterministic(encoded, reaching_demos):
 def test_encoding_refuses_more_components_than_samples(reaching_demos):
     with pytest.raises(ValueError, match=r"decrease trajectory\.n_components"):
         encode_demonstrations(reaching_demos, reaching_demos.n_samples + 1, SpringDamper())
+
+
+# --- How the attractor ends (trajectory.end_of_motion) --------------------------------
+
+STEP = 1e-3  # a fine grid for the clocks' derivatives [s]
+
+
+def test_extrapolate_is_the_attractor_held_at_the_motions_end_bit_for_bit(encoded, reaching_demos):
+    """The paper's end: GMR up to T, then y(T); the rollout is the one written out here."""
+    duration = reaching_demos.t[-1] - reaching_demos.t[0]
+    spring_damper = SpringDamper(KP, KV)
+    model = encoded.model(3)
+    times = 0.002 * np.arange(round((duration + 0.5) / 0.002) + 1)
+    np.testing.assert_array_equal(
+        model.attractor_clock(times, duration, "extrapolate"), np.minimum(times, duration)
+    )
+    start = reaching_demos.positions[3, 0]
+    got = model.rollout(spring_damper, start, duration + 0.5, 0.002, duration, "extrapolate")
+    positions, velocities = spring_damper.rollout(
+        model.attractor(np.minimum(times[:-1], duration)), start, 0.002
+    )
+    np.testing.assert_array_equal(got[0], times)
+    np.testing.assert_array_equal(got[1], positions)
+    np.testing.assert_array_equal(got[2], velocities)
+    assert model.attractor_hold_time(duration, "extrapolate") == duration
+
+
+def test_brake_slows_the_clock_to_a_stop_at_the_motions_end():
+    """c = t up to t_K, then rate 1 falling linearly to 0 at T, then constant (s + T) / 2."""
+    last_mean, motion_end = 1.5, 2.0
+    times = STEP * np.arange(3001)
+    clock = attractor_clock(times, motion_end, last_mean, "brake")
+    before = times <= last_mean
+    np.testing.assert_array_equal(clock[before], times[before])
+    rate = np.gradient(clock, STEP)
+    # The rate: continuous, 1 at t_K, 0 at T, linear in between (a quadratic clock).
+    braking = (times > last_mean + STEP) & (times < motion_end - STEP)
+    expected = (motion_end - times[braking]) / (motion_end - last_mean)
+    np.testing.assert_allclose(rate[braking], expected, atol=1e-9)
+    assert np.max(np.abs(np.diff(rate))) < 3 * STEP / (motion_end - last_mean)
+    after = times >= motion_end
+    np.testing.assert_allclose(clock[after], 0.5 * (last_mean + motion_end), rtol=0, atol=1e-15)
+    assert np.all(np.diff(clock) >= 0)
+    assert attractor_hold_time(motion_end, last_mean, "brake") == motion_end
+
+
+def test_hold_keeps_the_attractor_at_the_last_mean_time():
+    times = STEP * np.arange(3001)
+    clock = attractor_clock(times, 2.0, 1.5, "hold")
+    np.testing.assert_array_equal(clock, np.minimum(times, 1.5))
+    assert attractor_hold_time(2.0, 1.5, "hold") == 1.5
+    # A last mean beyond the motion's end changes nothing; one before 0 holds y(0).
+    for mode in END_OF_MOTION:
+        np.testing.assert_array_equal(
+            attractor_clock(times, 2.0, 2.4, mode), np.minimum(times, 2.0)
+        )
+    np.testing.assert_array_equal(attractor_clock(times, 2.0, -0.3, "hold"), 0.0 * times)
+
+
+def test_end_of_motion_names_are_checked():
+    with pytest.raises(ValueError, match="use one of extrapolate, hold, brake"):
+        attractor_clock(np.zeros(2), 2.0, 1.0, "stop")
+    with pytest.raises(ValueError, match="use one of"):
+        attractor_hold_time(2.0, 1.0, "stop")
+    with pytest.raises(ValueError, match="needs the motion's end"):
+        attractor_clock(np.zeros(2), None, 1.0, "brake")
+
+
+def test_each_end_equals_the_papers_before_the_last_mean_and_is_constant_after_its_hold(
+    encoded, reaching_demos
+):
+    duration = reaching_demos.t[-1] - reaching_demos.t[0]
+    model = encoded.model(0)
+    last_mean = model.last_mean_time
+    assert last_mean == model.means[:, 0].max() and 0 < last_mean < duration
+    times = 0.01 * np.arange(round((duration + 0.5) / 0.01) + 1)
+    papers = model.attractor(np.minimum(times, duration))
+    for mode in ("hold", "brake"):
+        attractor = model.attractor(model.attractor_clock(times, duration, mode))
+        before = times <= last_mean
+        np.testing.assert_array_equal(attractor[before], papers[before])
+        held = times >= model.attractor_hold_time(duration, mode)
+        np.testing.assert_allclose(attractor[held], attractor[held][:1].repeat(held.sum(), 0),
+                                   rtol=0, atol=1e-15)  # fmt: skip
+        assert not np.allclose(attractor[-1], papers[-1], atol=1e-4)
+    # brake stops the attractor where GMR is at (t_K + T) / 2, at rest.
+    braked = model.attractor(model.attractor_clock(times, duration, "brake"))
+    np.testing.assert_allclose(
+        braked[-1], model.attractor(np.array([0.5 * (last_mean + duration)]))[0], atol=1e-15
+    )
+    # Its speed falls with the clock's rate, (T - t) / (T - t_K), to 0 at T.
+    speed = np.linalg.norm(np.gradient(braked, 0.01, axis=0), axis=1)
+    k_end, k_last = round(duration / 0.01), round(last_mean / 0.01)
+    assert speed[k_end - 1] < 2 * 0.01 / (duration - last_mean) * speed[k_last]
+    np.testing.assert_allclose(speed[k_end + 1 :], 0.0, atol=1e-12)
+
+
+def test_braked_reproductions_end_at_rest_nearer_the_demonstrated_end(encoded, reaching_demos):
+    """At the motion's end the paper's attractor still moves along the last component's
+    line and the arm with it; braked, the reproduction is slower there and rests nearer
+    the demonstrated end point."""
+    duration = reaching_demos.t[-1] - reaching_demos.t[0]
+    spring_damper = SpringDamper(KP, KV)
+    n_motion = round(duration / 0.01)
+    ends = {}
+    for mode in ("extrapolate", "brake"):
+        speeds, errors = [], []
+        for j in range(reaching_demos.n_demos):
+            _, positions, velocities = encoded.model(j).rollout(
+                spring_damper, reaching_demos.positions[j, 0], duration + 0.5, 0.01, duration,
+                mode,
+            )  # fmt: skip
+            speeds.append(np.linalg.norm(velocities[n_motion]))
+            errors.append(np.linalg.norm(positions[-1] - reaching_demos.positions[j, -1]))
+        ends[mode] = np.array(speeds), np.array(errors)
+    # (seeds 0-3: 0.04 against 0.06 m/s, and 2.7-2.9 against 3.6-4.3 mm on average)
+    assert np.all(ends["brake"][0] < 0.8 * ends["extrapolate"][0])
+    assert np.mean(ends["brake"][1]) < 0.8 * np.mean(ends["extrapolate"][1])

@@ -338,6 +338,12 @@ class TrajectoryConfig:
     # M-steps the stopping rule cannot stop before (PbDlib's nbMinSteps; 0:
     # none).
     min_iter: int = 0
+    # How a reproduction's attractor ends after the last component's mean time,
+    # one of END_OF_MOTION (tpdrake.numerics.trajectory): "extrapolate" (the
+    # paper's: that component's line up to the end of the motion, then held),
+    # "hold" (held from the last mean time) or "brake" (the clock slowed down
+    # to a stop at the end of the motion: the attractor ends at rest).
+    end_of_motion: str = "extrapolate"
 
     @property
     def damping_gain(self) -> float:

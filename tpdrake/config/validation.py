@@ -29,6 +29,7 @@ from tpdrake.numerics.exploration import STRATEGY_NAMES
 from tpdrake.numerics.features import INPUT_FEATURES
 from tpdrake.numerics.gmm import COVARIANCE_PRIORS
 from tpdrake.numerics.selection import SELECTION_CRITERIA
+from tpdrake.numerics.trajectory import END_OF_MOTION
 
 DIAGNOSTICS_PERIOD = 0.01
 """Period of a trial's diagnostic samples [s], ``DrakeExecutor``'s default
@@ -255,6 +256,11 @@ def _validate_trajectory(scenario: Scenario, fail: Fail) -> None:
         fail(
             "trajectory.covariance_prior",
             f"is {traj.covariance_prior!r}; use one of {', '.join(COVARIANCE_PRIORS)}",
+        )
+    if traj.end_of_motion not in END_OF_MOTION:
+        fail(
+            "trajectory.end_of_motion",
+            f"is {traj.end_of_motion!r}; use one of {', '.join(END_OF_MOTION)}",
         )
     n_samples = scenario.demonstrations.n_samples
     if traj.n_components > n_samples:

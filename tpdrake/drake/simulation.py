@@ -160,7 +160,12 @@ class DrakeExecutor:
         self._context.SetTime(start_time)
         start = start_position(self.scenario, np.asarray(task_params, dtype=float))
         trial.ds_gmr.SetModel(
-            self._ds_context, model, self._duration, start_time, self.scenario.duration
+            self._ds_context,
+            model,
+            self._duration,
+            start_time,
+            self.scenario.duration,
+            self.scenario.trajectory.end_of_motion,
         )
         trial.ds_gmr.SetSpringDamperState(self._ds_context, start)
         trial.plant.SetPositions(self._plant_context, trial.robot, start)

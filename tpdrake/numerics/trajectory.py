@@ -12,6 +12,16 @@ vector ``x[t] = [mu_1, w_1, ..., mu_K, w_K]`` (Eq. 11) with ``w_i`` the scaled
 principal eigenvector of ``Sigma_i``. Reproduction evaluates ``y(t)`` by GMR
 with time as input and integrates the spring-damper.
 
+How the attractor ends (:data:`END_OF_MOTION`, :func:`attractor_clock`): GMR
+is evaluated at a clock ``c(t)``. Beyond the last component's mean time
+``t_K`` the conditional mean is that component's straight line, whose slope
+a demonstration that ends at rest does not have; ``extrapolate`` (the
+paper's) follows the line to the end of the motion ``T`` and holds it there,
+``hold`` holds ``y(t_K)``, and ``brake`` slows the clock down uniformly from
+``t_K`` to a stop at ``T`` (``c' = 1`` at ``t_K``, ``c' = 0`` at ``T``), so
+the attractor's velocity falls continuously to zero when the demonstration's
+does.
+
 No Drake imports here.
 """
 
@@ -23,6 +33,10 @@ import numpy as np
 from tpdrake.numerics.demonstrations import Demonstrations
 from tpdrake.numerics.gmm import GaussianMixture, TensorGMMFitResult, fit_tensor_gmm
 from tpdrake.numerics.linalg import LOG_2PI
+
+END_OF_MOTION = ("extrapolate", "hold", "brake")
+"""How a reproduction's attractor ends (``trajectory.end_of_motion``; :func:`attractor_clock`):
+``extrapolate`` is the paper's GMR up to the end of the motion, then held."""
 
 
 @dataclass(frozen=True)
@@ -276,6 +290,21 @@ class TrajectoryModel:
         """Attractor ``y(t)``, shape (T, n_dof), vectorised over all times."""
         return self.time_gmr(times)
 
+    @property
+    def last_mean_time(self) -> float:
+        """``t_K``, the latest component mean time [s]: beyond it GMR is one component's line."""
+        return float(self.means[:, 0].max())
+
+    def attractor_clock(
+        self, times: np.ndarray, hold_after: float | None, end_of_motion: str = "extrapolate"
+    ) -> np.ndarray:
+        """Model times at which the attractor is evaluated (:func:`attractor_clock`)."""
+        return attractor_clock(times, hold_after, self.last_mean_time, end_of_motion)
+
+    def attractor_hold_time(self, hold_after: float, end_of_motion: str = "extrapolate") -> float:
+        """From when the attractor is constant [s] (:func:`attractor_hold_time`)."""
+        return attractor_hold_time(hold_after, self.last_mean_time, end_of_motion)
+
     def rollout(
         self,
         spring_damper: SpringDamper,
@@ -283,14 +312,16 @@ class TrajectoryModel:
         duration: float,
         dt: float,
         hold_after: float | None = None,
+        end_of_motion: str = "extrapolate",
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Reproduce the trajectory from rest at ``start`` for ``duration`` seconds.
 
         The attractor is evaluated at each step start ``t_k = k dt`` and held
         over the step; the spring-damper is integrated exactly. After
         ``hold_after`` seconds (the end of the demonstrated motion) the
-        attractor stays at ``y(hold_after)``: GMR would otherwise extrapolate
-        the last component's slope while the arm settles.
+        attractor stays constant: GMR would otherwise extrapolate the last
+        component's slope while the arm settles. ``end_of_motion`` says how
+        it ends (:func:`attractor_clock`).
 
         Returns
         -------
@@ -300,7 +331,7 @@ class TrajectoryModel:
         n_steps = round(duration / dt)
         times = dt * np.arange(n_steps + 1)
         positions, velocities = spring_damper.rollout(
-            self.attractor(attractor_times(times[:-1], hold_after)),
+            self.attractor(self.attractor_clock(times[:-1], hold_after, end_of_motion)),
             np.asarray(start, dtype=float),
             dt,
         )
@@ -310,6 +341,66 @@ class TrajectoryModel:
 def attractor_times(times: np.ndarray, hold_after: float | None) -> np.ndarray:
     """Times at which the attractor is evaluated: ``min(t, hold_after)``."""
     return times if hold_after is None else np.minimum(times, hold_after)
+
+
+def attractor_clock(
+    times: np.ndarray, motion_end: float | None, last_mean: float, end_of_motion: str
+) -> np.ndarray:
+    """The clock ``c(t)`` at which GMR gives the attractor: ``y(t) = GMR(c(t))``.
+
+    With ``T = motion_end`` and ``s = t_K`` (``last_mean``) clipped to ``[0, T]``:
+
+    - ``extrapolate``: ``c = min(t, T)`` (:func:`attractor_times`, the paper's);
+    - ``hold``: ``c = min(t, s)``, the attractor held at ``y(t_K)``;
+    - ``brake``: ``c = t`` up to ``s``, then ``t - (t - s)^2 / (2 (T - s))``
+      up to ``T``, then ``(s + T) / 2``: the one quadratic that leaves the
+      clock's rate 1 at ``s`` and brings it to 0 at ``T``.
+
+    Before ``s`` all three are the identity, so they differ only after the
+    last component's mean. A demonstration that ends at rest has an attractor
+    at rest at its end (``y = a`` when ``a' = a'' = 0``), while the last
+    component's line keeps its slope; ``brake`` ends with the attractor's
+    velocity at zero, between ``hold`` (short of the end) and
+    ``extrapolate`` (beyond it, moving).
+
+    Parameters
+    ----------
+    times : array, shape (T,)
+        Times from the start of the motion [s].
+    motion_end : float or None
+        End of the demonstrated motion [s]; None (``extrapolate`` only): no hold.
+    last_mean : float
+        The last component's mean time [s] (:attr:`TrajectoryModel.last_mean_time`).
+    end_of_motion : str
+        One of :data:`END_OF_MOTION`.
+    """
+    if end_of_motion not in END_OF_MOTION:
+        raise ValueError(
+            f"end_of_motion is {end_of_motion!r}; use one of {', '.join(END_OF_MOTION)}"
+        )
+    if end_of_motion == "extrapolate":
+        return attractor_times(times, motion_end)
+    if motion_end is None:
+        raise ValueError(f"end_of_motion {end_of_motion!r} needs the motion's end (hold_after)")
+    times = np.asarray(times, dtype=float)
+    start = min(max(last_mean, 0.0), motion_end)
+    if end_of_motion == "hold" or start == motion_end:
+        return np.minimum(times, start)
+    braking = np.clip(times, start, motion_end) - start
+    return np.minimum(times, start) + braking - braking**2 / (2.0 * (motion_end - start))
+
+
+def attractor_hold_time(motion_end: float, last_mean: float, end_of_motion: str) -> float:
+    """The time from which :func:`attractor_clock` is constant, so the attractor too [s]:
+    the last mean time (clipped to ``[0, motion_end]``) for ``hold``, ``motion_end``
+    otherwise."""
+    if end_of_motion not in END_OF_MOTION:
+        raise ValueError(
+            f"end_of_motion is {end_of_motion!r}; use one of {', '.join(END_OF_MOTION)}"
+        )
+    if end_of_motion == "hold":
+        return min(max(last_mean, 0.0), motion_end)
+    return motion_end
 
 
 def principal_vectors(covariances: np.ndarray) -> np.ndarray:

@@ -7,7 +7,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
 
-from tpdrake.numerics.trajectory import SpringDamper, TrajectoryModel, attractor_times
+from tpdrake.numerics.trajectory import SpringDamper, TrajectoryModel
 
 
 @dataclass(frozen=True, eq=False)
@@ -31,11 +31,15 @@ class DsGmrParameters:
         Context time at which the model's time 0 is (a multiple of ``period``);
         lets several trials follow each other in one recording [s].
     hold_after : float or None
-        Model time after which the attractor is held at ``y(hold_after)`` [s]
-        (the end of the demonstrated motion; see :meth:`TrajectoryModel.rollout`).
+        Model time after which the attractor is held [s] (the end of the
+        demonstrated motion; see :meth:`TrajectoryModel.rollout`).
     input_gain : array, shape (2,), optional
         ``B`` of the zero-order-hold step ``[a, a']_{k+1} = A [a, a']_k + B y_k``
         (:meth:`SpringDamper.discretize`); given, :meth:`step_input` is tabulated.
+    end_of_motion : str
+        How the attractor ends before ``hold_after``, one of
+        :data:`~tpdrake.numerics.trajectory.END_OF_MOTION`
+        (:func:`~tpdrake.numerics.trajectory.attractor_clock`).
 
     Attributes
     ----------
@@ -51,6 +55,7 @@ class DsGmrParameters:
     start_time: float = 0.0
     hold_after: float | None = None
     input_gain: np.ndarray | None = None
+    end_of_motion: str = "extrapolate"
     attractor_table: np.ndarray = field(init=False, repr=False)
     input_table: np.ndarray = field(init=False, repr=False)
 
@@ -59,8 +64,7 @@ class DsGmrParameters:
             table = np.empty((0, 0))
         else:
             n_steps = int(np.ceil(self.horizon / self.period)) + 1
-            times = attractor_times(self.period * np.arange(n_steps), self.hold_after)
-            table = self.model.attractor(times)
+            table = self._attractor_at(self.period * np.arange(n_steps))
         inputs = np.empty((0, 0))
         if self.input_gain is not None:
             gain = np.array(self.input_gain, dtype=float)
@@ -80,9 +84,13 @@ class DsGmrParameters:
         step = max(step, 0)
         if step < self.attractor_table.shape[0]:
             return self.attractor_table[step]
+        return self._attractor_at(np.array([step * self.period]))[0]
+
+    def _attractor_at(self, times: np.ndarray) -> np.ndarray:
+        """The model's attractor at model ``times`` (T,), on the end-of-motion clock."""
         assert self.model is not None
-        times = attractor_times(np.array([step * self.period]), self.hold_after)
-        return self.model.attractor(times)[0]
+        clock = self.model.attractor_clock(times, self.hold_after, self.end_of_motion)
+        return self.model.attractor(clock)
 
     def step_input(self, step: int) -> np.ndarray:
         """``[B_0 y(t_step); B_1 y(t_step)]``, shape (2 n_dof,); needs ``input_gain``."""
@@ -173,17 +181,65 @@ class DsGmrSystem(LeafSystem):
         horizon: float,
         start_time: float = 0.0,
         hold_after: float | None = None,
+        end_of_motion: str = "extrapolate",
     ) -> None:
         """Set the trajectory model in ``context``, tabulated up to ``horizon`` [s].
 
         The model's time 0 is the context time ``start_time`` [s]; after
-        ``hold_after`` [s] of model time the attractor is held.
+        ``hold_after`` [s] of model time the attractor is held; ``end_of_motion``
+        says how it ends (:class:`DsGmrParameters`).
         """
+        context.get_mutable_abstract_parameter(self._parameter_index).set_value(
+            self._parameters(model, horizon, start_time, hold_after, end_of_motion)
+        )
+
+    def _parameters(
+        self,
+        model: TrajectoryModel | None,
+        horizon: float,
+        start_time: float,
+        hold_after: float | None,
+        end_of_motion: str,
+    ) -> DsGmrParameters:
         if model is not None and model.n_dof != self._n_dof:
             raise ValueError(f"model has {model.n_dof} DOF, the system {self._n_dof}")
-        context.get_mutable_abstract_parameter(self._parameter_index).set_value(
-            DsGmrParameters(model, self._period, horizon, start_time, hold_after, self._gain)
+        return DsGmrParameters(
+            model, self._period, horizon, start_time, hold_after, self._gain, end_of_motion
         )
+
+    def Rollout(
+        self,
+        model: TrajectoryModel | None,
+        start: np.ndarray,
+        horizon: float,
+        hold_after: float | None = None,
+        end_of_motion: str = "extrapolate",
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The desired states a simulation of this system yields, without a simulator.
+
+        From rest at ``start``, the state ``[a; a']`` at each update time
+        ``t_k = k period`` up to ``horizon``, by the very update of a simulation
+        (:meth:`SetModel`'s parameters, the same step on the same arrays), so
+        that a trajectory written from it equals what the system feeds the
+        controller in a trial, bit for bit.
+
+        Returns
+        -------
+        times : array, shape (S + 1,)
+            ``k period`` for ``k = 0 .. S``, ``S = round(horizon / period)`` [s].
+        states : array, shape (S + 1, 2 n_dof)
+            ``[q_d; v_d]`` at those times.
+        """
+        parameters = self._parameters(model, horizon, 0.0, hold_after, end_of_motion)
+        n_steps = round(horizon / self._period)
+        states = np.empty((n_steps + 1, 2 * self._n_dof))
+        states[0, : self._n_dof] = start
+        states[0, self._n_dof :] = 0.0
+        x = states[0].copy()
+        for step in range(n_steps):
+            self._advance(x, parameters, step)
+            states[step + 1] = x
+        return self._period * np.arange(n_steps + 1), states
 
     def GetParameters(self, context: Context) -> DsGmrParameters:
         """The current :class:`DsGmrParameters`."""
@@ -207,11 +263,15 @@ class DsGmrSystem(LeafSystem):
         # view, with no temporary but the product; the input table is indexed directly.
         parameter = context.get_abstract_parameter(self._parameter_index)
         parameters = cast(DsGmrParameters, parameter.get_value())  # type: ignore[func-returns-value]
-        x = discrete_state.get_mutable_value(self._state_index_int)
+        step = round((context.get_time() - parameters.start_time) / self._period)
+        self._advance(discrete_state.get_mutable_value(self._state_index_int), parameters, step)
+
+    def _advance(self, x: np.ndarray, parameters: DsGmrParameters, step: int) -> None:
+        """One update of ``x = [a; a']`` in place, at update ``step`` of the model's time
+        (shared by the simulation's update and :meth:`Rollout`)."""
         if parameters.model is None:
             x[:] = self._hold_transition @ x
             return
-        step = round((context.get_time() - parameters.start_time) / self._period)
         table = parameters.input_table
         step_input = table[step] if 0 <= step < table.shape[0] else parameters.step_input(step)
         np.add(self._transition @ x, step_input, out=x)
