@@ -101,7 +101,7 @@ def cmd_reproduce(args) -> int:
 
     import numpy as np
 
-    from tpdrake.learner import scenario_with_timing, spring_damper_for, start_position
+    from tpdrake.learner import scenario_with_timing
     from tpdrake.numerics.task_model import TaskModel
 
     if not (math.isfinite(args.time_scale) and args.time_scale >= 1.0):
@@ -137,14 +137,7 @@ def cmd_reproduce(args) -> int:
     trajectory = model.predict(params)
     saved: dict = {}
     if args.save_trajectory:
-        times, q_d, v_d = trajectory.rollout(
-            spring_damper_for(scenario),
-            start_position(scenario, params),
-            scenario.duration,
-            scenario.plant.time_step,
-            hold_after=scenario.duration,
-        )
-        saved = _save_checked_trajectory(args, scenario, times, q_d, v_d)
+        saved = _save_checked_trajectory(args, scenario, trajectory, params)
     if args.record:
         from tpdrake.drake.recording import record_reproductions
 
@@ -172,13 +165,14 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
-def _save_checked_trajectory(args, scenario: Scenario, times, q_d, v_d) -> dict:
-    """Check the reference against the robot's limits, slowed down by ``--time-scale``;
-    write it unless it exceeds them (then refuse, or warn with ``--ignore-limits``).
+def _save_checked_trajectory(args, scenario: Scenario, trajectory, params) -> dict:
+    """The trial's reference for ``params`` up to rest, checked against the robot's limits
+    slowed down by ``--time-scale``; write it unless it exceeds them (then refuse, or warn
+    with ``--ignore-limits``) or is still moving at the end of the settle phase (refuse).
 
     Returns the ``saved_trajectory`` entry of ``reproduce``'s report.
     """
-    from tpdrake.drake.export import JointTrajectory, LimitError, prepare_export
+    from tpdrake.drake.export import LimitError, NotAtRestError, export_reproduction
     from tpdrake.drake.robots import acceleration_limits, joint_limits
     from tpdrake.files import save_npz_atomic
 
@@ -186,7 +180,12 @@ def _save_checked_trajectory(args, scenario: Scenario, times, q_d, v_d) -> dict:
     limits = acceleration_limits(scenario.plant, joint_limits(scenario.plant))
     plant = dataclasses.replace(scenario.plant, acceleration_limits=limits.tolist())
     scenario = scenario.replace(plant=plant)
-    export = prepare_export(JointTrajectory(times, q_d, v_d), scenario, time_scale=args.time_scale)
+    try:
+        export = export_reproduction(scenario, trajectory, params, time_scale=args.time_scale)
+    except NotAtRestError as error:
+        raise NotAtRestError(
+            f"--save-trajectory {args.save_trajectory}: {error}; nothing written"
+        ) from None
     if not export.passes:
         if not args.ignore_limits:
             raise LimitError(
@@ -197,13 +196,23 @@ def _save_checked_trajectory(args, scenario: Scenario, times, q_d, v_d) -> dict:
             "the real arm would not follow it",
             file=sys.stderr,
         )
-    result = export.trajectory
-    save_npz_atomic(args.save_trajectory, t=result.t, q_desired=result.q, v_desired=result.v)
+    result, ending = export.trajectory, export.ending
+    assert ending is not None
+    save_npz_atomic(
+        args.save_trajectory,
+        t=result.t,
+        q_desired=result.q,
+        v_desired=result.v,
+        **ending.arrays(),
+    )
     return {
         "saved_trajectory": {
             "path": str(args.save_trajectory),
             "time_scale": export.time_scale,
             "duration_s": float(result.t[-1] - result.t[0]),
+            "motion_end_s": ending.motion_end,
+            "at_rest_s": ending.hold_start,
+            "final_speed": ending.final_speed,
             "peak_fraction_of_limits": export.peak_fraction,
             "limits_exceeded": [violation.describe() for violation in export.violations],
         }

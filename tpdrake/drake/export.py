@@ -1,8 +1,14 @@
 """Trajectories that leave for a real arm: checked against the robot's limits first.
 
 ``tpdrake reproduce --save-trajectory`` writes the DS-GMR reference
-(``t``, ``q_desired``, ``v_desired``) for a joint-position controller. Before
-anything is written, :func:`prepare_export` checks it against the robot's
+(``t``, ``q_desired``, ``v_desired``) for a joint-position controller:
+:func:`export_reproduction` takes it from the trial's own DS-GMR update
+(:func:`tpdrake.drake.reference.trial_reference`) over the motion and the
+settle phase, and ends it at the first sample from which it stays at rest
+(:func:`tpdrake.drake.reference.rest_index`); one still moving at the end of
+the settle phase is refused (:class:`NotAtRestError`, naming the joint, its
+speed and the time). Before anything is written, :func:`prepare_export`
+checks it against the robot's
 joint position, velocity and effort limits from its model file (URDF
 ``<limit>``) and the scenario's ``plant.acceleration_limits``; the effort is
 the inverse dynamics of the planned motion in gravity (Drake's
@@ -19,9 +25,11 @@ efforts that gravity alone puts over a limit, no S can fix.
 
 The limit arithmetic is numpy (:func:`limit_violations`,
 :func:`smallest_time_scale`, :func:`time_scaled`); only
-:class:`InverseDynamics` and :func:`prepare_export` use Drake.
+:class:`InverseDynamics`, :func:`prepare_export` and
+:func:`export_reproduction` use Drake.
 """
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -29,8 +37,16 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
 from tpdrake.config import Scenario
+from tpdrake.drake.reference import (
+    REST_ACCELERATION,
+    REST_SPEED,
+    TrialReference,
+    rest_index,
+    trial_reference,
+)
 from tpdrake.drake.robots import JointLimits, read_joint_limits, robot_plant
 from tpdrake.errors import UserError
+from tpdrake.numerics.trajectory import TrajectoryModel
 
 QUANTITIES = ("position", "velocity", "acceleration", "effort")
 """The limited quantities, in the order a refusal names them when several are exceeded."""
@@ -39,6 +55,11 @@ QUANTITIES = ("position", "velocity", "acceleration", "effort")
 class LimitError(UserError, ValueError):
     """A trajectory for the real arm over the robot's limits (the message says which, and
     what to do)."""
+
+
+class NotAtRestError(UserError, ValueError):
+    """A reference still moving at the end of the trial's settle phase (the message names
+    the joint, its speed and the time, and what to change)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -322,6 +343,9 @@ class Export:
         Per quantity, the largest ``|value| / limit`` over joints and samples
         (for a position, the largest distance from the middle of the joint's
         range over half the range: 1 on a limit).
+    ending : Ending or None
+        How a reproduction's reference ends (:func:`export_reproduction`; None
+        from :func:`prepare_export` alone).
     """
 
     trajectory: JointTrajectory
@@ -329,6 +353,7 @@ class Export:
     violations: list[Violation]
     suggested_time_scale: float | None
     peak_fraction: dict[str, float]
+    ending: "Ending | None" = None
 
     @property
     def passes(self) -> bool:
@@ -418,4 +443,116 @@ def prepare_export(
             suggestion = None
     return Export(
         scaled, time_scale, violations, suggestion, _peak_fractions(scaled, efforts, limits)
+    )
+
+
+@dataclass(frozen=True)
+class Ending:
+    """How an exported reference ends, on its (time-scaled) clock.
+
+    Attributes
+    ----------
+    motion_end : float
+        End of the demonstrated motion: the trial's settle phase begins [s].
+    attractor_hold : float
+        From when the attractor is constant [s].
+    hold_start : float
+        The last sample's time: from here the reference is at rest and the arm
+        holds ``q_desired[-1]`` [s].
+    final_speed : float
+        The largest desired joint speed at the last sample [rad/s or m/s].
+    """
+
+    motion_end: float
+    attractor_hold: float
+    hold_start: float
+    final_speed: float
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The trajectory file's keys for the ending, with the tolerances of rest."""
+        return {
+            "motion_end": np.array(self.motion_end),
+            "attractor_hold": np.array(self.attractor_hold),
+            "hold_start": np.array(self.hold_start),
+            "rest_speed": np.array(REST_SPEED),
+            "rest_acceleration": np.array(REST_ACCELERATION),
+        }
+
+
+EXTRA_SETTLE = 10.0
+"""How much longer than the settle phase a reference still moving is followed to say
+which ``simulation.settle`` would let it come to rest [s]."""
+
+
+def export_reproduction(
+    scenario: Scenario,
+    model: TrajectoryModel,
+    task_params: np.ndarray,
+    time_scale: float = 1.0,
+    dynamics: InverseDynamics | None = None,
+) -> Export:
+    """The reference a trial of ``model`` follows for ``task_params``, ended at rest, checked.
+
+    The trial's desired states (:func:`~tpdrake.drake.reference.trial_reference`)
+    up to the first sample from which they stay at rest, slowed down by
+    ``time_scale`` and checked against the robot's limits (:func:`prepare_export`).
+
+    Raises
+    ------
+    NotAtRestError
+        The reference still moves at the end of the settle phase.
+    """
+    dynamics = InverseDynamics(scenario) if dynamics is None else dynamics
+    reference = trial_reference(scenario, model, task_params)
+    index = rest_index(reference.t, reference.v)
+    if index is None:
+        raise NotAtRestError(_still_moving(scenario, model, task_params, reference, dynamics))
+    rest = JointTrajectory(
+        reference.t[: index + 1], reference.q[: index + 1], reference.v[: index + 1]
+    )
+    export = prepare_export(rest, scenario, time_scale, dynamics)
+    final = export.trajectory
+    ending = Ending(
+        motion_end=time_scale * reference.motion_end,
+        attractor_hold=time_scale * reference.attractor_hold,
+        hold_start=float(final.t[-1]),
+        final_speed=float(np.abs(final.v[-1]).max()),
+    )
+    return dataclasses.replace(export, ending=ending)
+
+
+def _still_moving(
+    scenario: Scenario,
+    model: TrajectoryModel,
+    task_params: np.ndarray,
+    reference: TrialReference,
+    dynamics: InverseDynamics,
+) -> str:
+    """One line: the joint farthest from rest at the end of the settle phase, and what to do."""
+    names = dynamics.limits.names
+    speeds = np.abs(reference.v[-1])
+    accelerations = np.abs(np.gradient(reference.v, reference.t, axis=0)[-1])
+    joint = int(np.argmax(np.maximum(speeds / REST_SPEED, accelerations / REST_ACCELERATION)))
+    unit = dynamics.limits.unit(joint, "velocity")
+    accel_unit = dynamics.limits.unit(joint, "acceleration")
+    settle = scenario.simulation.settle
+    longer = scenario.replace(
+        simulation=dataclasses.replace(scenario.simulation, settle=settle + EXTRA_SETTLE)
+    )
+    follow = trial_reference(longer, model, task_params)
+    index = rest_index(follow.t, follow.v)
+    if index is None:
+        remedy = f"it is not at rest {EXTRA_SETTLE:g} s later either: change the model or query"
+    else:
+        needed = math.ceil(round((follow.t[index] - follow.motion_end) * 10.0, 6)) / 10.0
+        remedy = (
+            f"it comes to rest with --set simulation.settle={needed:g} (the trials settle as long)"
+        )
+    if scenario.trajectory.end_of_motion != "brake":
+        remedy += ", or end the motion at rest with --set trajectory.end_of_motion=brake"
+    return (
+        f"the reference still moves at the end of the settle phase (t = {reference.t[-1]:.3f} "
+        f"s, simulation.settle {settle:g} s): joint {names[joint]!r} at {speeds[joint]:.3g} "
+        f"{unit} and {accelerations[joint]:.3g} {accel_unit} (at rest: every joint below "
+        f"{REST_SPEED:g} {unit} and {REST_ACCELERATION:g} {accel_unit}); {remedy}"
     )
