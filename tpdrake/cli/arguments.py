@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -109,6 +110,7 @@ def load_demos_of(args, scenario: Scenario) -> Demonstrations | None:
     import numpy as np
 
     from tpdrake.config import check_generator
+    from tpdrake.drake.demonstration_checks import check_demonstrations
     from tpdrake.drake.robots import joint_limits
     from tpdrake.numerics.demonstrations import Demonstrations
 
@@ -123,6 +125,8 @@ def load_demos_of(args, scenario: Scenario) -> Demonstrations | None:
     demos.check_within_limits(
         limits.position_lower, limits.position_upper, limits.names, revolute, source=source
     )
+    for warning in check_demonstrations(demos, scenario, source=source):
+        print(f"tpdrake {args.command}: warning: {warning}", file=sys.stderr)
     return demos
 
 

@@ -256,6 +256,12 @@ class DemonstrationConfig:
     n_samples: int = 200
     # Sampling period of the demonstrations (and the paper's dt) [s].
     dt: float = 0.01
+    # A --demos demonstration whose own model would come to rest farther than
+    # this past its last sample, at the tip, gets a warning: its attractor ends
+    # (Kv v + a) / Kp beyond a demonstration still moving at its end. A few mm
+    # is what the one-sided finite differences at the last sample make of a
+    # motion that does come to rest; one still moving settles tens of mm away [m].
+    rest_tolerance: float = 5e-3
     # Generator (GENERATORS): "reaching" (minimum-jerk 3D paths), "planner"
     # (collision-free arm reaches planned in Drake), "push" (a closed-loop
     # pushing teacher in Drake) or "none" (the user brings demonstrations:

@@ -176,6 +176,8 @@ def _validate_demonstrations(scenario: Scenario, fail: Fail) -> None:
         fail("demonstrations.count", "must be at least 2")
     if demos.n_samples < 3 or demos.dt <= 0:
         fail("demonstrations", "needs n_samples >= 3 and dt > 0")
+    if not demos.rest_tolerance > 0:
+        fail("demonstrations.rest_tolerance", "must be > 0 [m]")
     if demos.generator in RENAMED_GENERATORS:
         fail(
             "demonstrations.generator",

@@ -359,7 +359,7 @@ class ReproducedPaths:
 def record_reproductions(
     scenario: Scenario,
     model: Predictor,
-    demos: Demonstrations,
+    demos: Demonstrations | None,
     queries: np.ndarray,
     *,
     html_path: Path | None,
@@ -367,7 +367,8 @@ def record_reproductions(
 ) -> list[TrialResult]:
     """Reproduce ``model`` for each query (N, Np) in Drake, one after another, into a recording.
 
-    The Meshcat scene shows the demonstrations' tip paths in grey, the
+    The Meshcat scene shows the demonstrations' tip paths in grey (none for
+    ``demos`` None), the
     targets (green; for a measured body such as the box, its goal), each
     reproduction's tip trace in red and the measured body's trace in blue,
     growing as it plays (the body itself moves in the recording); the camera
@@ -430,10 +431,12 @@ def _framed_points(
 
 
 def _demo_tip_paths(
-    scenario: Scenario, demos: Demonstrations, executor: DrakeExecutor
+    scenario: Scenario, demos: Demonstrations | None, executor: DrakeExecutor
 ) -> list[np.ndarray]:
-    """Tip paths of the demonstrations: the positions themselves for the Cartesian
-    point robot, forward kinematics of the joint paths otherwise."""
+    """Tip paths of the demonstrations (none for None): the positions themselves for the
+    Cartesian point robot, forward kinematics of the joint paths otherwise."""
+    if demos is None:
+        return []
     if scenario.start_in_task_params:
         return [demos.positions[j] for j in range(demos.n_demos)]
     return [executor.tip_path(demos.positions[j]) for j in range(demos.n_demos)]
