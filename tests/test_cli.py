@@ -40,7 +40,7 @@ def reaching_model(reaching_demos_file, tmp_path_factory):
     return path
 
 
-VERBS = {"demos", "learn", "reproduce", "evaluate", "compare", "diagram"}
+VERBS = {"demos", "learn", "reproduce", "evaluate", "compare", "diagram", "init"}
 """The documented subcommands (README, docs/usage.md, the docstring of tpdrake.cli)."""
 
 

@@ -15,6 +15,9 @@ Subcommands::
     tpdrake compare   SCENARIO --strategies A,B,... [every evaluate option but --strategy]
                       [--record] -o DIR
     tpdrake diagram   SCENARIO [--set KEY=VALUE ...] -o OUT.svg
+    tpdrake init      MODEL --tip FRAME [--package NAME=DIR ...] [--start-posture Q ...]
+                      [--bandwidth W] [--time-step H] [--name NAME] [--set KEY=VALUE ...]
+                      -o SCENARIO.yaml
 
 SCENARIO is a built-in name (``reaching``, ``wam``, ``push``) or a path to a YAML file.
 ``--set KEY=VALUE`` (repeatable) overrides a scenario field by its dotted

@@ -40,6 +40,7 @@ OUTPUTS = {
     "evaluate": (("-o", "output", "folder"),),
     "compare": (("-o", "output", "folder"),),
     "diagram": (("-o", "output", "file"),),
+    "init": (("-o", "output", "file"),),
 }
 """Each command's outputs: (option, argparse attribute, "file" or "folder")."""
 

@@ -329,3 +329,66 @@ def cmd_diagram(args) -> int:
     write_text_atomic(args.output, render_svg(diagram_dot(scenario)))
     print(f"wrote {args.output}")
     return 0
+
+
+def cmd_init(args) -> int:
+    import shlex
+
+    from tpdrake.config import apply_overrides, load_scenario
+    from tpdrake.config.writing import scenario_yaml
+    from tpdrake.drake.arm_scenario import DEFAULT_BANDWIDTH, DEFAULT_TIME_STEP, arm_scenario
+    from tpdrake.drake.checks import check_scenario_models
+    from tpdrake.files import atomic_path
+
+    output = Path(args.output)
+    if output.suffix not in (".yaml", ".yml"):
+        raise UsageError(f"-o {args.output}: give a scenario file name ending in .yaml")
+    packages = {}
+    for text in args.package or []:
+        name, equals, folder = text.partition("=")
+        if not equals or not name.strip() or not folder.strip():
+            raise UsageError(f"--package {text!r}: give NAME=DIR, e.g. my_arm=./my_arm")
+        if not Path(folder).expanduser().is_dir():
+            raise UsageError(f"--package {text!r}: {folder} is not a folder")
+        packages[name.strip()] = Path(folder).expanduser()
+    bandwidth = DEFAULT_BANDWIDTH if args.bandwidth is None else args.bandwidth
+    time_step = DEFAULT_TIME_STEP if args.time_step is None else args.time_step
+    if not (bandwidth > 0 and time_step > 0):
+        raise UsageError("--bandwidth and --time-step must be > 0")
+    command = ["tpdrake", "init", args.model, "--tip", args.tip]
+    for text in args.package or []:
+        command += ["--package", text]
+    if args.start_posture:
+        command += ["--start-posture", *map(str, args.start_posture)]
+    for option, value in (("--bandwidth", args.bandwidth), ("--time-step", args.time_step)):
+        if value is not None:
+            command += [option, str(value)]
+    for text in args.set or []:
+        command += ["--set", text]
+    command += ["-o", args.output]
+    result = arm_scenario(
+        args.model,
+        args.tip,
+        output=output,
+        packages=packages,
+        start_posture=args.start_posture,
+        bandwidth=bandwidth,
+        time_step=time_step,
+        name=args.name or "",
+        command=shlex.join(command),
+    )
+    scenario = result.scenario
+    if args.set:
+        scenario = apply_overrides(scenario, args.set)
+    with atomic_path(output) as temporary:
+        temporary.write_text(scenario_yaml(scenario, result.notes), encoding="utf-8")
+        # Read back as every command will read it (packages relative to its folder).
+        check_scenario_models(load_scenario(temporary), source=str(output))
+    for message in result.messages:
+        print(f"tpdrake init: {message}", file=sys.stderr)
+    plant = scenario.plant
+    print(
+        f"wrote {output}: {scenario.name}, {scenario.n_dof} joints, tip {plant.tip_frame!r}, "
+        f"kp {plant.kp}, kd {plant.kd}"
+    )
+    return 0

@@ -9,6 +9,7 @@ from tpdrake.cli.commands import (
     cmd_demos,
     cmd_diagram,
     cmd_evaluate,
+    cmd_init,
     cmd_learn,
     cmd_reproduce,
 )
@@ -167,4 +168,41 @@ def build_parser() -> argparse.ArgumentParser:
     _set_option(diagram)
     diagram.add_argument("-o", "--output", required=True, help="OUT.svg to write")
     diagram.set_defaults(func=cmd_diagram)
+
+    init = commands.add_parser(
+        "init", help="write a scenario for your arm from its robot model (URDF or SDFormat)"
+    )
+    init.add_argument("model", help="the robot's URDF or SDFormat file, or a package:// URL")
+    init.add_argument(
+        "--tip", required=True, metavar="FRAME", help="the frame whose origin is the tip"
+    )
+    init.add_argument(
+        "--package",
+        action="append",
+        metavar="NAME=DIR",
+        help="folder of a package the model names in package:// URLs (repeatable; written "
+        "relative to the scenario's folder; ROS_PACKAGE_PATH is read too)",
+    )
+    init.add_argument(
+        "--start-posture",
+        nargs="+",
+        type=float,
+        metavar="Q",
+        help="the posture every trial and demonstration starts from, one value per joint "
+        "[rad or m] (default: the middle of the joint limits)",
+    )
+    init.add_argument(
+        "--bandwidth",
+        type=float,
+        metavar="W",
+        help="natural frequency of the joints' critically damped PD loops [rad/s] (default "
+        "50; lowered until the explicit loop at the time step is stable)",
+    )
+    init.add_argument(
+        "--time-step", type=float, metavar="H", help="plant and controller period [s] (0.002)"
+    )
+    init.add_argument("--name", help="the scenario's name (default: the output file's stem)")
+    _set_option(init)
+    init.add_argument("-o", "--output", required=True, help="SCENARIO.yaml to write")
+    init.set_defaults(func=cmd_init)
     return parser
