@@ -107,9 +107,10 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--demos", help="demonstrations drawn in grey in the recording")
     reproduce.add_argument(
         "--save-trajectory",
-        help="write the desired joint trajectory (t, q_desired, v_desired) to this .npz, "
-        "refused when it exceeds the robot's position, velocity, effort (URDF) or "
-        "acceleration (plant.acceleration_limits) limits",
+        help="write the trial's desired joint trajectory (t, q_desired, v_desired, and when "
+        "the motion ends and the hold begins) to this .npz, from rest to rest; refused when "
+        "it exceeds the robot's position, velocity, effort (URDF) or acceleration "
+        "(plant.acceleration_limits) limits, or still moves at the end of simulation.settle",
     )
     reproduce.add_argument(
         "--time-scale",
