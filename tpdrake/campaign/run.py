@@ -212,8 +212,9 @@ class RunSpec:
 
 def score_predictor(
     executor, predictor, queries: np.ndarray, failures: dict[str, int] | None = None
-) -> tuple[list[float], int, float]:
-    """Errors [m] of a predictor's reproductions of ``queries``, contacts, nearest approach.
+) -> tuple[list[float], int, float, int]:
+    """Errors [m] of a predictor's reproductions of ``queries``, contacts, nearest approach,
+    self-contacts.
 
     The reproductions are :func:`tpdrake.learner.evaluate_predictor`'s; failed
     ones (``diagnostics.failure``) are counted by reason into ``failures`` when
@@ -235,6 +236,8 @@ def score_predictor(
         Reproductions that touched an obstacle.
     min_distance : float
         Nearest approach to an obstacle over all reproductions [m] (inf: none).
+    self_contacts : int
+        Reproductions in which the robot touched itself.
     """
     errors, outcomes = evaluate_predictor(predictor, queries, executor, executor.scenario.layout)
     diagnostics = [outcome.diagnostics for outcome in outcomes]
@@ -243,7 +246,8 @@ def score_predictor(
             _count_failure(failures, each)
     contacts = sum(int(each.obstacle_contact) for each in diagnostics)
     distance = min((each.min_obstacle_distance for each in diagnostics), default=math.inf)
-    return errors.tolist(), contacts, distance
+    self_contacts = sum(int(each.self_contact) for each in diagnostics)
+    return errors.tolist(), contacts, distance, self_contacts
 
 
 def split_errors(
@@ -294,12 +298,13 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
     tests = draw_test_queries(
         scenario, demos.task_params, spec.tests, np.random.default_rng(test_seed), reachable
     )
-    exploration_contacts = 0
+    exploration_contacts = exploration_self_contacts = 0
     failures: dict[str, int] = {}
 
     def trial_done(index: int, trial: Trial) -> None:
-        nonlocal exploration_contacts
+        nonlocal exploration_contacts, exploration_self_contacts
         exploration_contacts += int(trial.diagnostics.obstacle_contact)
+        exploration_self_contacts += int(trial.diagnostics.self_contact)
         _count_failure(failures, trial.diagnostics)
         if on_trial is not None:
             on_trial(index)
@@ -318,10 +323,11 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
     queries = tests.queries
     errors: dict[str, list[float]] = {}
     contacts: dict[str, int] = {}
+    self_contacts: dict[str, int] = {}
     min_distance: dict[str, float | None] = {}
     test_failures: dict[str, dict[str, int]] = {name: {} for name in STEPS}
     for name in STEPS:
-        errors[name], contacts[name], distance = score_predictor(
+        errors[name], contacts[name], distance, self_contacts[name] = score_predictor(
             executor, result.predictor(STEP_NUMBERS[name]), queries, test_failures[name]
         )
         min_distance[name] = None if math.isinf(distance) else distance
@@ -364,11 +370,13 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
         "task_model_components": int(result.step3.mixture.n_components),
         "task_model_input_features": result.step3.input_features,
         "test_contacts": contacts,
+        "test_self_contacts": self_contacts,
         "test_min_obstacle_distance_m": min_distance,
         "test_candidates_dropped": tests.dropped,
         "exploration_queries": [trial.query.tolist() for trial in result.trials],
         "exploration_trial_errors_m": [trial.error for trial in result.trials],
         "exploration_contacts": exploration_contacts,
+        "exploration_self_contacts": exploration_self_contacts,
         "exploration_discarded": sum(not trial.accepted for trial in result.trials),
         "exploration_failures": failures,
         "test_failures": test_failures,

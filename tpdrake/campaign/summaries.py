@@ -49,6 +49,11 @@ def summarise(
     summary = {name: _statistics(values) for name, values in errors.items()}
     contacts = {name: int(sum(r["test_contacts"][name] for r in records)) for name in STEPS}
     exploration_contacts = int(sum(r["exploration_contacts"] for r in records))
+    # Records of an earlier version (a resumed campaign) count no self-contacts.
+    self_contacts = {
+        name: int(sum(r.get("test_self_contacts", {}).get(name, 0) for r in records))
+        for name in STEPS
+    }
     exploration_trials = int(sum(len(r["exploration_trial_errors_m"]) for r in records))
     curves = [record["learning_curve"] for record in records]
     learning_curve: dict[str, list] = {"trials": curves[0]["trials"]}
@@ -72,8 +77,12 @@ def summarise(
         },
         "task_model_components": [int(r["task_model_components"]) for r in records],
         "test_contacts": contacts,
+        "test_self_contacts": self_contacts,
         "test_candidates_dropped": int(sum(r["test_candidates_dropped"] for r in records)),
         "exploration_contacts": exploration_contacts,
+        "exploration_self_contacts": int(
+            sum(r.get("exploration_self_contacts", 0) for r in records)
+        ),
         "exploration_discarded": int(sum(r["exploration_discarded"] for r in records)),
         "exploration_trials": exploration_trials,
         "demonstration_outcomes": scenario.exploration.demonstration_outcomes,

@@ -271,6 +271,7 @@ def cmd_evaluate(args) -> int:
             f"  step {step} ({name}): median {stats['median_m'] * 1000:.1f} mm "
             f"[{stats['q1_m'] * 1000:.1f}, {stats['q3_m'] * 1000:.1f}], "
             f"{results['test_contacts'][name]} obstacle contacts"
+            + _self_contacts_note(results["test_self_contacts"][name])
         )
     curve = results["learning_curve_summary"]["task_model"]
     points = ", ".join(
@@ -296,6 +297,11 @@ def cmd_evaluate(args) -> int:
     )
     print(f"results in {args.output}: {files}")
     return 0
+
+
+def _self_contacts_note(count: int) -> str:
+    """``", N self-contacts"`` when the robot touched itself, else nothing (most robots cannot)."""
+    return f", {count} self-contacts" if count else ""
 
 
 def cmd_compare(args) -> int:

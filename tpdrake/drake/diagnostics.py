@@ -1,12 +1,15 @@
-"""What a trial did besides its final point: contacts, joint limits, speeds, tracking.
+"""What a trial did besides its final point: contacts, self-contacts, limits, speeds, tracking.
 
 :func:`trial_diagnostics` reads the robot's and the desired states the trial
 diagram logs at every plant step (so nothing that lasts one plant step is
 missed), after the simulation. Signed distances to the obstacles cost a
 SceneGraph query each: :func:`min_obstacle_distance` makes them only at the
 logged states where the arm can be near an obstacle, guided by the lower
-bounds of :mod:`tpdrake.drake.distances`. Pure numpy over the logs; the
-executor (:mod:`tpdrake.drake.simulation`) supplies the queries.
+bounds of :mod:`tpdrake.drake.distances`. Distances between the robot's own
+links (the pairs its model's collision filters allow: never adjacent links)
+have no such bounds; :func:`min_self_distance` lets each query clear the
+states that are near it in joint space instead. Pure numpy over the logs;
+the executor (:mod:`tpdrake.drake.simulation`) supplies the queries.
 """
 
 import math
@@ -49,6 +52,12 @@ class TrialDiagnostics:
         came within 0.2 m of one).
     obstacle_contact : bool
         True when that distance went to zero or below at some logged state.
+    min_self_distance : float
+        Smallest signed distance between two of the robot's own geometries
+        whose collision the model allows [m] (inf when it allows none, or when
+        they never came within 0.2 m).
+    self_contact : bool
+        True when that distance went to zero or below at some logged state.
     joint_limit_hits : int
         Number of times a joint came within 1 mm/mrad of a position limit
         (entries into that band, summed over joints; a joint that starts
@@ -59,7 +68,7 @@ class TrialDiagnostics:
         Largest ``|q_d - q|`` over joints and logged states [rad or m].
     failure : str
         Why the trial is no valid outcome, "" when it is one: ``"obstacle
-        contact"``, or for a measured body ``"<body> left the table"``,
+        contact"``, ``"self contact"``, or for a measured body ``"<body> left the table"``,
         ``"<body> tipped over"``, ``"<body> never touched"``
         (:func:`tpdrake.drake.objects.check_body`). Failed trials are left out of
         the dataset.
@@ -74,6 +83,8 @@ class TrialDiagnostics:
     peak_joint_speed: float
     max_tracking_error: float
     failure: str = ""
+    min_self_distance: float = math.inf
+    self_contact: bool = False
     body_displacement: float = math.nan
     body_tilt_deg: float = math.nan
     body_drop: float = math.nan
@@ -86,9 +97,12 @@ class TrialDiagnostics:
     def as_dict(self) -> dict:
         """JSON-friendly form (inf becomes None; the body's fields only for a body)."""
         distance = self.min_obstacle_distance
+        own = self.min_self_distance
         result = {
             "min_obstacle_distance_m": None if math.isinf(distance) else distance,
             "obstacle_contact": self.obstacle_contact,
+            "min_self_distance_m": None if math.isinf(own) else own,
+            "self_contact": self.self_contact,
             "joint_limit_hits": self.joint_limit_hits,
             "peak_joint_speed": self.peak_joint_speed,
             "max_tracking_error": self.max_tracking_error,
@@ -170,6 +184,49 @@ def min_obstacle_distance(
     queries : int
         Number of calls of ``distance_at``.
     """
+    return _min_path_distance(
+        positions, lower_bounds, distance_at, speed_bounds, cutoff, resolution, trust_every=False
+    )
+
+
+def min_self_distance(
+    positions: np.ndarray,
+    distance_at: Callable[[int], float],
+    speed_bounds: np.ndarray,
+    cutoff: float = OBSTACLE_QUERY_DISTANCE,
+    resolution: float = OBSTACLE_DISTANCE_RESOLUTION,
+) -> tuple[float, int]:
+    """Smallest distance between the robot's own links over the states of a path.
+
+    As :func:`min_obstacle_distance`, without lower bounds of the distances
+    (every state starts unbounded): each query finding ``d_k`` raises the
+    bound of every state ``m`` to ``d_k - TRUSTED_DISTANCE_EXCESS - sum_j
+    speed_bounds[j] |q_m,j - q_k,j|``, so a path that stays well clear of
+    itself costs few queries. The slack covers SceneGraph's overestimates
+    (with no covering-sphere bound to catch them: two coaxial cylinders 0.1 m
+    apart measure 0.128 m). Two points on different links approach each other
+    at most at the sum of their speeds: pass twice the bound of one point's
+    speed (:func:`tpdrake.drake.distances.geometry_speed_bounds`).
+
+    Returns
+    -------
+    distance : float
+        Smallest distance found, or ``inf`` if it is above ``cutoff`` [m].
+    queries : int
+        Number of calls of ``distance_at``.
+    """
+    unbounded = np.full(positions.shape[0], -math.inf)
+    return _min_path_distance(
+        positions, unbounded, distance_at, speed_bounds, cutoff, resolution, trust_every=True
+    )
+
+
+def _min_path_distance(
+    positions, lower_bounds, distance_at, speed_bounds, cutoff, resolution, trust_every
+) -> tuple[float, int]:
+    """The search of :func:`min_obstacle_distance`; with ``trust_every`` every query
+    bounds the other states, less ``TRUSTED_DISTANCE_EXCESS`` (no covering-sphere bound
+    to check it against)."""
     bounds = np.array(lower_bounds, dtype=float)
     use_cones = bool(np.all(np.isfinite(speed_bounds)))
     best = math.inf
@@ -182,8 +239,10 @@ def min_obstacle_distance(
         distance = distance_at(k)
         queries += 1
         best = min(best, distance)
-        if use_cones and 0.0 < distance <= lower_bounds[k] + TRUSTED_DISTANCE_EXCESS:
-            cone = distance - np.abs(positions - positions[k]) @ speed_bounds
+        reach = distance - TRUSTED_DISTANCE_EXCESS if trust_every else distance
+        trusted = trust_every or distance <= lower_bounds[k] + TRUSTED_DISTANCE_EXCESS
+        if use_cones and 0.0 < reach and trusted:
+            cone = reach - np.abs(positions - positions[k]) @ speed_bounds
             np.maximum(bounds, cone, out=bounds)
         bounds[k] = math.inf  # known exactly
     return (best if best <= cutoff else math.inf), queries
@@ -198,6 +257,7 @@ def trial_diagnostics(
     obstacle_distance_at: Callable[[int], float] | None = None,
     distance_bounds: np.ndarray | None = None,
     speed_bounds: np.ndarray | None = None,
+    self_distance_at: Callable[[int], float] | None = None,
 ) -> tuple[TrialDiagnostics, int]:
     """Diagnostics of one trial from its logged states.
 
@@ -216,25 +276,35 @@ def trial_diagnostics(
     speed_bounds : array, shape (n_dof,), optional
         Of the robot's geometry (see :func:`min_obstacle_distance`); None:
         ``inf`` (with no bounds either, every state is queried).
+    self_distance_at : callable, optional
+        Smallest distance between the robot's own links at sample ``k``
+        (:func:`min_self_distance`, with twice ``speed_bounds``); None: the
+        model lets none of them collide.
 
     Returns
     -------
     diagnostics : TrialDiagnostics
     distance_queries : int
-        Signed-distance queries made.
+        Signed-distance queries made (obstacle and self).
     """
     distance, queries = math.inf, 0
+    if speed_bounds is None:
+        speed_bounds = np.full(positions.shape[1], math.inf)
     if obstacle_distance_at is not None:
         if distance_bounds is None:
             distance_bounds = np.full(positions.shape[0], -math.inf)
-        if speed_bounds is None:
-            speed_bounds = np.full(positions.shape[1], math.inf)
         distance, queries = min_obstacle_distance(
             positions, distance_bounds, obstacle_distance_at, speed_bounds
         )
+    own = math.inf
+    if self_distance_at is not None:
+        own, self_queries = min_self_distance(positions, self_distance_at, 2.0 * speed_bounds)
+        queries += self_queries
     diagnostics = TrialDiagnostics(
         min_obstacle_distance=distance,
         obstacle_contact=bool(distance <= 0.0),
+        min_self_distance=own,
+        self_contact=bool(own <= 0.0),
         joint_limit_hits=joint_limit_hits(positions, lower, upper, JOINT_LIMIT_MARGIN),
         peak_joint_speed=float(np.max(np.abs(velocities))),
         max_tracking_error=float(np.max(np.abs(desired_positions - positions))),

@@ -1,9 +1,10 @@
-"""Signed distances between the robot and the obstacle boxes, and cheap lower bounds of them.
+"""Signed distances of the robot to the obstacle boxes and to itself; cheap bounds of the former.
 
 The obstacles are the boxes :func:`tpdrake.drake.robots.add_obstacles` welds
 to the world. :func:`obstacle_distance` asks SceneGraph for the exact signed
-distance at one configuration; :class:`ObstacleDistanceBound` bounds it from
-below at many configurations at once (covering spheres posed by forward
+distance at one configuration (:func:`self_distance` the same between the
+robot's own links that may collide, :func:`self_collision_pairs`);
+:class:`ObstacleDistanceBound` bounds it from below at many configurations at once (covering spheres posed by forward
 kinematics in numpy), and :func:`geometry_speed_bounds` bounds how fast it
 can change with the joints, so a trial's diagnostics query SceneGraph only
 at the states that can be near an obstacle
@@ -65,6 +66,40 @@ def obstacle_distance(
         if (pair.id_A in obstacle_ids) != (pair.id_B in obstacle_ids):
             distance = min(distance, pair.distance)
     return distance
+
+
+def self_collision_pairs(
+    plant: MultibodyPlant, inspector: SceneGraphInspector, robot: ModelInstanceIndex
+) -> list[tuple[GeometryId, GeometryId]]:
+    """The pairs of the robot's own proximity geometries that the collision filters allow.
+
+    Drake filters the bodies a joint connects (and geometries of one body); a
+    model may filter more (``wam4.urdf`` filters its whole arm, whose
+    primitives overlap at the shoulder). Empty when the robot cannot touch
+    itself.
+    """
+    own = {
+        geometry
+        for body in plant.GetBodyIndices(robot)
+        for geometry in plant.GetCollisionGeometriesForBody(plant.get_body(body))
+    }
+    return [(a, b) for a, b in inspector.GetCollisionCandidates() if a in own and b in own]
+
+
+def self_distance(
+    plant: MultibodyPlant, plant_context, pairs: list[tuple[GeometryId, GeometryId]]
+) -> float:
+    """Smallest signed distance over ``pairs`` of the robot's geometries [m] (inf: none).
+
+    Set the positions in ``plant_context`` first; the plant must be in a
+    diagram with its SceneGraph.
+    """
+    port = plant.get_geometry_query_input_port()
+    query_object = cast(QueryObject, port.Eval(plant_context))
+    return min(
+        (query_object.ComputeSignedDistancePairClosestPoints(a, b).distance for a, b in pairs),
+        default=float("inf"),
+    )
 
 
 COVERING_TOLERANCE = 1e-3

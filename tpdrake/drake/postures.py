@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from typing import cast
 
 import numpy as np
-from pydrake.geometry import CollisionFilterDeclaration, GeometrySet, QueryObject, SceneGraph
+from pydrake.geometry import CollisionFilterDeclaration, GeometrySet, QueryObject
 from pydrake.multibody.inverse_kinematics import (
     InverseKinematics,
     MinimumDistanceLowerBoundConstraint,
@@ -39,7 +39,11 @@ from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 
 from tpdrake.config import PlantConfig, ScenarioError
 from tpdrake.drake import robots
-from tpdrake.drake.distances import obstacle_distance, obstacle_geometry_ids
+from tpdrake.drake.distances import (
+    obstacle_distance,
+    obstacle_geometry_ids,
+    self_collision_pairs,
+)
 
 VERTICAL_AXIS_TOLERANCE = 1e-9
 """How far from the world's z axis (in its direction cosine) the first joint's
@@ -120,22 +124,6 @@ class PlanningScene:
     base_yaw: BaseYaw | None = None
 
 
-def _robot_geometries(plant: MultibodyPlant, robot: ModelInstanceIndex) -> list:
-    """The robot's collision geometries (GeometryId), body by body."""
-    return [
-        geometry
-        for body in plant.GetBodyIndices(robot)
-        for geometry in plant.GetCollisionGeometriesForBody(plant.get_body(body))
-    ]
-
-
-def self_collision_pairs(scene_graph: SceneGraph, geometries: list) -> int:
-    """Number of pairs of ``geometries`` (GeometryId) the collision filters leave to check."""
-    own = set(geometries)
-    candidates = scene_graph.model_inspector().GetCollisionCandidates()
-    return sum(1 for a, b in candidates if a in own and b in own)
-
-
 def _build_self_scene(plant_config: PlantConfig) -> SelfCollisionScene:
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
@@ -178,10 +166,14 @@ def build_planning_scene(plant_config: PlantConfig) -> PlanningScene:
     robot = robots.add_robot(plant, plant_config)
     robots.add_obstacles(plant, plant_config)
     plant.Finalize()
-    geometries = _robot_geometries(plant, robot)
     self_scene = None
-    if self_collision_pairs(scene_graph, geometries):
+    if self_collision_pairs(plant, scene_graph.model_inspector(), robot):
         self_scene = _build_self_scene(plant_config)
+        geometries = [
+            geometry
+            for body in plant.GetBodyIndices(robot)
+            for geometry in plant.GetCollisionGeometriesForBody(plant.get_body(body))
+        ]
         scene_graph.collision_filter_manager().Apply(
             CollisionFilterDeclaration().ExcludeWithin(GeometrySet(geometries))
         )

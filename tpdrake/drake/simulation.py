@@ -34,6 +34,8 @@ from tpdrake.drake.distances import (
     geometry_speed_bounds,
     obstacle_distance,
     obstacle_geometry_ids,
+    self_collision_pairs,
+    self_distance,
 )
 from tpdrake.drake.objects import MeasuredPoint
 from tpdrake.drake.robots import add_robot, tip_frame
@@ -135,6 +137,8 @@ class DrakeExecutor:
             plant, inspector, trial.robot, self._obstacle_ids
         )
         self._speed_bounds = geometry_speed_bounds(plant, inspector, trial.robot)
+        # The robot's own geometry pairs its model lets collide (none for the built-in robots).
+        self._self_pairs = self_collision_pairs(plant, inspector, trial.robot)
         self.last_distance_queries = 0
         """Signed-distance queries the latest trial's diagnostics made."""
 
@@ -186,10 +190,12 @@ class DrakeExecutor:
         times, states, desired = self._logged_states()
         n_dof = self._n_dof
         positions = states[:, :n_dof]
-        distance_at, distance_bounds = None, None
+        distance_at, distance_bounds, self_at = None, None, None
         if self._obstacle_ids:
             distance_at = lambda k: self._obstacle_distance(positions[k])  # noqa: E731
             distance_bounds = self._distance_bound(positions)
+        if self._self_pairs:
+            self_at = lambda k: self._self_distance(positions[k])  # noqa: E731
         diagnostics, self.last_distance_queries = trial_diagnostics(
             positions,
             states[:, n_dof:],
@@ -199,6 +205,7 @@ class DrakeExecutor:
             distance_at,
             distance_bounds,
             self._speed_bounds,
+            self_at,
         )
         samples = np.unique(np.append(np.arange(0, times.size, self._stride), times.size - 1))
         joints = positions[samples]
@@ -209,6 +216,8 @@ class DrakeExecutor:
             goal = self.tip_path(joints[-1:])[0][self._point.dims]
         if diagnostics.obstacle_contact:
             diagnostics = dataclasses.replace(diagnostics, failure="obstacle contact")
+        elif diagnostics.self_contact:
+            diagnostics = dataclasses.replace(diagnostics, failure="self contact")
         return TrialResult(
             self.scenario.layout.compose(self.tip_path(joints[:1])[0], goal),
             diagnostics,
@@ -291,6 +300,12 @@ class DrakeExecutor:
         trial = self.trial_diagram
         trial.plant.SetPositions(self._query_plant_context, trial.robot, q)
         return obstacle_distance(trial.plant, self._query_plant_context, self._obstacle_ids)
+
+    def _self_distance(self, q: np.ndarray) -> float:
+        """Smallest signed distance between the robot's own links at ``q`` [m]."""
+        trial = self.trial_diagram
+        trial.plant.SetPositions(self._query_plant_context, trial.robot, q)
+        return self_distance(trial.plant, self._query_plant_context, self._self_pairs)
 
     def tip_path(self, joint_positions: np.ndarray) -> np.ndarray:
         """Tip positions (S, 3) of a joint-space path (S, n_dof), by forward kinematics."""
