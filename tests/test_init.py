@@ -128,11 +128,11 @@ def test_stable_bandwidth_lowers_to_the_largest_stable_one():
     M = plant.CalcMassMatrix(context)
     inertia = np.diag(M)
     kept = stable_bandwidth(inertia, [M], 0.002, 100.0)
-    assert not kept.lowered and kept.bandwidth == 100.0 and kept.spectral_radius < 0.999
+    assert not kept.lowered and kept.bandwidth == 100.0 and kept.spectral_radius < 1
     lowered = stable_bandwidth(inertia, [M], 0.002, 400.0)
-    assert lowered.lowered and lowered.spectral_radius < 0.999
+    assert lowered.lowered and lowered.spectral_radius < 1
     above = pd_gains(inertia, lowered.bandwidth / 0.8)
-    assert spectral_radius(explicit_pd_step_matrix(M, *above, 0.002)) >= 0.999
+    assert spectral_radius(explicit_pd_step_matrix(M, *above, 0.002)) >= 1
     with pytest.raises(ValueError, match="no bandwidth between"):
         stable_bandwidth(inertia, [M], 0.2, 100.0, min_bandwidth=20.0)  # w h = 4 and less
 

@@ -20,7 +20,7 @@ solvers take it::
 in error coordinates (q = q - q_desired, at rest). The loop is stable when
 every eigenvalue of the step matrix lies inside the unit circle
 (:func:`spectral_radius` < 1); :func:`stable_bandwidth` lowers ``w`` until it
-does at every posture it is given, with a margin.
+does at every posture it is given.
 """
 
 from collections.abc import Sequence
@@ -131,7 +131,7 @@ def stable_bandwidth(
     bandwidth: float,
     damping_ratio: float = 1.0,
     joint_damping: np.ndarray | None = None,
-    max_radius: float = 0.999,
+    max_radius: float = 1.0 - 1e-9,
     factor: float = 0.8,
     min_bandwidth: float = 1.0,
 ) -> GainChoice:
@@ -144,7 +144,9 @@ def stable_bandwidth(
         The joints' own inertias the gains are made for (M_ii at the start posture).
     mass_matrices : sequence of array, shape (n, n)
         M at the postures where the loop must be stable: its spectral radius
-        below ``max_radius`` at each. The margin (< 1) keeps it stable near them.
+        below ``max_radius`` at each (strictly inside the unit circle: a slow,
+        heavily damped joint has an eigenvalue close to 1 and is stable all
+        the same).
     time_step, damping_ratio, joint_damping
         As :func:`pd_gains` and :func:`explicit_pd_step_matrix`.
 
