@@ -20,10 +20,17 @@ Campaigns whose scenarios differ only in ``trajectory.end_of_motion`` are
 paired (same seeds, demonstrations and test queries): per step, the per-run
 mean errors of both, median (q1-q3), and how many runs the second improves.
 
+``--demonstrations SCENARIO`` measures the same on each demonstration's own
+model (the demonstrations of the campaign's first ``--runs`` runs, seed
+``--seed``), under every end of motion, and how far from the demonstration's
+last sample the reference rests at the end of the settle phase: the tip's
+distance [m] and the largest joint's [rad or m].
+
 Usage::
 
     python scripts/end_of_motion.py results/end_of_motion/wam_extrapolate \\
         results/end_of_motion/wam_brake -o results/end_of_motion/wam/summary.json
+    python scripts/end_of_motion.py --demonstrations wam --runs 3
 
 The output (written atomically) holds each campaign's statistics and the
 pairs; a Markdown table is printed.
@@ -39,10 +46,15 @@ import numpy as np
 from pydrake.common.yaml import yaml_dump, yaml_load_typed
 
 from tpdrake.campaign.folder import model_path, run_path, write_json_atomic
-from tpdrake.config import Scenario
+from tpdrake.campaign.run import run_seeds
+from tpdrake.config import Scenario, apply_overrides, load_scenario
 from tpdrake.drake.reference import REST_SPEED, rest_index, trial_reference
+from tpdrake.drake.simulation import TipKinematics
+from tpdrake.drake.teachers import make_demonstrations
 from tpdrake.errors import UserError
+from tpdrake.learner import encode
 from tpdrake.numerics.task_model import TaskModel
+from tpdrake.numerics.trajectory import END_OF_MOTION
 
 STEPS = ("demonstrations", "exploration", "task_model")
 """The campaign's steps, in the order of its results."""
@@ -72,9 +84,9 @@ def campaign_scenario(folder: Path) -> Scenario:
         raise UserError(f"{manifest}: its scenario does not load ({error})") from None
 
 
-def ending(scenario: Scenario, model, query: np.ndarray) -> dict:
+def ending(scenario: Scenario, model, query: np.ndarray, reference=None) -> dict:
     """How one reproduction ends (see the module docstring)."""
-    reference = trial_reference(scenario, model, query)
+    reference = trial_reference(scenario, model, query) if reference is None else reference
     speed = np.abs(reference.v).max(axis=1)
     period = reference.t[1] - reference.t[0]
     end = round(scenario.duration / period)
@@ -111,23 +123,79 @@ def measure(folder: Path) -> dict:
         )
         for query in np.asarray(record["queries"], dtype=float):
             endings.append(ending(scenario, model.predict(query), query))
-    rests = [each["rest_after_motion_end_s"] for each in endings]
-    rises = [each["rise"] for each in endings if each["speeds_up"]]
     return {
         "folder": str(folder),
         "scenario": scenario.name,
         "end_of_motion": scenario.trajectory.end_of_motion,
         "overrides": results.get("overrides", []),
         "runs": results["runs"],
+        **ending_statistics(endings),
+        "errors_m": {step: results["errors_m"][step] for step in STEPS},
+        "errors": {step: quartiles(results["errors_m"][step]) for step in STEPS},
+    }
+
+
+def ending_statistics(endings: list[dict]) -> dict:
+    """The statistics of many reproductions' endings."""
+    rests = [each["rest_after_motion_end_s"] for each in endings]
+    rises = [each["rise"] for each in endings if each["speeds_up"]]
+    return {
         "reproductions": len(endings),
         "speed_up": {"count": len(rises), "rise": quartiles(rises)},
         "speed_at_motion_end": quartiles([each["speed_at_motion_end"] for each in endings]),
         "speed_at_settle_end": quartiles([each["speed_at_settle_end"] for each in endings]),
         "rest_after_motion_end_s": quartiles([each for each in rests if each is not None]),
         "not_at_rest": sum(each is None for each in rests),
-        "errors_m": {step: results["errors_m"][step] for step in STEPS},
-        "errors": {step: quartiles(results["errors_m"][step]) for step in STEPS},
     }
+
+
+def measure_demonstrations(name: str, runs: int, seed: int) -> dict:
+    """Each demonstration's own model reproduced under every end of motion (the module
+    docstring): how it ends, and how far from the demonstration's end it rests."""
+    base = load_scenario(name)
+    tips = TipKinematics(base)
+    demo_sets = [
+        make_demonstrations(base, np.random.default_rng(run_seeds(seed, run)[0]))
+        for run in range(runs)
+    ]
+    modes = {}
+    for mode in END_OF_MOTION:
+        scenario = apply_overrides(base, [f"trajectory.end_of_motion={mode}"])
+        endings, tip_distances, joint_distances = [], [], []
+        for demos in demo_sets:
+            encoded = encode(demos, scenario)
+            for j in range(demos.n_demos):
+                query = demos.task_params[j]
+                reference = trial_reference(scenario, encoded.model(j), query)
+                endings.append(ending(scenario, encoded.model(j), query, reference))
+                last = demos.positions[j, -1]
+                tip_distances.append(
+                    float(np.linalg.norm(np.subtract(*tips(np.stack([reference.q[-1], last])))))
+                )
+                joint_distances.append(float(np.abs(reference.q[-1] - last).max()))
+        modes[mode] = {
+            **ending_statistics(endings),
+            "rest_to_demonstrated_end_tip_m": quartiles(tip_distances),
+            "rest_to_demonstrated_end_joint": quartiles(joint_distances),
+        }
+    return {"scenario": name, "runs": runs, "seed": seed, "modes": modes}
+
+
+def demonstrations_table(measured: dict) -> str:
+    """The Markdown table of :func:`measure_demonstrations`."""
+    lines = [
+        "| task | end | speed up (rise) | speed at motion end | at rest after [s] "
+        "| rest to demonstrated end, tip [mm] |",
+        "|---|---|---|---|---|---|",
+    ]
+    for mode, each in measured["modes"].items():
+        lines.append(
+            f"| {measured['scenario']} | {mode} | {each['speed_up']['count']}/"
+            f"{each['reproductions']} ({_speed(each['speed_up']['rise'])}) | "
+            f"{_speed(each['speed_at_motion_end'])} | {_speed(each['rest_after_motion_end_s'])} "
+            f"| {_mm(each['rest_to_demonstrated_end_tip_m'])} |"
+        )
+    return "\n".join(lines)
 
 
 def pairing_key(folder: Path) -> str:
@@ -202,22 +270,35 @@ def table(campaigns: list[dict], pairs: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def run(*, folders: list[Path], output: Path | None) -> dict:
-    """Measure every campaign, pair those that differ only in how the motion ends."""
+def run(
+    *,
+    folders: list[Path],
+    output: Path | None,
+    demonstrations: str | None = None,
+    runs: int = 3,
+    seed: int = 0,
+) -> dict:
+    """Measure every campaign, pair those that differ only in how the motion ends; with
+    ``demonstrations``, that scenario's demonstrations' own models too."""
     campaigns = [measure(folder) for folder in folders]
     keys = [pairing_key(folder) for folder in folders]
     pairs = []
     for i, j in itertools.combinations(range(len(folders)), 2):
         if keys[i] == keys[j] and campaigns[i]["end_of_motion"] != campaigns[j]["end_of_motion"]:
             pairs.append(paired(campaigns[i], campaigns[j]))
-    summary = {
+    summary: dict = {
         "command": "python scripts/end_of_motion.py " + " ".join(map(str, folders)),
         "window": WINDOW,
         "speed_up_threshold": REST_SPEED,
         "campaigns": campaigns,
         "pairs": pairs,
     }
-    print(table(campaigns, pairs))
+    if campaigns:
+        print(table(campaigns, pairs))
+    if demonstrations is not None:
+        summary["command"] += f" --demonstrations {demonstrations} --runs {runs} --seed {seed}"
+        summary["demonstrations"] = measure_demonstrations(demonstrations, runs, seed)
+        print(demonstrations_table(summary["demonstrations"]))
     if output is not None:
         write_json_atomic(output, summary)
     return summary
@@ -227,11 +308,24 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("folders", nargs="+", type=Path, help="tpdrake evaluate output folders")
+    parser.add_argument("folders", nargs="*", type=Path, help="tpdrake evaluate output folders")
+    parser.add_argument(
+        "--demonstrations", metavar="SCENARIO", help="also its demonstrations' own models"
+    )
+    parser.add_argument("--runs", type=int, default=3, help="runs whose demonstrations are used")
+    parser.add_argument("--seed", type=int, default=0, help="campaign seed of those runs")
     parser.add_argument("-o", "--output", type=Path, help="write the summary JSON here")
     args = parser.parse_args(argv)
+    if not args.folders and args.demonstrations is None:
+        parser.error("give campaign folders or --demonstrations SCENARIO")
     try:
-        run(folders=args.folders, output=args.output)
+        run(
+            folders=args.folders,
+            output=args.output,
+            demonstrations=args.demonstrations,
+            runs=args.runs,
+            seed=args.seed,
+        )
     except UserError as error:
         print(f"end_of_motion.py: error: {error}", file=sys.stderr)
         return 2

@@ -80,3 +80,25 @@ def test_the_script_refuses_a_folder_without_a_campaign(tmp_path):
         f"end_of_motion.py: error: {tmp_path}: no campaign.json there (give a tpdrake evaluate "
         "folder)"
     )
+
+
+def test_the_script_measures_the_demonstrations_own_models_under_every_end(tmp_path):
+    """Reaching's demonstrations' own models: the braked ones rest nearest the demonstrated
+    end, the held ones farthest (short of it), and the independent check of one of them."""
+    out = tmp_path / "demos.json"
+    result = subprocess.run(
+        [sys.executable, str(SCRIPT), "--demonstrations", "reaching", "--runs", "1",
+         "-o", str(out)],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    modes = json.loads(out.read_text())["demonstrations"]["modes"]
+    assert set(modes) == {"extrapolate", "hold", "brake"}
+    rest = {mode: each["rest_to_demonstrated_end_tip_m"]["median"] for mode, each in modes.items()}
+    assert rest["brake"] < rest["extrapolate"] < rest["hold"]
+    # The point robot's joints are its tip: the two distances agree within sqrt(3).
+    for each in modes.values():
+        assert each["reproductions"] == 12
+        joint = each["rest_to_demonstrated_end_joint"]["median"]
+        assert joint <= each["rest_to_demonstrated_end_tip_m"]["median"] + 1e-12
+    assert "| reaching | brake |" in result.stdout
