@@ -2,11 +2,12 @@
 the point by its limits."""
 
 import dataclasses
+import re
 
 import numpy as np
 import pytest
 
-from tpdrake.config import BoxObstacle, ScenarioError, load_scenario
+from tpdrake.config import SCENARIOS_DIR, BoxObstacle, ScenarioError, apply_overrides, load_scenario
 from tpdrake.drake import planning, postures
 from tpdrake.drake.reachability import ArmReachability, CartesianReachability, make_reachable
 
@@ -162,3 +163,48 @@ def test_push_goals_are_admitted_and_checked_for_shape():
         reachable(np.zeros((2, 3)))
     with pytest.raises(ValueError, match="NaN"):
         reachable(np.array([np.nan, 0.0]))
+
+
+# --- the scenario's reachability section and its validation --------------------------------
+
+
+@pytest.mark.parametrize(
+    ("override", "fragment"),
+    [
+        ("reachability.tolerance=0", "reachability.tolerance must be > 0"),
+        ("reachability.clearance=-0.01", "needs clearance, self_clearance and elbow_side_margin"),
+        ("reachability.ik_initial_guesses=0", "needs ik_initial_guesses >= 1"),
+    ],
+)
+def test_bad_reachability_settings_are_named(wam, override, fragment):
+    with pytest.raises(ScenarioError, match=re.escape(fragment)):
+        apply_overrides(wam, [override])
+
+
+@pytest.mark.parametrize(
+    "asking",
+    ["exploration.strategy=frontier", "evaluation.test_region=extended"],
+)
+def test_a_check_the_scenario_cannot_give_is_refused_when_it_is_asked_for(wam, asking):
+    planar = ["measurement.dims=[0, 1]", "demonstrations.generator=none"]
+    apply_overrides(wam, planar)  # the paper's strategy and test region ask nothing
+    with pytest.raises(ScenarioError, match=r"measurement\.dims is \[0, 1\], but ") as error:
+        apply_overrides(wam, [*planar, asking])
+    assert asking.replace("=", " ") in str(error.value)
+
+
+def test_least_explored_on_an_arm_without_a_generator_learns(tmp_path):
+    """The reachability check needs no generator: an arm scenario with the user's
+    demonstrations (generator none, or a teacher that does not fit) explores with it."""
+    from tpdrake.cli import main
+    from tpdrake.drake.teachers import make_demonstrations
+
+    wam = load_scenario("wam")
+    demos = tmp_path / "d.npz"
+    make_demonstrations(wam, np.random.default_rng(1), count=4).save(demos)
+    text = (SCENARIOS_DIR / "wam.yaml").read_text()
+    for generator in ("none", "reaching"):
+        scenario = tmp_path / f"{generator}.yaml"
+        scenario.write_text(text.replace("generator: planner", f"generator: {generator}"))
+        argv = ["learn", scenario, "--demos", demos, "--strategy", "least_explored"]
+        assert main([str(a) for a in [*argv, "--trials", 2, "-o", tmp_path / "m.npz"]]) == 0

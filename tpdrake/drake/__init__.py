@@ -18,6 +18,7 @@ the layers below ``drake/``):
 - :mod:`~tpdrake.drake.pushing`, :mod:`~tpdrake.drake.planning`: the push
   teacher and the arm planner;
 - :mod:`~tpdrake.drake.teachers`: a scenario's demonstrations by its generator;
+- :mod:`~tpdrake.drake.demonstration_checks`: the user's demonstrations against the scenario;
 - :mod:`~tpdrake.drake.reachability`, :mod:`~tpdrake.drake.export`: reachable
   task parameters, trajectories for the real arm;
 - :mod:`~tpdrake.drake.recording`: Meshcat recordings.
