@@ -20,6 +20,7 @@ from tpdrake.config import PlantConfig, ReachabilityConfig, load_scenario
 from tpdrake.drake import postures
 from tpdrake.drake.diagnostics import min_self_distance, trial_diagnostics
 from tpdrake.drake.distances import self_collision_pairs
+from tpdrake.drake.planning import PlanningError, generate_planned_demonstrations
 from tpdrake.drake.reachability import ArmReachability, make_reachable
 from tpdrake.drake.simulation import DrakeExecutor
 
@@ -206,3 +207,24 @@ def test_the_campaign_counts_self_contacts_and_their_failures(arm):
     failures.clear()
     _, _, _, self_contacts = score_predictor(DrakeExecutor(arm), _Holding(), queries, failures)
     assert (self_contacts, failures) == (0, {})
+
+
+def test_the_arm_planner_keeps_the_self_clearance_and_refuses_a_folded_start(arm):
+    planned = dataclasses.replace(
+        arm.demonstrations.planner,
+        target_x=[0.35, 0.45],
+        target_abs_y=[0.1, 0.2],
+        target_z=[0.2, 0.4],
+        elbow_side_margin=0.0,
+        self_clearance=0.01,
+    )
+    scenario = posed(arm, [0.0, 0.3, 1.2]).replace(
+        demonstrations=dataclasses.replace(arm.demonstrations, n_samples=200, planner=planned)
+    )
+    demos = generate_planned_demonstrations(scenario, 2, np.random.default_rng(0))
+    scene = postures.build_planning_scene(scenario.plant)
+    distances = postures.path_self_distances(scene, demos.positions.reshape(-1, 3))
+    assert distances.min() >= planned.self_clearance - 1e-3
+    folded = posed(scenario, FOLDED)
+    with pytest.raises(PlanningError, match=r"robot's own links -0\.0\d+ m apart"):
+        generate_planned_demonstrations(folded, 2, np.random.default_rng(0))
