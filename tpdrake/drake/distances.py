@@ -4,8 +4,9 @@ The obstacles are the boxes :func:`tpdrake.drake.robots.add_obstacles` welds
 to the world. :func:`obstacle_distance` asks SceneGraph for the exact signed
 distance at one configuration (:func:`self_distance` the same between the
 robot's own links that may collide, :func:`self_collision_pairs`);
-:class:`ObstacleDistanceBound` bounds it from below at many configurations at once (covering spheres posed by forward
-kinematics in numpy), and :func:`geometry_speed_bounds` bounds how fast it
+:class:`ObstacleDistanceBound` bounds the obstacle distance from below at many
+configurations at once (covering spheres posed by forward kinematics in
+numpy), and :func:`geometry_speed_bounds` bounds how fast it
 can change with the joints, so a trial's diagnostics query SceneGraph only
 at the states that can be near an obstacle
 (:func:`tpdrake.drake.diagnostics.min_obstacle_distance`).
