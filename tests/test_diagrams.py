@@ -275,3 +275,19 @@ def test_committed_svg_matches_the_code(name):
 
 def test_svg_without_marker_has_no_digest():
     assert svg_source_digest("<svg></svg>") is None
+
+
+def test_the_diagram_command_takes_set_overrides(tmp_path, capsys):
+    """``tpdrake diagram --set`` draws the diagram of the changed scenario."""
+    from tpdrake import cli
+
+    wam = load_scenario("wam")
+    implicit = wam.replace(plant=dataclasses.replace(wam.plant, control="implicit"))
+    svg = tmp_path / "implicit.svg"
+    assert cli.main(["diagram", "wam", "--set", "plant.control=implicit", "-o", str(svg)]) == 0
+    capsys.readouterr()
+    text = svg.read_text()
+    digest = svg_source_digest(text)
+    assert digest == hashlib.sha256(diagram_dot(implicit).encode()).hexdigest()
+    assert digest != hashlib.sha256(diagram_dot(wam).encode()).hexdigest()
+    assert "gravity_compensation" in text
