@@ -18,7 +18,12 @@ import pytest
 from tpdrake.campaign.run import score_predictor
 from tpdrake.config import PlantConfig, ReachabilityConfig, load_scenario
 from tpdrake.drake import postures
-from tpdrake.drake.diagnostics import min_self_distance, trial_diagnostics
+from tpdrake.drake.diagnostics import (
+    OBSTACLE_DISTANCE_RESOLUTION,
+    TRUSTED_DISTANCE_EXCESS,
+    min_self_distance,
+    trial_diagnostics,
+)
 from tpdrake.drake.distances import self_collision_pairs
 from tpdrake.drake.planning import PlanningError, generate_planned_demonstrations
 from tpdrake.drake.reachability import ArmReachability, make_reachable
@@ -156,8 +161,11 @@ def test_min_self_distance_finds_the_closest_state_with_few_queries():
         return float(distances[k])
 
     best, queries = min_self_distance(positions, distance_at, np.array([2.0]))
-    assert best == pytest.approx(0.01) and 60 in queried
+    assert 0.01 <= best <= 0.01 + TRUSTED_DISTANCE_EXCESS + OBSTACLE_DISTANCE_RESOLUTION
     assert queries == len(queried) < 60
+    # A robot at rest: one query (the slack does not stop the others being cleared).
+    queried.clear()
+    assert min_self_distance(np.zeros((200, 1)), distance_at, np.array([2.0])) == (0.13, 1)
     # A second dip, into contact, as fast as the joint allows: found.
     distances = np.minimum(distances, np.abs(np.arange(200) - 150) / 500 - 1e-3)
     queried.clear()
@@ -173,7 +181,7 @@ def test_trial_diagnostics_count_self_and_obstacle_queries_apart():
     )  # fmt: skip
     assert diagnostics.self_contact and diagnostics.min_self_distance == -0.002
     assert not diagnostics.obstacle_contact and math.isinf(diagnostics.min_obstacle_distance)
-    assert queries == 5  # no joint moves: no state clears another but by its own query
+    assert queries == 5  # without speed bounds every state is queried
 
 
 def test_reachability_keeps_the_self_clearance(arm):

@@ -204,9 +204,12 @@ def min_self_distance(
     speed_bounds[j] |q_m,j - q_k,j|``, so a path that stays well clear of
     itself costs few queries. The slack covers SceneGraph's overestimates
     (with no covering-sphere bound to catch them: two coaxial cylinders 0.1 m
-    apart measure 0.128 m). Two points on different links approach each other
-    at most at the sum of their speeds: pass twice the bound of one point's
-    speed (:func:`tpdrake.drake.distances.geometry_speed_bounds`).
+    apart measure 0.128 m), and widens the result's resolution by as much:
+    it is within ``TRUSTED_DISTANCE_EXCESS + resolution`` of the smallest
+    distance, and exact when that is a contact (every state that can touch is
+    queried). Two points on different links approach each other at most at
+    the sum of their speeds: pass twice the bound of one point's speed
+    (:func:`tpdrake.drake.distances.geometry_speed_bounds`).
 
     Returns
     -------
@@ -229,6 +232,8 @@ def _min_path_distance(
     to check it against)."""
     bounds = np.array(lower_bounds, dtype=float)
     use_cones = bool(np.all(np.isfinite(speed_bounds)))
+    if trust_every:
+        resolution = resolution + TRUSTED_DISTANCE_EXCESS  # the bounds lie that much lower
     best = math.inf
     queries = 0
     while bounds.size:
