@@ -10,7 +10,9 @@ the numerics' registries, so this layer sits above :mod:`tpdrake.numerics`.
 - :mod:`tpdrake.config.validation`: :func:`validate_scenario` and
   :func:`check_generator`, the checks a type cannot express;
 - :mod:`tpdrake.config.loading`: :func:`scenario_path`, :func:`load_scenario`
-  and :func:`apply_overrides` (``--set``).
+  and :func:`apply_overrides` (``--set``);
+- :mod:`tpdrake.config.writing`: :func:`~tpdrake.config.writing.scenario_yaml`,
+  a scenario as a commented YAML file (``tpdrake init``).
 
 Import the public names from here (``from tpdrake.config import Scenario``).
 """

@@ -21,5 +21,6 @@ the layers below ``drake/``):
 - :mod:`~tpdrake.drake.demonstration_checks`: the user's demonstrations against the scenario;
 - :mod:`~tpdrake.drake.reachability`, :mod:`~tpdrake.drake.export`: reachable
   task parameters, trajectories for the real arm;
-- :mod:`~tpdrake.drake.recording`: Meshcat recordings.
+- :mod:`~tpdrake.drake.recording`: Meshcat recordings;
+- :mod:`~tpdrake.drake.arm_scenario`: a scenario for a user's arm from its model (``tpdrake init``).
 """
