@@ -329,3 +329,35 @@ def test_built_in_scenarios_keep_their_own_acceleration_limits():
     for name in ("reaching", "wam", "push"):
         scenario = load_scenario(name)
         assert scenario.plant.acceleration_limits == [10.0] * scenario.n_dof
+
+
+def test_sdformat_acceleration_limits_are_read(tmp_path):
+    """SDFormat carries them as <axis><limit><drake:acceleration>."""
+    model = tmp_path / "one_joint.sdf"
+    model.write_text(
+        textwrap.dedent("""\
+        <?xml version="1.0"?>
+        <sdf version="1.9" xmlns:drake="http://drake.mit.edu">
+          <model name="one_joint">
+            <link name="base"/>
+            <link name="arm">
+              <inertial><mass>1.0</mass>
+                <inertia><ixx>0.01</ixx><iyy>0.01</iyy><izz>0.01</izz></inertia>
+              </inertial>
+            </link>
+            <joint name="hinge" type="revolute">
+              <parent>base</parent><child>arm</child>
+              <axis><xyz>0 0 1</xyz>
+                <limit><lower>-1</lower><upper>1</upper><effort>5</effort>
+                  <velocity>2</velocity><drake:acceleration>3.5</drake:acceleration></limit>
+              </axis>
+            </joint>
+          </model>
+        </sdf>
+        """)
+    )
+    config = PlantConfig(model=str(model), tip_frame="arm")
+    limits = joint_limits(config)
+    assert limits.names == ("hinge",)
+    np.testing.assert_array_equal(limits.acceleration, [3.5])
+    np.testing.assert_array_equal(acceleration_limits(config, limits), [3.5])
