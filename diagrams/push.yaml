@@ -6,6 +6,8 @@
 # friction 0.5 (models/push_box.sdf), on a table (models/push_table.sdf).
 # Task parameters: the box centre's final x, y after the motion and the
 # settling (Np = 2, `measurement`). K = 4 gives N_t = 32 and a 34-D task space.
+# The best measured settings of this task; push-paper.yaml has the
+# paper's (the method's choices only: tests/test_presets.py lists them).
 name: push
 seed: 0
 plant:
@@ -85,8 +87,13 @@ trajectory:
   damping: 0.0
   reg_covar: 1.0e-4
   reconstruction_covar: 1.0e-4
-  max_iter: 200
+  # 5 EM iterations: the push demonstrations' encodings reproduce their pushes
+  # best when EM stops early (docs/push.md); 200 in push-paper.
+  max_iter: 5
   tol: 1.0e-8
+  # brake: the attractor's clock slows to a stop at the end of the motion, so
+  # a reproduction ends at rest (docs/method.md); push-paper extrapolates.
+  end_of_motion: brake
 exploration:
   # 40 trials: with the 30 test reproductions, 70 trials per run keep the
   # 30-run campaign short.
@@ -98,6 +105,12 @@ exploration:
   # Trials whose box failed (never touched, tipped over, left the table) are
   # left out of the dataset.
   discard_contact_trials: true
+  # least_explored learns fastest on every built-in task (docs/exploration.md);
+  # the paper's is demonstrated (push-paper).
+  strategy: least_explored
+  # measured: each demonstration's row stores what its own model reaches
+  # (docs/task_model.md); the paper's is recorded (push-paper).
+  demonstration_outcomes: measured
 task_model:
   # K* = 2, as the WAM's. In this 2-D task space the step-3 model and step 2's
   # elitist regression over the nearest half of the data are about equally
@@ -107,7 +120,9 @@ task_model:
   # What GMR conditions on: linear (the paper's: the task parameters),
   # quadratic (also their second-order monomials) or auto (per fit, by
   # cross-validated regression error).
-  input_features: linear
+  # quadratic: the best measured on this task (docs/push.md); the paper's is
+  # linear (push-paper).
+  input_features: quadratic
   reg_covar: 1.0e-6
   n_init: 5
   max_iter: 200

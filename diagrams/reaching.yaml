@@ -1,5 +1,7 @@
 # Paper III-A: 3D reaching with bell-shaped paths. Task parameters are the
 # start and end point (Np = 6); K = 4 gives N_t = 32 and a 38-D task space.
+# The best measured settings of this task; reaching-paper.yaml has the
+# paper's (the method's choices only: tests/test_presets.py lists them).
 name: reaching
 seed: 0
 plant:
@@ -43,6 +45,9 @@ trajectory:
   reconstruction_covar: 1.0e-4
   max_iter: 200
   tol: 1.0e-8
+  # brake: the attractor's clock slows to a stop at the end of the motion, so
+  # a reproduction ends at rest (docs/method.md); reaching-paper extrapolates.
+  end_of_motion: brake
 exploration:
   n_trials: 50
   elite_fraction: 0.5
@@ -57,11 +62,15 @@ exploration:
   # exploration.strategies (StrategyConfig, each field with its unit); left
   # out here, so the defaults apply (e.g. --set
   # exploration.strategies.candidates=500).
-  strategy: demonstrated
+  # least_explored learns fastest on every built-in task (docs/exploration.md);
+  # the paper's is demonstrated (reaching-paper).
+  strategy: least_explored
   # What the demonstrations' rows store as achieved task parameters: recorded
   # (the paper's: what they were recorded for) or measured (each one's own
   # DS-GMR model is run once before exploration and what it reached is stored).
-  demonstration_outcomes: recorded
+  # measured: each demonstration's row stores what its own model reaches
+  # (docs/task_model.md); the paper's is recorded (reaching-paper).
+  demonstration_outcomes: measured
 task_model:
   # K*: a number (the paper's 1), or auto: chosen per run between 1 and
   # max_components by the held-out GMR error of the trajectory vector

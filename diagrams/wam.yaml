@@ -1,6 +1,8 @@
 # Paper III-B: a 4-DOF WAM reaching 3D targets left or right of an obstacle,
 # trajectories encoded in joint space. Np = 3; K = 3 gives N_t = 30 (33-D);
 # K* = 2 (one component per side).
+# The best measured settings of this task; wam-paper.yaml has the
+# paper's (the method's choices only: tests/test_presets.py lists them).
 name: wam
 seed: 0
 plant:
@@ -95,6 +97,9 @@ trajectory:
   reconstruction_covar: 1.0e-4
   max_iter: 200
   tol: 1.0e-8
+  # brake: the attractor's clock slows to a stop at the end of the motion, so
+  # a reproduction ends at rest (docs/method.md); wam-paper extrapolates.
+  end_of_motion: brake
 exploration:
   n_trials: 30
   elite_fraction: 0.5
@@ -109,11 +114,15 @@ exploration:
   # exploration.strategies (StrategyConfig, each field with its unit); left
   # out here, so the defaults apply (e.g. --set
   # exploration.strategies.candidates=500).
-  strategy: demonstrated
+  # least_explored learns fastest on every built-in task (docs/exploration.md);
+  # the paper's is demonstrated (wam-paper).
+  strategy: least_explored
   # What the demonstrations' rows store as achieved task parameters: recorded
   # (the paper's: what they were recorded for) or measured (each one's own
   # DS-GMR model is run once before exploration and what it reached is stored).
-  demonstration_outcomes: recorded
+  # measured: each demonstration's row stores what its own model reaches
+  # (docs/task_model.md); the paper's is recorded (wam-paper).
+  demonstration_outcomes: measured
 task_model:
   # K*: a number (the paper's 2), or auto: chosen per run between 1 and
   # max_components by the held-out GMR error of the trajectory vector
@@ -126,7 +135,9 @@ task_model:
   # quadratic (also their second-order monomials: each component's regression
   # bends with the task) or auto (per fit, the one with the smaller
   # cross-validated regression error).
-  input_features: linear
+  # quadratic: the best measured on this task (docs/task_model.md); the
+  # paper's is linear (wam-paper).
+  input_features: quadratic
   selection_folds: 5
   reg_covar: 1.0e-6
   n_init: 5

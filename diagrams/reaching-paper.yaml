@@ -1,0 +1,108 @@
+# The paper's settings of the `reaching` scenario: `tpdrake evaluate reaching-paper` reproduces
+# the README's paper column. It differs from `reaching` (the best measured
+# settings) only in the method's choices that the paper made differently
+# (tests/test_presets.py lists them); every other number is the same.
+# Paper III-A: 3D reaching with bell-shaped paths. Task parameters are the
+# start and end point (Np = 6); K = 4 gives N_t = 32 and a 38-D task space.
+name: reaching-paper
+seed: 0
+plant:
+  model: package://tpdrake/point3.urdf
+  tip_frame: point_tool
+  # 2 ms: the step of the WAM scenario (its controller's 500 Hz period), kept for
+  # the point robot so that both tasks run under the same discrete control.
+  time_step: 0.002
+  # PD gains of the three prismatic joints [N/m, N*s/m]: on the 1 kg point a
+  # critically damped loop (natural frequency sqrt(2500 / 1) = 50 rad/s, damping
+  # ratio 100 / (2 * sqrt(2500 * 1)) = 1).
+  kp: [2500.0, 2500.0, 2500.0]
+  kd: [100.0, 100.0, 100.0]
+  # The point's weight (9.8 N on the vertical joint) is fed forward.
+  # Largest acceleration of an exported trajectory (`reproduce --save-trajectory`)
+  # [m/s^2]: about 1 g, well above what this scenario's reproductions need.
+  acceleration_limits: [10.0, 10.0, 10.0]
+  gravity: true
+  gravity_compensation: true
+  # Explicit PD at the 2 ms step, as for the WAM (docs/method.md, "Where
+  # tpdrake departs from the paper", says why).
+  control: explicit
+  start_posture: []
+  obstacles: []
+demonstrations:
+  count: 12
+  n_samples: 200
+  dt: 0.01
+  generator: reaching
+  reaching:
+    start_low: [-0.1, -0.1, 0.0]
+    start_high: [0.1, 0.1, 0.1]
+    end_low: [0.3, -0.2, 0.0]
+    end_high: [0.5, 0.2, 0.2]
+    lift_gain: 1.0
+trajectory:
+  n_components: 4
+  stiffness: 100.0
+  damping: 0.0
+  reg_covar: 1.0e-4
+  reconstruction_covar: 1.0e-4
+  max_iter: 200
+  tol: 1.0e-8
+  # The tensor EM's covariance prior (map) and the attractor's end (extrapolate:
+  # the last component's GMR slope until the motion's end) of the paper's table.
+  covariance_prior: map
+  end_of_motion: extrapolate
+exploration:
+  n_trials: 50
+  elite_fraction: 0.5
+  elite_regularization: 1.0e-6
+  query_components: 1
+  query_reg_covar: 1.0e-6
+  discard_contact_trials: true
+  # How queries are chosen (tpdrake.numerics.exploration): demonstrated (the
+  # paper's: drawn from the GMM over the demonstrated task parameters),
+  # least_explored, max_error, uncertainty, learning_progress or frontier.
+  # `tpdrake ... --strategy NAME` overrides it. Their settings are
+  # exploration.strategies (StrategyConfig, each field with its unit); left
+  # out here, so the defaults apply (e.g. --set
+  # exploration.strategies.candidates=500).
+  strategy: demonstrated
+  # What the demonstrations' rows store as achieved task parameters: recorded
+  # (the paper's: what they were recorded for) or measured (each one's own
+  # DS-GMR model is run once before exploration and what it reached is stored).
+  demonstration_outcomes: recorded
+task_model:
+  # K*: a number (the paper's 1), or auto: chosen per run between 1 and
+  # max_components by the held-out GMR error of the trajectory vector
+  # (selection: cv_regression, over selection_folds folds), by held-out
+  # likelihood (selection: cv) or by BIC (selection: bic).
+  n_components: 1
+  max_components: 4
+  selection: cv_regression
+  # What GMR conditions on: linear (the paper's: the task parameters),
+  # quadratic (also their second-order monomials: each component's regression
+  # bends with the task) or auto (per fit, the one with the smaller
+  # cross-validated regression error).
+  input_features: linear
+  selection_folds: 5
+  reg_covar: 1.0e-6
+  n_init: 5
+  max_iter: 200
+  tol: 1.0e-8
+simulation:
+  settle: 0.5
+  ds_period: 0.0
+evaluation:
+  runs: 30
+  tests: 10
+  recorded_reproductions: 3
+  # Trial counts of the learning curve (steps 2 and 3 on the same test
+  # queries); the final trial count is always added. [] : the final one only.
+  checkpoints: []
+  # Test queries: demonstrated (the paper's: the demonstrated distribution)
+  # or extended (uniform over the demonstrated region, one box per cluster,
+  # grown by `extension` times its width on every side; unreachable targets
+  # dropped and counted; errors also reported inside and outside).
+  test_region: demonstrated
+  extension: 0.5
+  # Extended region: candidates drawn per test query at most before giving up.
+  max_candidates_per_test: 50
