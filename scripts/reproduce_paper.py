@@ -1,10 +1,11 @@
 """Reproduce section III of the paper: both campaigns at full size, and a summary table.
 
-Runs the reaching (III-A) and WAM (III-B) campaigns with the scenario
-defaults (30 runs each) and writes, under ``--out`` (default ``results/``):
-``reaching/`` and ``wam/`` (each a campaign folder: results.json, errors.png,
-paths.png, recording.html, runs/) and ``summary.md``, a markdown table of the
-median and quartiles of the error per step, obstacle contacts and wall time.
+Runs the reaching (III-A) and WAM (III-B) campaigns with the paper's settings
+(the built-in ``reaching-paper`` and ``wam-paper`` scenarios, 30 runs each)
+and writes, under ``--out`` (default ``results/paper/``): ``reaching/`` and
+``wam/`` (each a campaign folder: results.json, errors.png, paths.png,
+recording.html, runs/) and ``summary.md``, a markdown table of the median and
+quartiles of the error per step, obstacle contacts and wall time.
 Campaign folders resume: re-running after an interruption finishes the runs
 that are missing.
 """
@@ -63,7 +64,7 @@ def run(
     all_results = {}
     started = time.perf_counter()
     for name in scenarios:
-        scenario = load_scenario(name)
+        scenario = load_scenario(f"{name}-paper")
         all_results[name] = run_campaign(
             scenario,
             out / name,
@@ -89,8 +90,13 @@ def run(
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--out", type=Path, default=Path("results"), help="output folder")
-    parser.add_argument("--scenarios", nargs="+", default=["reaching", "wam"])
+    parser.add_argument("--out", type=Path, default=Path("results/paper"), help="output folder")
+    parser.add_argument(
+        "--scenarios",
+        nargs="+",
+        default=["reaching", "wam"],
+        help="tasks whose NAME-paper scenario runs",
+    )
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--runs", type=int, help="override the scenario's run count")
     parser.add_argument("--trials", type=int, help="override the exploration trial count")

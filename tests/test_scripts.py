@@ -1,5 +1,6 @@
 """Every script in scripts/ runs at a tiny size."""
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -20,7 +21,8 @@ def test_reproduce_paper_tiny(tmp_path):
     assert result.returncode == 0, result.stderr
     summary = (tmp_path / "summary.md").read_text()
     for scenario in ("reaching", "wam"):
-        assert (tmp_path / scenario / "results.json").is_file()
+        results = json.loads((tmp_path / scenario / "results.json").read_text())
+        assert results["scenario"] == f"{scenario}-paper"  # the paper's settings
         assert (tmp_path / scenario / "errors.png").is_file()
         for step in ("step 1 (demonstrations)", "step 2 (exploration)", "step 3 (task model)"):
             assert f"| {scenario} | {step} |" in summary
