@@ -218,8 +218,9 @@ trajectory:
   # one of END_OF_MOTION (tpdrake.numerics.trajectory): "extrapolate" (the
   # paper's: that component's line up to the end of the motion, then held),
   # "hold" (held from the last mean time) or "brake" (the clock slowed down
-  # to a stop at the end of the motion: the attractor ends at rest).
-  end_of_motion: extrapolate
+  # to a stop at the end of the motion: the attractor ends at rest; the
+  # default, since a reproduction then ends at rest and nearer its target).
+  end_of_motion: brake
 
 # Step 2: elitist regression and the exploration trials.
 exploration:
@@ -241,15 +242,18 @@ exploration:
   # arm would be stopped there; its resting point teaches a colliding motion).
   discard_contact_trials: true
   # How queries are chosen, one of STRATEGY_NAMES (tpdrake.numerics.exploration):
-  # "demonstrated" is the paper's (sampled from the GMM over the demonstrated
-  # task parameters).
-  strategy: demonstrated
+  # "least_explored" (the default: the candidate farthest from every task
+  # already in the dataset, the strategy that learns fastest on the built-in
+  # tasks) or "demonstrated" (the paper's: sampled from the GMM over the
+  # demonstrated task parameters).
+  strategy: least_explored
   # What the demonstrations' rows of the dataset store as achieved task
   # parameters (DEMONSTRATION_OUTCOMES): "recorded" (the paper's: the task
   # parameters they were recorded for) or "measured" (each demonstration's
   # own DS-GMR model is run once, like an exploration trial, and what it
-  # achieved is stored).
-  demonstration_outcomes: recorded
+  # achieved is stored: the default, since a model rarely reaches exactly
+  # what its demonstration did).
+  demonstration_outcomes: measured
   # Settings of the strategies, the numerics' own dataclass (each field is
   # used only by the strategies its comment names).
   strategies:
@@ -307,9 +311,9 @@ exploration:
 
 # Step 3: the task-space GMM and its GMR.
 task_model:
-  # Number of components K* of the task-space GMM, or "auto": chosen per
-  # run between 1 and max_components.
-  n_components: 1
+  # Number of components K* of the task-space GMM, or "auto" (the default):
+  # chosen per run between 1 and max_components, by `selection`.
+  n_components: auto
   # Largest K* tried by n_components: auto.
   max_components: 4
   # How n_components: auto chooses K*, one of SELECTION_CRITERIA
@@ -326,8 +330,8 @@ task_model:
   # parameters and their second-order monomials, so each component's
   # regression bends with the task) or "auto" (per fit, whichever of the two
   # has the smaller cross-validated regression error, over selection_folds
-  # folds).
-  input_features: linear
+  # folds: the default, since which one wins depends on the task).
+  input_features: auto
   # Strength of the covariance prior (MAP EM, tpdrake.numerics.gmm):
   # reg_covar * I is added to a covariance holding an equal share of the
   # data [units of the task vectors squared].
