@@ -17,7 +17,8 @@ class IdealExecutor:
     """Runs the spring-damper exactly (numpy) as an ideal point in Cartesian space.
 
     The trial starts at rest at :func:`start_position`, runs for
-    ``duration + settle`` seconds at step ``dt``, and measures the start and
+    ``duration + settle`` seconds at step ``dt`` with the attractor ending as
+    ``trajectory.end_of_motion`` says (as the Drake trial's), and measures the start and
     end point (reaching: Np = 6) or only the end point (Np = 3), laid out by
     the scenario's :class:`~tpdrake.numerics.layout.TaskLayout`; it has no
     diagnostics (None). Only for tasks whose positions are the tip position
@@ -39,7 +40,12 @@ class IdealExecutor:
         start = start_position(self.scenario, task_params)
         duration = self.scenario.duration + self.scenario.simulation.settle
         times, positions, _ = model.rollout(
-            self._spring_damper, start, duration, self.dt, hold_after=self.scenario.duration
+            self._spring_damper,
+            start,
+            duration,
+            self.dt,
+            hold_after=self.scenario.duration,
+            end_of_motion=self.scenario.trajectory.end_of_motion,
         )
         return times, positions
 
