@@ -219,12 +219,7 @@ def learn(
         current = make_elitist(np.asarray(rows), encoded, scenario)
         model = current.predict(query)
         outcome = executor.execute(model, query)
-        measured = np.asarray(outcome.measured, dtype=float)
-        if measured.shape != query.shape or not np.all(np.isfinite(measured)):
-            raise RuntimeError(
-                f"executor returned task parameters of shape {measured.shape} "
-                f"(finite: {np.all(np.isfinite(measured))}); expected {query.shape}"
-            )
+        measured = checked_measurement(outcome, query)
         trial = Trial(
             query,
             model.to_vector(),
@@ -259,6 +254,22 @@ def learn(
     )
 
 
+def checked_measurement(outcome: TrialOutcome, query: np.ndarray) -> np.ndarray:
+    """The task parameters an execution measured, refused unless finite and shaped as ``query``.
+
+    Every execution passes here (the demonstrations' replays as the trials),
+    so a faulty executor stops the learning at its first bad result, before
+    the result reaches the dataset.
+    """
+    measured = np.asarray(outcome.measured, dtype=float)
+    if measured.shape != query.shape or not np.all(np.isfinite(measured)):
+        raise RuntimeError(
+            f"executor returned task parameters of shape {measured.shape} "
+            f"(finite: {np.all(np.isfinite(measured))}); expected {query.shape}"
+        )
+    return measured
+
+
 def replay_demonstrations(
     encoded: EncodedDemonstrations,
     scenario: Scenario,
@@ -270,7 +281,9 @@ def replay_demonstrations(
     Returns one :class:`Trial` per demonstration (query = the recorded task
     parameters, measured = what its model achieved); a replay that
     ``accept_trial`` rejects is marked ``accepted=False`` and its
-    demonstration keeps its recorded task parameters.
+    demonstration keeps its recorded task parameters. A result that is not
+    finite task parameters of the query's shape is a RuntimeError
+    (:func:`checked_measurement`).
     """
     replays = []
     for vector, query in zip(encoded.vectors, encoded.task_params, strict=True):
@@ -279,7 +292,7 @@ def replay_demonstrations(
         trial = Trial(
             query,
             np.asarray(vector),
-            np.asarray(outcome.measured, dtype=float),
+            checked_measurement(outcome, query),
             layout=scenario.layout,
             diagnostics=outcome.diagnostics,
         )
