@@ -1,4 +1,4 @@
-"""Shared fixtures: the built-in reaching scenario and a small demonstration set from it."""
+"""Shared fixtures: the paper's reaching scenario and a small demonstration set from it."""
 
 import numpy as np
 import pytest
@@ -10,12 +10,19 @@ from tpdrake.numerics.demonstrations import Demonstrations
 
 @pytest.fixture
 def reaching_scenario() -> Scenario:
-    """The built-in reaching scenario (a fresh, mutable copy for each test)."""
-    return load_scenario("reaching")
+    """The paper's reaching scenario, ``reaching-paper`` (a fresh, mutable copy for each test).
+
+    The learner's tests spell out the paper's three steps: queries from the
+    demonstrated distribution, the demonstrations' rows with their recorded task
+    parameters, the attractor extrapolated to the motion's end. A test of
+    another choice sets it on this scenario.
+    """
+    return load_scenario("reaching-paper")
 
 
 @pytest.fixture(scope="session")
 def reaching_demos() -> Demonstrations:
-    """The reaching scenario's 12 demonstrations for seed 0 (immutable, shared)."""
-    scenario = load_scenario("reaching")
+    """The reaching scenarios' 12 demonstrations for seed 0 (immutable, shared): the same
+    in ``reaching`` and ``reaching-paper``."""
+    scenario = load_scenario("reaching-paper")
     return reaching_demonstrations(scenario.demonstrations, np.random.default_rng(0))

@@ -1,5 +1,7 @@
 """The three steps of the paper (tpdrake.learner) with an ideal and with fake executors."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -7,9 +9,11 @@ from tpdrake.config import load_scenario
 from tpdrake.learner import (
     IdealExecutor,
     TrialOutcome,
+    encode,
     evaluate_predictor,
     learn,
     reaching_demonstrations,
+    spring_damper_for,
 )
 from tpdrake.numerics.demonstrations import generate_reaching
 from tpdrake.numerics.elitist import elitist_regression
@@ -138,6 +142,7 @@ def test_same_seed_gives_identical_results(reaching_scenario, reaching_demos):
     assert not np.array_equal(first.trials[0].query, other.trials[0].query)
 
 
+@pytest.mark.parametrize("outcomes", ["recorded", "measured"])
 @pytest.mark.parametrize(
     ("returned", "match"),
     [
@@ -146,11 +151,15 @@ def test_same_seed_gives_identical_results(reaching_scenario, reaching_demos):
     ],
     ids=["nan", "wrong_shape"],
 )
-def test_a_bad_executor_result_raises(reaching_scenario, reaching_demos, returned, match):
+def test_a_bad_executor_result_raises(reaching_scenario, reaching_demos, returned, match, outcomes):
+    # With measured outcomes the first execution is a demonstration's replay.
+    scenario = reaching_scenario.replace(
+        exploration=replace(reaching_scenario.exploration, demonstration_outcomes=outcomes)
+    )
     executor = OffsetExecutor(OFFSET, result=returned)
     with pytest.raises(RuntimeError, match=match):
-        learn(reaching_demos, reaching_scenario, executor, np.random.default_rng(0), n_trials=3)
-    assert len(executor.calls) == 1  # the first bad trial stops the learning
+        learn(reaching_demos, scenario, executor, np.random.default_rng(0), n_trials=3)
+    assert len(executor.calls) == 1  # the first bad execution stops the learning
 
 
 def test_ideal_executor_measures_start_and_end(reaching_scenario, reaching_demos):
@@ -173,6 +182,31 @@ def test_ideal_executor_measures_start_and_end(reaching_scenario, reaching_demos
     np.testing.assert_array_equal(measured[3:], positions[-1])
 
 
+@pytest.mark.parametrize("end_of_motion", ["extrapolate", "hold", "brake"])
+def test_ideal_executor_ends_the_motion_as_the_scenario_says(
+    reaching_scenario, reaching_demos, end_of_motion
+):
+    scenario = reaching_scenario.replace(
+        trajectory=replace(reaching_scenario.trajectory, end_of_motion=end_of_motion)
+    )
+    model = encode(reaching_demos, scenario).model(0)
+    query = reaching_demos.task_params[0]
+    executor = IdealExecutor(scenario, dt=0.01)
+    _, positions = executor.rollout(model, query)
+    duration = scenario.duration + scenario.simulation.settle
+    expected = {
+        mode: model.rollout(
+            spring_damper_for(scenario), query[:3], duration, 0.01,
+            hold_after=scenario.duration, end_of_motion=mode,
+        )[1]
+        for mode in ("extrapolate", "hold", "brake")
+    }  # fmt: skip
+    np.testing.assert_array_equal(positions, expected[end_of_motion])
+    for mode, other in expected.items():  # the three ends land apart
+        if mode != end_of_motion:
+            assert np.linalg.norm(other[-1] - positions[-1]) > 1e-4, mode
+
+
 def test_ideal_executor_refuses_a_joint_space_task():
     with pytest.raises(ValueError, match="3-DOF Cartesian"):
         IdealExecutor(load_scenario("wam"))
@@ -181,8 +215,6 @@ def test_ideal_executor_refuses_a_joint_space_task():
 def test_demonstrations_timed_unlike_the_scenario_are_refused_with_the_remedy(
     reaching_scenario, reaching_demos
 ):
-    from dataclasses import replace
-
     from tpdrake.learner import scenario_timed_like
 
     other = reaching_scenario.replace(
@@ -297,7 +329,7 @@ def test_reaching_demonstrations_take_the_scenarios_sampling_and_boxes(reaching_
 
 
 def test_exploration_context_carries_the_scenarios_settings(reaching_scenario, reaching_demos):
-    from tpdrake.learner import encode, exploration_context, fit_query_mixture
+    from tpdrake.learner import exploration_context, fit_query_mixture
 
     task_params = encode(reaching_demos, reaching_scenario).task_params
     mixture = fit_query_mixture(task_params, reaching_scenario, np.random.default_rng(0))
@@ -378,8 +410,6 @@ def test_checkpoints_record_the_dataset_and_do_not_change_the_learning(
 
 
 def test_auto_task_model_size_passes_through(reaching_scenario, reaching_demos):
-    from dataclasses import replace
-
     scenario = reaching_scenario.replace(
         task_model=replace(reaching_scenario.task_model, n_components="auto", max_components=3)
     )
@@ -459,7 +489,6 @@ def test_measured_outcomes_with_the_ideal_executor_store_the_rollouts_end(reachi
 @pytest.mark.parametrize("prior", ["map", "additive"])
 def test_encode_fits_the_tensor_gmm_with_the_scenarios_covariance_prior(reaching_scenario, prior):
     from tpdrake.config import apply_overrides
-    from tpdrake.learner import encode, spring_damper_for
     from tpdrake.numerics.gmm import fit_tensor_gmm
     from tpdrake.numerics.trajectory import attractor_datapoints
 
