@@ -140,7 +140,12 @@ class Replay:
 
         period = scenario.simulation.ds_period or scenario.plant.time_step
         times, positions, velocities = model.rollout(
-            spring_damper_for(scenario), start, duration, period, hold_after=scenario.duration
+            spring_damper_for(scenario),
+            start,
+            duration,
+            period,
+            hold_after=scenario.duration,
+            end_of_motion=scenario.trajectory.end_of_motion,
         )
         self.diagram, self.plant, self.robot = build_replay_diagram(
             scenario, times, np.hstack([positions, velocities]), loggers
