@@ -184,6 +184,7 @@ def test_reaching_tip_follows_the_desired_state():
         executor.duration,
         period,
         hold_after=scenario.duration,
+        end_of_motion=scenario.trajectory.end_of_motion,
     )
     steps = np.round(result.times / period).astype(int)
     deviation = np.linalg.norm(result.tip_positions - desired[steps], axis=1)
