@@ -301,22 +301,27 @@ def test_the_paper_wam_reference_speeds_up_before_the_motions_end_and_braked_doe
         assert braked[-1] < 0.5 * paper[-1]
 
 
+@pytest.mark.parametrize("end_of_motion", ["extrapolate", "brake"])
 def test_a_reference_still_moving_at_the_end_of_the_settle_phase_is_refused(
-    wam, dynamics, wam_models
+    wam, dynamics, wam_models, end_of_motion
 ):
     """With 50 ms to settle the WAM's reference still moves: refused in one line naming the
-    joint, its speed and the time, with the settle time that lets it come to rest."""
+    joint, its speed and the time, with the settle time that lets it come to rest, and
+    the braking end of motion when the motion does not brake already."""
+    wam = wam.replace(trajectory=dataclasses.replace(wam.trajectory, end_of_motion=end_of_motion))
     short = wam.replace(simulation=dataclasses.replace(wam.simulation, settle=0.05))
     with pytest.raises(NotAtRestError) as refusal:
         export_reproduction(short, wam_models[1], np.zeros(3), dynamics=dynamics)
     message = str(refusal.value)
     assert "\n" not in message
+    brake = ", or end the motion at rest with --set trajectory.end_of_motion=brake"
     match = re.search(
         r"still moves at the end of the settle phase \(t = (\S+) s, simulation.settle 0.05 s\): "
         r"joint '(wam_joint_\d)' at (\S+) rad/s and (\S+) rad/s\^2 \(at rest: every joint "
         r"below 0.01 rad/s and 0.1 rad/s\^2\); it comes to rest with --set "
-        r"simulation.settle=(\S+) \(the trials settle as long\), or end the motion at rest "
-        r"with --set trajectory.end_of_motion=brake",
+        r"simulation.settle=(\S+) \(the trials settle as long\)"
+        + (re.escape(brake) if end_of_motion != "brake" else "")
+        + "$",
         message,
     )
     assert match is not None, message
