@@ -185,12 +185,20 @@ def test_bad_reachability_settings_are_named(wam, override, fragment):
     "asking",
     ["exploration.strategy=frontier", "evaluation.test_region=extended"],
 )
-def test_a_check_the_scenario_cannot_give_is_refused_when_it_is_asked_for(wam, asking):
+def test_a_check_the_scenario_cannot_give_is_refused_when_it_is_asked_for(asking):
+    paper = load_scenario("wam-paper")
     planar = ["measurement.dims=[0, 1]", "demonstrations.generator=none"]
-    apply_overrides(wam, planar)  # the paper's strategy and test region ask nothing
+    apply_overrides(paper, planar)  # the paper's strategy and test region ask nothing
     with pytest.raises(ScenarioError, match=r"measurement\.dims is \[0, 1\], but ") as error:
-        apply_overrides(wam, [*planar, asking])
+        apply_overrides(paper, [*planar, asking])
     assert asking.replace("=", " ") in str(error.value)
+
+
+def test_the_default_strategy_asks_for_the_check():
+    planar = ["measurement.dims=[0, 1]", "demonstrations.generator=none"]
+    with pytest.raises(ScenarioError, match=r"measurement\.dims is \[0, 1\], but ") as error:
+        apply_overrides(load_scenario("wam"), planar)
+    assert "exploration.strategy least_explored needs a reachability check" in str(error.value)
 
 
 def test_least_explored_on_an_arm_without_a_generator_learns(tmp_path):
