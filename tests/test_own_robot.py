@@ -108,6 +108,10 @@ def arm_scenario_yaml(model: Path, package_paths: str) -> str:
           n_components: 2
         exploration:
           n_trials: 2
+          # The tip of two joints reaches a surface, not the 3-D box of targets that
+          # least_explored draws its candidates from (the reachability check refuses
+          # them all): the paper's sampler, which needs no check.
+          strategy: demonstrated
         task_model:
           n_components: 1
         """)
