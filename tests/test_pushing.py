@@ -263,15 +263,21 @@ def test_failed_trials_are_left_out_of_the_dataset(push, executor):
 # --- End to end -----------------------------------------------------------------------------
 
 
-def test_tiny_push_campaign_and_its_recording(tmp_path, capsys):
+@pytest.mark.parametrize(
+    ("name", "strategy", "replays"),
+    [("push", "least_explored", 10), ("push-paper", "demonstrated", 0)],
+)
+def test_tiny_push_campaign_and_its_recording(tmp_path, capsys, name, strategy, replays):
     out = tmp_path / "push"
-    args = ["evaluate", "push", "--runs", "2", "--trials", "2", "--tests", "2", "--jobs", "1"]
+    args = ["evaluate", name, "--runs", "2", "--trials", "2", "--tests", "2", "--jobs", "1"]
     assert main([*args, "-o", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert "push (demonstrated, demonstrated test region): 2 runs" in printed
+    assert f"{name} ({strategy}, demonstrated test region): 2 runs" in printed
     assert "step 3 (task_model)" in printed
     results = json.loads((out / "results.json").read_text())
-    assert results["scenario"] == "push"
+    assert results["scenario"] == name and results["strategy"] == strategy
+    # push stores where each of its 10 demonstrations' own models pushes the box.
+    assert [record["demonstration_replays"] for record in results["per_run"]] == [replays] * 2
     for step in ("demonstrations", "exploration", "task_model"):
         errors = results["errors_m"][step]
         assert len(errors) == 2 and all(0.0 < e < 0.05 for e in errors)
