@@ -61,7 +61,9 @@ def test_wam_scenario_matches_the_paper_setup():
     assert len(scenario.plant.obstacles) == 1
 
 
-@pytest.mark.parametrize("name", ["reaching", "wam", "push"])
+@pytest.mark.parametrize(
+    "name", ["reaching", "wam", "push", "reaching-paper", "wam-paper", "push-paper"]
+)
 def test_builtin_scenario_values_are_the_files_values(name):
     # Every number of the typed load equals the untyped YAML (nothing dropped or defaulted).
     raw = yaml_load(filename=str(SCENARIOS_DIR / f"{name}.yaml"))
@@ -286,13 +288,12 @@ def test_bad_overrides_are_one_line_errors_naming_the_key(override, match):
     assert override.partition("=")[0].split("[")[0].split(".")[0] in message
 
 
-@pytest.mark.parametrize("name", ["reaching", "wam"])
-def test_builtin_scenarios_keep_the_papers_method(name):
-    # The README's paper table is the paper's: its sampler, a fixed K*, its test queries.
+@pytest.mark.parametrize("name", ["reaching-paper", "wam-paper", "push-paper"])
+def test_paper_scenarios_keep_the_papers_protocol(name):
+    # The README's paper columns are the paper's: its test queries, no learning curve.
+    # Its method's choices (sampler, recorded outcomes, K*, ...) are tests/test_presets.py's,
+    # which also holds each best-settings scenario to these.
     scenario = load_scenario(name)
-    assert scenario.exploration.strategy == "demonstrated"
-    assert scenario.exploration.demonstration_outcomes == "recorded"
-    assert isinstance(scenario.task_model.n_components, int)
     assert scenario.evaluation.test_region == "demonstrated"
     assert scenario.evaluation.checkpoints == []
 
