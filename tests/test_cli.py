@@ -163,7 +163,7 @@ def test_diagram_writes_svg_with_source_digest(capsys, tmp_path):
     assert "ds_gmr" in path.read_text()
 
 
-@pytest.mark.parametrize("scenario", ["reaching", "wam"])
+@pytest.mark.parametrize("scenario", ["reaching", "wam", "reaching-paper", "wam-paper"])
 def test_evaluate_tiny_campaign(capsys, tmp_path, scenario):
     out_dir = tmp_path / "out"
     code, out, _ = run_cli(
@@ -441,8 +441,10 @@ def _stable(results):
 
 @pytest.fixture(scope="module")
 def comparison(tmp_path_factory):
+    """A tiny comparison on the paper's reaching settings (recorded demonstration outcomes:
+    no replays, so a comparison with measured ones can be paired with it)."""
     out_dir = tmp_path_factory.mktemp("compare") / "cmp"
-    code = main(["compare", "reaching", "--strategies", "demonstrated,least_explored",
+    code = main(["compare", "reaching-paper", "--strategies", "demonstrated,least_explored",
                  *map(str, COMPARED), "--jobs", "1", "-o", str(out_dir)])  # fmt: skip
     assert code == 0
     return out_dir
@@ -466,13 +468,14 @@ def test_compare_writes_every_output_and_pairs_the_runs(comparison):
     assert "| demonstrated |" in summary and "| least_explored |" in summary
     assert "trials to demonstrated's final median" in summary
     median = np.median(first["errors_m"]["task_model"]) * 1000
-    assert f"| {median:.1f} |" in summary.splitlines()[6]  # its final (3-trial) median
+    (row,) = [line for line in summary.splitlines() if line.startswith("| demonstrated |")]
+    assert row.split(" | ")[2] == f"{median:.1f}"  # its final (3-trial) median
     assert not (comparison / "demonstrated" / "recording.html").exists()  # skipped by default
 
 
 def test_compare_gives_each_strategy_what_evaluate_gives_it(capsys, comparison, tmp_path):
     out_dir = tmp_path / "alone"
-    code, _, err = run_cli(capsys, "evaluate", "reaching", "--strategy", "least_explored",
+    code, _, err = run_cli(capsys, "evaluate", "reaching-paper", "--strategy", "least_explored",
                            *COMPARED, "--jobs", 1, "--no-record", "-o", out_dir)  # fmt: skip
     assert code == 0, err
     alone = json.loads((out_dir / "results.json").read_text())
@@ -495,7 +498,7 @@ def test_compare_resumes_to_identical_results(capsys, comparison):
     (comparison / "least_explored" / "runs" / "run_001.json").unlink()
     (comparison / "comparison.json").unlink()
     (comparison / "least_explored" / "results.json").unlink()
-    code, out, err = run_cli(capsys, "compare", "reaching", "--strategies",
+    code, out, err = run_cli(capsys, "compare", "reaching-paper", "--strategies",
                              "demonstrated,least_explored", *COMPARED, "--jobs", 2,
                              "-o", comparison)  # fmt: skip
     assert code == 0, err
@@ -513,7 +516,7 @@ def test_a_reference_campaign_gives_what_the_comparisons_own_reference_gives(
     capsys, comparison, tmp_path
 ):
     own = json.loads((comparison / "comparison.json").read_text())
-    code, _, err = run_cli(capsys, "compare", "reaching", "--strategies", "least_explored",
+    code, _, err = run_cli(capsys, "compare", "reaching-paper", "--strategies", "least_explored",
                            *COMPARED, "--jobs", 1, "--reference", comparison / "demonstrated",
                            "-o", tmp_path / "against")  # fmt: skip
     assert code == 0, err
@@ -529,7 +532,7 @@ def test_a_reference_campaign_gives_what_the_comparisons_own_reference_gives(
 
 
 def test_measured_outcomes_compared_with_the_papers_settings(capsys, comparison, tmp_path):
-    code, out, err = run_cli(capsys, "compare", "reaching", "--strategies", "demonstrated",
+    code, out, err = run_cli(capsys, "compare", "reaching-paper", "--strategies", "demonstrated",
                              *COMPARED, "--jobs", 1, "--reference", comparison / "demonstrated",
                              "--set", "exploration.demonstration_outcomes=measured",
                              "-o", tmp_path / "measured")  # fmt: skip
@@ -546,13 +549,13 @@ def test_measured_outcomes_compared_with_the_papers_settings(capsys, comparison,
 
 def test_an_unpaired_reference_is_refused_before_any_run(capsys, comparison, tmp_path):
     arguments = [a if a != 2 else 3 for a in COMPARED]  # other --runs and --tests
-    code, _, err = run_cli(capsys, "compare", "reaching", "--strategies", "demonstrated",
+    code, _, err = run_cli(capsys, "compare", "reaching-paper", "--strategies", "demonstrated",
                            *arguments, "--reference", comparison / "demonstrated",
                            "-o", tmp_path / "unpaired")  # fmt: skip
     assert code == 2 and len(err.strip().splitlines()) == 1
     assert "not paired with this comparison: its runs is 2, here 3" in err
     assert not (tmp_path / "unpaired").exists()
-    code, _, err = run_cli(capsys, "compare", "reaching", "--strategies", "demonstrated",
+    code, _, err = run_cli(capsys, "compare", "reaching-paper", "--strategies", "demonstrated",
                            *COMPARED, "--reference", tmp_path, "-o", tmp_path / "x")  # fmt: skip
     assert code == 2 and "no results.json there" in err
 
