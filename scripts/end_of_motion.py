@@ -257,15 +257,19 @@ def table(campaigns: list[dict], pairs: list[dict]) -> str:
             f"{_speed(each['rest_after_motion_end_s'])} | {each['not_at_rest']} |"
         )
     if pairs:
-        lines += ["", "| task | settings | step | before [mm] | after [mm] | improved |"]
-        lines.append("|---|---|---|---|---|---|")
+        lines += [
+            "",
+            "| task | settings | step | before [mm] | after [mm] | paired difference [mm] "
+            "| improved |",
+        ]
+        lines.append("|---|---|---|---|---|---|---|")
     for pair in pairs:
         settings = " ".join(pair["overrides"]) or "scenario"
         for step, stats in pair["steps"].items():
             lines.append(
                 f"| {pair['scenario']} | {settings} | {step} | {_mm(stats['before'])} "
                 f"({pair['before']}) | {_mm(stats['after'])} ({pair['after']}) | "
-                f"{stats['improved']}/{stats['runs']} |"
+                f"{_mm(stats['difference'])} | {stats['improved']}/{stats['runs']} |"
             )
     return "\n".join(lines)
 
