@@ -55,7 +55,9 @@ def test_results_schema_and_summary(one_process):
     )
 
 
-def test_learning_curve_ends_at_the_step_errors_and_starts_at_the_demonstrations(one_process):
+def test_learning_curve_ends_at_the_step_errors_and_starts_at_the_demonstrations(
+    reaching, one_process
+):
     curve = one_process["learning_curve"]
     assert curve["trials"] == [0, 1, 2]
     for step in ("exploration", "task_model"):
@@ -67,7 +69,9 @@ def test_learning_curve_ends_at_the_step_errors_and_starts_at_the_demonstrations
         rows = record["learning_curve"]["dataset_rows"]
         assert rows == [12, 12 + 1, 12 + 2]  # no obstacle: every trial accepted
         assert record["learning_curve"]["task_model_components"] == [1, 1, 1]
-    assert one_process["strategy"] == "demonstrated"
+        assert record["demonstration_replays"] == 12  # the default: measured outcomes
+    # The built-in reaching's method, as the results record it.
+    assert one_process["strategy"] == reaching.exploration.strategy == "least_explored"
     assert one_process["test_region"] == "demonstrated"
     assert one_process["task_model_components"] == [1, 1]
     assert "errors_inside_m" not in one_process  # only with the extended test region
