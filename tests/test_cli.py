@@ -299,8 +299,9 @@ def test_demonstrations_of_another_length_and_clock_set_the_trial_timing(capsys,
     )  # fmt: skip
     assert code == 0, err
     with np.load(trajectory) as data:
-        # The reference covers the demonstrated 3 s at the plant's period.
-        assert data["t"][-1] == pytest.approx(3.0)
+        # The reference covers the demonstrated 3 s at the plant's period, then comes to rest.
+        assert data["motion_end"] == pytest.approx(3.0)
+        assert 3.0 < data["t"][-1] == data["hold_start"] <= 3.0 + scenario.simulation.settle
     # A demonstrated query is reproduced to within a few centimetres.
     assert json.loads(out)["final_point_error_m"] < 0.05
 
