@@ -70,3 +70,30 @@ def test_sweep_task_model_refits_the_campaigns_own_datasets(tmp_path):
     assert bad.returncode == 2
     assert "not a task_model field" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "bad.json").exists()
+
+
+def test_campaign_summary_keeps_the_step_statistics_of_a_campaign(tmp_path):
+    from tpdrake.cli import main
+
+    campaign_dir = tmp_path / "campaign"
+    assert main(["evaluate", "reaching-paper", "--runs", "3", "--trials", "2", "--tests", "2",
+                 "--jobs", "1", "--no-record", "-o", str(campaign_dir)]) == 0  # fmt: skip
+    script = str(SCRIPTS / "campaign_summary.py")
+    result = subprocess.run(
+        [sys.executable, script, str(campaign_dir), "--command", "the command"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    results = json.loads((campaign_dir / "results.json").read_text())
+    summary = json.loads((campaign_dir / "summary.json").read_text())
+    assert summary["command"] == "the command" and summary["runs"] == 3
+    for step, errors in results["errors_m"].items():
+        stats = summary["errors_mm"][step]
+        assert stats["median_mm"] == round(float(np.median(errors)) * 1000, 4)
+        assert stats["max_mm"] == round(max(errors) * 1000, 4) and stats["n"] == 3
+    missing = subprocess.run(
+        [sys.executable, script, str(tmp_path / "nowhere"), "--command", "c"],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert missing.returncode == 2 and "does not exist" in missing.stderr
+    assert len(missing.stderr.strip().splitlines()) == 1
