@@ -441,7 +441,8 @@ def test_candidate_strategies_skip_unreachable_candidates():
         proposals, _ = drive(name, seed=3, reachable=left_only)
         assert np.all(proposals[:, 1] > 0), name
     context, _ = synthetic_context(0, reachable=lambda X: np.zeros(len(X), bool))
-    with pytest.raises(ExplorationError, match="none of 10 x 10 candidates is reachable"):
+    expected = r"none of 10 x 10 candidates is reachable.*--strategy demonstrated"
+    with pytest.raises(ExplorationError, match=expected):
         make_strategy("least_explored", context, StrategyConfig()).propose(np.random.default_rng(0))
 
 

@@ -95,7 +95,10 @@ class CandidateStrategy(ABC):
                 return candidates[order[chosen]]
         raise ExplorationError(
             f"{self.name}: none of {CANDIDATE_ROUNDS} x {self.n_candidates} candidates is "
-            "reachable; check the reachability test or the demonstrated distribution"
+            "reachable (the reachability check refuses them all: the tip may reach only a "
+            "surface, or the demonstrated targets lie beyond the check's tolerance); check "
+            "the scenario's reachability section, or use --strategy demonstrated, which "
+            "needs no check"
         )
 
     def observe(self, query: np.ndarray, measured: np.ndarray, accepted: bool) -> None:
