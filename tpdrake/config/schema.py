@@ -13,6 +13,9 @@ cannot express (signs, lengths, names) are :mod:`tpdrake.config.validation`.
 Settings that belong to the numerics are their dataclasses, embedded here
 (``exploration.strategies`` is
 :class:`tpdrake.numerics.exploration.StrategyConfig`).
+
+The module holds every section, so it runs past the usual length: a reader
+looks a field up in one place, in the order a scenario file lists them.
 """
 
 import dataclasses
@@ -422,6 +425,12 @@ class TaskModelConfig:
     # has the smaller cross-validated regression error, over selection_folds
     # folds: the default, since which one wins depends on the task).
     input_features: str = "auto"
+    # How a query's trajectory is read from the conditional mixture, one of
+    # RETRIEVALS (tpdrake.numerics.task_model): "mean" (GMR, the paper's) or
+    # "mode" (the conditional mean of the component most responsible for the
+    # query: one demonstrated solution where the mean would average two
+    # incompatible ones, e.g. both elbow sides of an obstacle).
+    retrieval: str = "mean"
     # Strength of the covariance prior (MAP EM, tpdrake.numerics.gmm):
     # reg_covar * I is added to a covariance holding an equal share of the
     # data [units of the task vectors squared].
