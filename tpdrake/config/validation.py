@@ -29,6 +29,7 @@ from tpdrake.numerics.exploration import STRATEGY_NAMES
 from tpdrake.numerics.features import INPUT_FEATURES
 from tpdrake.numerics.gmm import COVARIANCE_PRIORS
 from tpdrake.numerics.selection import SELECTION_CRITERIA
+from tpdrake.numerics.task_model import RETRIEVALS
 from tpdrake.numerics.trajectory import END_OF_MOTION
 
 DIAGNOSTICS_PERIOD = 0.01
@@ -359,6 +360,8 @@ def _validate_task_model(scenario: Scenario, fail: Fail) -> None:
             "task_model.input_features",
             f"is {task.input_features!r}; use {_alternatives(INPUT_FEATURES)}",
         )
+    if task.retrieval not in RETRIEVALS:
+        fail("task_model.retrieval", f"is {task.retrieval!r}; use {_alternatives(RETRIEVALS)}")
     if (
         task.input_features == "auto"
         and task.n_components == "auto"

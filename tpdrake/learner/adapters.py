@@ -158,4 +158,5 @@ def fit_task_model_for(
         motion_samples=scenario.demonstrations.n_samples,
         motion_dt=scenario.demonstrations.dt,
         input_features=config.input_features,
+        retrieval=config.retrieval,
     )

@@ -217,7 +217,9 @@ class GaussianMixture:
         return key, regression
 
     @staticmethod
-    def _gmr(regression: _Regression, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _gmr(
+        regression: _Regression, X: np.ndarray, mode: bool = False
+    ) -> tuple[np.ndarray, np.ndarray]:
         """GMR weights and conditional means for queries.
 
         Features-first internally, so that the loops run over the queries.
@@ -226,6 +228,10 @@ class GaussianMixture:
         ----------
         regression : _Regression
         X : array, shape (N, D_in)
+        mode : bool
+            Combine the components' conditional means with the one-hot
+            weights of the most responsible component instead of ``h_i``
+            (see :meth:`predict_mode`).
 
         Returns
         -------
@@ -241,6 +247,12 @@ class GaussianMixture:
         log_weights -= log_weights.max(axis=0)
         weights = np.exp(log_weights, out=log_weights)
         weights /= weights.sum(axis=0)
+        if mode:
+            # The same product with one-hot weights: where one component holds
+            # all the responsibility (K = 1) the mode is the mean bit for bit.
+            chosen = np.argmax(weights, axis=0)
+            weights = np.zeros_like(weights)
+            weights[chosen, np.arange(X.shape[0])] = 1.0
         # [h_1..h_K, h_1 (x - mu_1), ..., h_K (x - mu_K)] @ [means_out; regression_t]
         features = np.empty((n_components * (n_in + 1), X.shape[0]))
         features[:n_components] = weights
@@ -283,6 +295,32 @@ class GaussianMixture:
         _, regression = self._regression(input_dims)
         X = check_points(X, regression.means_in.shape[1])
         return self._gmr(regression, X)[1]
+
+    def predict_mode(self, input_dims: Sequence[int], X: Any) -> np.ndarray:
+        r"""The most responsible component's conditional mean of the output dims given the inputs.
+
+        .. math::
+
+            \hat{x}_O = \mu_{O,j} + \Sigma_{OI,j} \Sigma_{II,j}^{-1} (x_I - \mu_{I,j}),
+            \qquad j = \arg\max_i h_i(x_I)
+
+        with :math:`h_i` and the regression of :meth:`predict` (ties go to the
+        lower index): the mean of the conditional mixture's component of
+        largest weight, one of the component regressions GMR averages.
+
+        Parameters
+        ----------
+        input_dims : sequence of int, length D_in
+        X : array, shape (N, D_in)
+
+        Returns
+        -------
+        mean : array, shape (N, D_out)
+            Output dims in increasing order, as :meth:`predict`.
+        """
+        _, regression = self._regression(input_dims)
+        X = check_points(X, regression.means_in.shape[1])
+        return self._gmr(regression, X, mode=True)[1]
 
     def output_dims(self, input_dims: Sequence[int]) -> np.ndarray:
         """Output dimensions of :meth:`predict` for ``input_dims``, shape (D_out,), increasing."""

@@ -30,7 +30,10 @@ __all__ = [
 
 MODEL_FORMAT_VERSION = 2
 """Version of the MODEL.npz layout written by :func:`write_model_file` (2: with
-``input_features``; version-1 files, linear inputs, are still read)."""
+``input_features``; version-1 files, linear inputs, are still read). The
+optional ``retrieval`` array (a name of
+:data:`tpdrake.numerics.task_model.RETRIEVALS`) needs no new version: a file
+without it is read as ``"mean"``, the only retrieval such files were used with."""
 
 
 class ModelFileError(UserError, ValueError):
@@ -50,6 +53,7 @@ class ModelFile(NamedTuple):
     motion_samples: int
     motion_dt: float
     features: QuadraticFeatures | None
+    retrieval: str = "mean"
 
 
 def write_model_file(path: str | os.PathLike, contents: ModelFile) -> None:
@@ -72,6 +76,7 @@ def write_model_file(path: str | os.PathLike, contents: ModelFile) -> None:
         input_features=np.array("linear" if features is None else "quadratic"),
         feature_centre=np.zeros(0) if features is None else features.centre,
         feature_scale=np.zeros(0) if features is None else features.scale,
+        retrieval=np.array(contents.retrieval),
     )
 
 
@@ -136,6 +141,13 @@ def read_model_file(
                 f"{expected}; learn the model again for this scenario"
             )
     features = _read_features(path, arrays, version)
+    # Files written before the model kept its retrieval used the GMR mean.
+    retrieval = "mean"
+    if "retrieval" in arrays:
+        stored = arrays["retrieval"]
+        if stored.shape != () or stored.dtype.kind != "U":
+            raise ModelFileError(f"{path}: retrieval is not one name; learn the model again")
+        retrieval = str(stored)
     try:
         mixture = GaussianMixture(arrays["priors"], arrays["means"], arrays["covariances"])
     except ValueError as error:
@@ -151,6 +163,7 @@ def read_model_file(
         motion_samples=int(arrays["motion_samples"]),
         motion_dt=float(arrays["motion_dt"]),
         features=features,
+        retrieval=retrieval,
     )
 
 

@@ -8,8 +8,10 @@ task vectors (K* components, fixed or chosen from the data by
 ``x[p]`` to ``x[t]`` by GMR. A model also says how sure it is:
 :meth:`TaskModel.predict_with_covariance` returns the GMR conditional
 covariance with the mean, and :meth:`TaskModel.out_of_distribution` tells
-whether a query lies outside what the model was trained on. Its file format
-is :mod:`tpdrake.numerics.model_file`.
+whether a query lies outside what the model was trained on. Its ``retrieval``
+(:data:`RETRIEVALS`) says which trajectory a query gets from the conditional
+mixture: its mean (GMR, the paper's) or its most responsible component's
+mean. Its file format is :mod:`tpdrake.numerics.model_file`.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from tpdrake.numerics.trajectory import TrajectoryModel
 
 __all__ = [
     "OUT_OF_DISTRIBUTION_PROBABILITY",
+    "RETRIEVALS",
     "ModelFileError",
     "TaskModel",
     "fit_task_model",
@@ -53,6 +56,22 @@ at ``2 sqrt(3)`` along that dimension: flagged when it is that far out in two
 dimensions at once, not in one. Few demonstrations do not fill their box,
 though (12 points in 6-D leave much of it beyond the threshold), and the
 warning there is true: no training data lie there.
+"""
+
+RETRIEVALS = ("mean", "mode")
+"""How a query's trajectory vector is read from the conditional mixture ``p(x[t] | x[p])``.
+
+``"mean"``: its mean, GMR (Eq. 15-17), the paper's. ``"mode"``: the conditional
+mean of its most responsible component (largest ``h_i(x[p])``). Why a mode:
+when the demonstrations hold two incompatible solutions for neighbouring
+queries (an arm passing an obstacle on either side, with the elbow left or
+right), the components of the two sides overlap in task space, and between
+them the mean averages two joint-space paths into one that follows neither
+(and may cross the obstacle); a component's conditional mean is the
+regression of one side, a path of the kind demonstrated. The price: the
+retrieved trajectory jumps where the most responsible component changes,
+whereas the mean is smooth in the query. With one component, or where one
+component's responsibility is 1, the two agree.
 """
 
 
@@ -86,6 +105,9 @@ class TaskModel:
     feature_scores : dict or None
         ``input_features: auto``: the cross-validated score of each input
         set (:func:`choose_input_features`); None otherwise and from a file.
+    retrieval : {"mean", "mode"}
+        What :meth:`predict_vectors` returns (see :data:`RETRIEVALS`); the
+        model file keeps it.
     """
 
     scenario: str
@@ -98,8 +120,13 @@ class TaskModel:
     selection: ComponentSelection | None = None
     features: QuadraticFeatures | None = None
     feature_scores: dict[str, float] | None = None
+    retrieval: str = "mean"
 
     def __post_init__(self) -> None:
+        if self.retrieval not in RETRIEVALS:
+            raise ValueError(
+                f"task_model.retrieval is {self.retrieval!r}; use one of {', '.join(RETRIEVALS)}"
+            )
         if not 0 < self.n_traj < self.mixture.n_features:
             raise ValueError(f"n_traj must be in (0, {self.mixture.n_features})")
         if (
@@ -149,13 +176,32 @@ class TaskModel:
         return task_params if self.features is None else self.features(task_params)
 
     def predict_vectors(self, task_params: np.ndarray) -> np.ndarray:
-        """GMR ``x[p] -> x[t]`` (Eq. 16-17, normalised), shape (N, N_t) for (N, Np)."""
+        """``x[p] -> x[t]`` by the model's ``retrieval``, shape (N, N_t) for (N, Np).
+
+        ``"mean"``: GMR (Eq. 16-17, normalised). ``"mode"``: per query, the
+        conditional mean of the component with the largest responsibility
+        (:meth:`mode_component`; ties go to the lower index), by
+        :meth:`~tpdrake.numerics.mixture.GaussianMixture.predict_mode`.
+        """
         task_params = np.atleast_2d(np.asarray(task_params, dtype=float))
         if task_params.shape[1] != self.n_params:
             raise ValueError(
                 f"the model takes {self.n_params} task parameters, got {task_params.shape[1]}"
             )
-        return self.mixture.predict(self.input_dims, self.inputs(task_params))
+        inputs = self.inputs(task_params)
+        if self.retrieval == "mode":
+            return self.mixture.predict_mode(self.input_dims, inputs)
+        return self.mixture.predict(self.input_dims, inputs)
+
+    def mode_component(self, task_params: np.ndarray) -> int:
+        """Index of the most responsible component ``argmax_i h_i(x[p])`` for one query (Np,)."""
+        task_params = np.asarray(task_params, dtype=float)
+        if task_params.shape != (self.n_params,):
+            raise ValueError(
+                f"the model takes {self.n_params} task parameters, got shape {task_params.shape}"
+            )
+        conditional = self.mixture.condition(self.input_dims, self.inputs(task_params)[0])
+        return int(np.argmax(conditional.priors))
 
     def predict(self, task_params: np.ndarray) -> TrajectoryModel:
         """The trajectory model for one query ``x[p]`` (Np,)."""
@@ -165,7 +211,7 @@ class TaskModel:
         )
 
     def predict_with_covariance(self, task_params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        r"""GMR mean and covariance of the trajectory vector ``x[t]`` for one query ``x[p]``.
+        r"""Retrieved mean and covariance of the trajectory vector ``x[t]`` for one query ``x[p]``.
 
         The conditional :math:`p(x^{[t]} \mid x^{[p]})` is a mixture with
         weights :math:`h_i` (Eq. 17, normalised), means
@@ -180,7 +226,9 @@ class TaskModel:
                 + (\hat\mu_i - \hat\mu)(\hat\mu_i - \hat\mu)^T\right)
 
         (the same as :math:`\sum_i h_i (\hat\Sigma_i + \hat\mu_i \hat\mu_i^T) -
-        \hat\mu \hat\mu^T`, without its cancellation).
+        \hat\mu \hat\mu^T`, without its cancellation). With ``retrieval:
+        mode`` they are the most responsible component's :math:`\hat\mu_i`
+        and :math:`\hat\Sigma_i`: the retrieval commits to that component.
 
         Parameters
         ----------
@@ -202,6 +250,10 @@ class TaskModel:
             )
         conditional = self.mixture.condition(self.input_dims, self.inputs(task_params)[0])
         weights, means = conditional.priors, conditional.means
+        if self.retrieval == "mode":
+            best = int(np.argmax(weights))
+            chosen = conditional.covariances[best]
+            return means[best].copy(), 0.5 * (chosen + chosen.T)
         mean = weights @ means
         deviations = means - mean
         covariance = np.einsum("k,kij->ij", weights, conditional.covariances) + np.einsum(
@@ -306,6 +358,7 @@ class TaskModel:
                 motion_samples=self.motion_samples,
                 motion_dt=self.motion_dt,
                 features=self.features,
+                retrieval=self.retrieval,
             ),
         )
 
@@ -339,6 +392,7 @@ class TaskModel:
                 motion_samples=contents.motion_samples,
                 motion_dt=contents.motion_dt,
                 features=contents.features,
+                retrieval=contents.retrieval,
             )
         except ValueError as error:
             raise ModelFileError(f"{path}: inconsistent model arrays ({error})") from None
@@ -366,6 +420,7 @@ def fit_task_model(
     motion_samples: int = 200,
     motion_dt: float = 0.01,
     input_features: str = "linear",
+    retrieval: str = "mean",
 ) -> TaskModel:
     """Fit the GMM of Eq. 14 over all task vectors (P, N_t + Np) by EM.
 
@@ -387,9 +442,17 @@ def fit_task_model(
         by :func:`choose_input_features` (needs ``selection="cv_regression"``
         when K* is ``"auto"`` too); its scores go to ``model.feature_scores``.
 
+    retrieval : {"mean", "mode"}
+        How the model answers a query (:data:`RETRIEVALS`); K* and the input
+        features are chosen on the GMR mean either way.
+
     ``motion_samples`` and ``motion_dt`` record the demonstrations' sampling.
     """
     task_vectors = check_task_vectors(task_vectors, n_traj)
+    if retrieval not in RETRIEVALS:
+        raise ValueError(
+            f"task_model.retrieval is {retrieval!r}; use one of {', '.join(RETRIEVALS)}"
+        )
     if input_features not in INPUT_FEATURES:
         raise ValueError(
             f"task_model.input_features is {input_features!r}; use one of "
@@ -456,4 +519,5 @@ def fit_task_model(
         selection=chosen,
         features=features,
         feature_scores=feature_scores,
+        retrieval=retrieval,
     )
