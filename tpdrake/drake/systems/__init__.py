@@ -1,5 +1,5 @@
 """Drake LeafSystems of tpdrake."""
 
-from tpdrake.drake.systems.ds_gmr import DsGmrParameters, DsGmrSystem
+from tpdrake.drake.systems.ds_gmr import DsGmrParameters, DsGmrSystem, TaskConditioning
 
-__all__ = ["DsGmrParameters", "DsGmrSystem"]
+__all__ = ["DsGmrParameters", "DsGmrSystem", "TaskConditioning"]

@@ -1,12 +1,25 @@
-"""The DS-GMR LeafSystem: a GMM-encoded attractor pulling a spring-damper (Eq. 1)."""
+"""The DS-GMR LeafSystem: a GMM-encoded attractor pulling a spring-damper (Eq. 1).
+
+The system plays a trajectory model chosen before the trial (a parameter),
+or, built with ``n_task_params``, conditions a task model on the task
+parameters of its input port (GMR, Eq. 15-17) and plays the resulting
+model's attractor, re-conditioning when the input changes.
+"""
 
 from dataclasses import dataclass, field
 from typing import cast
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+from pydrake.systems.framework import (
+    BasicVector,
+    Context,
+    DiscreteValues,
+    LeafSystem,
+    ValueProducer,
+)
 
+from tpdrake.numerics.task_model import TaskModel
 from tpdrake.numerics.trajectory import SpringDamper, TrajectoryModel
 
 
@@ -102,6 +115,47 @@ class DsGmrParameters:
         return np.outer(self.input_gain, self.attractor(step)).reshape(-1)
 
 
+@dataclass(frozen=True, eq=False)
+class TaskConditioning:
+    """The per-trial parameter of :class:`DsGmrSystem`'s task-parameter mode.
+
+    The task model to condition on the input's task parameters and the clock
+    every conditioned trajectory model plays on (as :class:`DsGmrParameters`).
+    A new input keeps the clock: the new model's attractor is played from the
+    current time of the motion, not from its start.
+
+    Parameters
+    ----------
+    task_model : TaskModel or None
+        None plays the trajectory model of :meth:`DsGmrSystem.SetModel` instead.
+    horizon, start_time, hold_after, end_of_motion
+        As :class:`DsGmrParameters`.
+    """
+
+    task_model: TaskModel | None
+    horizon: float = 0.0
+    start_time: float = 0.0
+    hold_after: float | None = None
+    end_of_motion: str = "extrapolate"
+
+
+@dataclass(eq=False)
+class _Conditioned:
+    """The cached conditioning: the task parameters it was computed for and its result.
+
+    The cache entry recomputes when its input or parameter may have changed;
+    this record lets it skip GMR when the task parameters and the
+    conditioning are in fact the same (a source whose output depends on time
+    invalidates the cache at every step).
+    """
+
+    conditioning: TaskConditioning | None = None
+    task_params: np.ndarray | None = None
+    parameters: DsGmrParameters | None = None
+    count: int = 0
+    """Re-conditionings since the context was made (what a benchmark or a test counts)."""
+
+
 class DsGmrSystem(LeafSystem):
     """The DS-GMR attractor and spring-damper, outputting the desired joint state.
 
@@ -121,6 +175,16 @@ class DsGmrSystem(LeafSystem):
     ``desired_state`` is ``[q_d; v_d] = [a; a']`` (2 n_dof), ``attractor``
     is ``y(t_k)`` (n_dof) of the current step.
 
+    With ``n_task_params``, the system has an input port ``task_params``
+    (Np) and a second parameter, a :class:`TaskConditioning`
+    (:meth:`SetTaskModel`). Given a task model, each update plays the
+    attractor of ``task_model.predict(task_params)`` (:meth:`Condition`);
+    a changed input re-conditions from the spring-damper's current state,
+    which the change leaves as it is: the commanded position and velocity
+    stay continuous and only the acceleration ``Kp (y - a)`` follows the
+    attractor's jump. A constant input plays exactly what :meth:`SetModel`
+    with that model plays.
+
     Why discrete at the plant's period: the plant is discrete anyway, the
     exact discretisation is stable for any gains and equal to
     :meth:`SpringDamper.rollout` up to rounding, and one Python call per step
@@ -131,7 +195,13 @@ class DsGmrSystem(LeafSystem):
     own (C++) state output port, so the plant reads it without calling Python.
     """
 
-    def __init__(self, n_dof: int, spring_damper: SpringDamper, period: float):
+    def __init__(
+        self,
+        n_dof: int,
+        spring_damper: SpringDamper,
+        period: float,
+        n_task_params: int | None = None,
+    ):
         super().__init__()
         if period <= 0:
             raise ValueError("DsGmrSystem period must be > 0")
@@ -150,17 +220,39 @@ class DsGmrSystem(LeafSystem):
             AbstractValue.Make(DsGmrParameters(None, period))
         )
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self._n_task_params = n_task_params
+        self._task_params_port = None
+        self._conditioning_index = None
+        self._conditioned = None
+        # Without a model the attractor is the state's position.
+        attractor_prerequisites = {
+            self.time_ticket(),
+            self.all_parameters_ticket(),
+            self.xd_ticket(),
+        }
+        if n_task_params is not None:
+            if n_task_params < 1:
+                raise ValueError("DsGmrSystem n_task_params must be >= 1")
+            self._task_params_port = self.DeclareVectorInputPort("task_params", n_task_params)
+            self._conditioning_index = self.DeclareAbstractParameter(
+                AbstractValue.Make(TaskConditioning(None))
+            )
+            input_ticket = self.input_port_ticket(self._task_params_port.get_index())
+            self._conditioned = self.DeclareCacheEntry(
+                "conditioned trajectory model",
+                ValueProducer(
+                    allocate=lambda: AbstractValue.Make(_Conditioned()),
+                    calc=self._calc_conditioned,
+                ),
+                {input_ticket, self.all_parameters_ticket()},
+            )
+            attractor_prerequisites.add(input_ticket)
         self._desired_state_port = self.DeclareStateOutputPort("desired_state", self._state_index)
         self._attractor_port = self.DeclareVectorOutputPort(
             "attractor",
             n_dof,
             self._calc_attractor,
-            # Without a model the attractor is the state's position.
-            prerequisites_of_calc={
-                self.time_ticket(),
-                self.all_parameters_ticket(),
-                self.xd_ticket(),
-            },
+            prerequisites_of_calc=attractor_prerequisites,
         )
 
     @property
@@ -173,6 +265,84 @@ class DsGmrSystem(LeafSystem):
 
     def get_attractor_output_port(self):
         return self._attractor_port
+
+    def get_task_params_input_port(self):
+        """The ``task_params`` input port (a system built with ``n_task_params``)."""
+        if self._task_params_port is None:
+            raise ValueError("this DsGmrSystem was built without n_task_params")
+        return self._task_params_port
+
+    def SetTaskModel(
+        self,
+        context: Context,
+        task_model: TaskModel | None,
+        horizon: float,
+        start_time: float = 0.0,
+        hold_after: float | None = None,
+        end_of_motion: str = "extrapolate",
+    ) -> None:
+        """Set the task model to condition on the input, with the clock of :meth:`SetModel`.
+
+        None plays the model of :meth:`SetModel` (and ignores the input).
+        """
+        if self._conditioning_index is None:
+            raise ValueError("this DsGmrSystem was built without n_task_params")
+        if task_model is not None:
+            if task_model.n_dof != self._n_dof:
+                raise ValueError(f"task model has {task_model.n_dof} DOF, the system {self._n_dof}")
+            if task_model.n_params != self._n_task_params:
+                raise ValueError(
+                    f"task model takes {task_model.n_params} task parameters, "
+                    f"the input port {self._n_task_params}"
+                )
+        context.get_mutable_abstract_parameter(self._conditioning_index).set_value(
+            TaskConditioning(task_model, horizon, start_time, hold_after, end_of_motion)
+        )
+
+    def Condition(self, conditioning: TaskConditioning, task_params: np.ndarray) -> DsGmrParameters:
+        """One re-conditioning: GMR of the task model at ``task_params``, then its table.
+
+        The same :class:`DsGmrParameters` that :meth:`SetModel` makes of
+        ``conditioning.task_model.predict(task_params)`` with the same clock.
+        """
+        assert conditioning.task_model is not None
+        model = conditioning.task_model.predict(task_params)
+        return self._parameters(
+            model,
+            conditioning.horizon,
+            conditioning.start_time,
+            conditioning.hold_after,
+            conditioning.end_of_motion,
+        )
+
+    def ConditioningCount(self, context: Context) -> int:
+        """Re-conditionings done in ``context`` so far (evaluates the conditioning)."""
+        if self._conditioned is None:
+            raise ValueError("this DsGmrSystem was built without n_task_params")
+        return cast(_Conditioned, self._conditioned.Eval(context)).count
+
+    def _calc_conditioned(self, context_: object, value: object) -> None:
+        # ValueProducer's calc: (Context, AbstractValue), typed object by its stub.
+        context = cast(Context, context_)
+        record = cast(_Conditioned, cast(AbstractValue, value).get_mutable_value())
+        assert self._conditioning_index is not None and self._task_params_port is not None
+        conditioning = cast(
+            TaskConditioning,
+            context.get_abstract_parameter(self._conditioning_index).get_value(),  # type: ignore[func-returns-value]
+        )
+        if conditioning.task_model is None:
+            record.conditioning, record.task_params, record.parameters = conditioning, None, None
+            return
+        task_params = np.array(self._task_params_port.Eval(context), dtype=float)
+        if (
+            record.conditioning is conditioning
+            and record.task_params is not None
+            and np.array_equal(record.task_params, task_params)
+        ):
+            return
+        record.parameters = self.Condition(conditioning, task_params)
+        record.conditioning, record.task_params = conditioning, task_params
+        record.count += 1
 
     def SetModel(
         self,
@@ -242,7 +412,11 @@ class DsGmrSystem(LeafSystem):
         return self._period * np.arange(n_steps + 1), states
 
     def GetParameters(self, context: Context) -> DsGmrParameters:
-        """The current :class:`DsGmrParameters`."""
+        """The current :class:`DsGmrParameters` (conditioned on the input in that mode)."""
+        if self._conditioned is not None:
+            record = cast(_Conditioned, self._conditioned.Eval(context))
+            if record.parameters is not None:
+                return record.parameters
         parameter = context.get_abstract_parameter(self._parameter_index)
         value = parameter.get_value()  # type: ignore[func-returns-value]  # stub says None
         return cast(DsGmrParameters, value)
@@ -261,8 +435,11 @@ class DsGmrSystem(LeafSystem):
         # The hot path (one call per plant step): ``discrete_state`` holds a copy of the
         # current state on entry (Drake's contract), updated in place through a numpy
         # view, with no temporary but the product; the input table is indexed directly.
-        parameter = context.get_abstract_parameter(self._parameter_index)
-        parameters = cast(DsGmrParameters, parameter.get_value())  # type: ignore[func-returns-value]
+        if self._conditioned is None:
+            parameter = context.get_abstract_parameter(self._parameter_index)
+            parameters = cast(DsGmrParameters, parameter.get_value())  # type: ignore[func-returns-value]
+        else:
+            parameters = self.GetParameters(context)
         step = round((context.get_time() - parameters.start_time) / self._period)
         self._advance(discrete_state.get_mutable_value(self._state_index_int), parameters, step)
 

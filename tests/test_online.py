@@ -1,0 +1,164 @@
+"""The DS-GMR system's task-parameter input: conditioning online, against today's trial.
+
+A constant input must play exactly what the system plays with the model
+chosen before the trial (compared bit for bit over a simulated plant), and a
+changed input must leave the spring-damper's state as it is: the next update
+is the zero-order-hold step of Eq. 1 from that state under the new model's
+attractor, derived here from ``expm`` and plain GMR in time (not the system's
+discretisation or table).
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+from scipy.linalg import expm
+
+from tpdrake.config import Scenario, load_scenario
+from tpdrake.drake.diagrams import add_explicit_control, add_plant
+from tpdrake.drake.systems import DsGmrSystem
+from tpdrake.learner import (
+    encode,
+    fit_step3,
+    reaching_demonstrations,
+    spring_damper_for,
+    start_position,
+)
+from tpdrake.numerics.task_model import TaskModel
+
+
+@pytest.fixture(scope="module")
+def scenario() -> Scenario:
+    """The reaching scenario with short (60-sample, 0.59 s) demonstrations."""
+    scenario = load_scenario("reaching")
+    return scenario.replace(
+        demonstrations=dataclasses.replace(scenario.demonstrations, n_samples=60)
+    )
+
+
+@pytest.fixture(scope="module")
+def learnt(scenario) -> tuple[TaskModel, np.ndarray]:
+    """A step-3 model of the demonstrations (two components) and their task parameters."""
+    demos = reaching_demonstrations(scenario.demonstrations, np.random.default_rng(7))
+    encoded = encode(demos, scenario)
+    scenario = scenario.replace(task_model=dataclasses.replace(scenario.task_model, n_components=2))
+    task_model = fit_step3(encoded.task_vectors, encoded, scenario, np.random.default_rng(1))
+    assert task_model.mixture.n_components == 2
+    return task_model, encoded.task_vectors[:, encoded.vectors.shape[1] :]
+
+
+def run_trial(scenario: Scenario, task_model: TaskModel, task_params: np.ndarray, online: bool):
+    """Plant states and desired states (S, 2 n_dof) of one trial of explicit PD control.
+
+    ``online``: the system conditions ``task_model`` on a constant source of
+    ``task_params``; otherwise it plays ``task_model.predict(task_params)``
+    set before the trial, as the executor does.
+    """
+    builder = DiagramBuilder()
+    plant, _, robot = add_plant(
+        builder, scenario.replace(plant=dataclasses.replace(scenario.plant, control="explicit"))
+    )
+    n_dof = plant.num_positions(robot)
+    period = scenario.plant.time_step
+    ds_gmr = DsGmrSystem(
+        n_dof, spring_damper_for(scenario), period, task_model.n_params if online else None
+    )
+    builder.AddSystem(ds_gmr)
+    if online:
+        source = builder.AddSystem(ConstantVectorSource(task_params))
+        builder.Connect(source.get_output_port(), ds_gmr.get_task_params_input_port())
+    add_explicit_control(builder, scenario, plant, robot, ds_gmr.get_desired_state_output_port())
+    state_log = LogVectorOutput(plant.get_state_output_port(robot), builder, period)
+    desired_log = LogVectorOutput(ds_gmr.get_desired_state_output_port(), builder, period)
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    ds_context = ds_gmr.GetMyMutableContextFromRoot(context)
+    duration = scenario.duration + scenario.simulation.settle
+    clock = (duration, 0.0, scenario.duration, scenario.trajectory.end_of_motion)
+    if online:
+        ds_gmr.SetTaskModel(ds_context, task_model, *clock)
+    else:
+        ds_gmr.SetModel(ds_context, task_model.predict(task_params), *clock)
+    start = start_position(scenario, task_params)
+    ds_gmr.SetSpringDamperState(ds_context, start)
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(context), robot, start)
+    simulator.Initialize()
+    simulator.AdvanceTo(duration)
+    states = state_log.FindLog(context).data().T
+    desired = desired_log.FindLog(context).data().T
+    if online:
+        assert ds_gmr.ConditioningCount(ds_context) == 1  # once, though the source is evaluated
+    return states, desired
+
+
+def test_constant_input_is_the_trial_of_the_model_chosen_before(scenario, learnt):
+    task_model, task_params = learnt
+    query = task_params[0] + 0.01  # not a demonstrated query
+    states, desired = run_trial(scenario, task_model, query, online=False)
+    online_states, online_desired = run_trial(scenario, task_model, query, online=True)
+    assert states.shape[0] > 100
+    np.testing.assert_array_equal(online_desired, desired)
+    np.testing.assert_array_equal(online_states, states)
+    # The motion is a real one: the arm moves.
+    assert np.linalg.norm(states[-1, :3] - states[0, :3]) > 0.1
+
+
+def zoh_step(stiffness: float, damping: float, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """``[a, a']_{k+1} = A [a, a']_k + B y_k`` for a'' = Kp (y - a) - Kv a', y held over h."""
+    system = np.array([[0.0, 1.0], [-stiffness, -damping]])
+    A = expm(system * h)
+    B = np.linalg.solve(system, (A - np.eye(2)) @ np.array([0.0, stiffness]))
+    return A, B
+
+
+def test_a_target_jump_continues_from_the_current_state(scenario, learnt):
+    task_model, task_params = learnt
+    before, after = task_params[0], task_params[1]
+    period = 0.01
+    spring_damper = spring_damper_for(scenario)
+    system = DsGmrSystem(scenario.n_dof, spring_damper, period, task_model.n_params)
+    context = system.CreateDefaultContext()
+    system.SetTaskModel(context, task_model, 1.0)
+    system.SetSpringDamperState(context, start_position(scenario, before))
+    port = system.get_task_params_input_port()
+    port.FixValue(context, before)
+    simulator = Simulator(system, context)
+    simulator.Initialize()
+    jump = 20
+    simulator.AdvanceTo(jump * period)
+    x_before = context.get_discrete_state_vector().CopyToVector()
+    # The same input from the start plays its own model up to the jump.
+    reference = DsGmrSystem(scenario.n_dof, spring_damper, period)
+    _, states = reference.Rollout(
+        task_model.predict(before), start_position(scenario, before), jump * period
+    )
+    np.testing.assert_array_equal(x_before, states[-1])
+
+    port.FixValue(context, after)
+    # Changing the input changes neither the commanded position nor its velocity.
+    np.testing.assert_array_equal(system.get_desired_state_output_port().Eval(context), x_before)
+    simulator.AdvanceTo((jump + 1) * period)
+    x_after = context.get_discrete_state_vector().CopyToVector()
+    assert system.ConditioningCount(context) == 2
+
+    # Closed form: one ZOH step from the state at the jump under the new attractor.
+    model = task_model.predict(after)
+    y = model.mixture.predict([0], np.array([[jump * period]]))[0]
+    A, B = zoh_step(spring_damper.stiffness, spring_damper.damping, period)
+    n = scenario.n_dof
+    a, v = x_before[:n], x_before[n:]
+    expected = np.concatenate(
+        [A[0, 0] * a + A[0, 1] * v + B[0] * y, A[1, 0] * a + A[1, 1] * v + B[1] * y]
+    )
+    np.testing.assert_allclose(x_after, expected, rtol=1e-9, atol=1e-12)
+    # The attractor jumps; the commanded state moves by one step of a continuous motion.
+    old_y = task_model.predict(before).mixture.predict([0], np.array([[jump * period]]))[0]
+    assert np.linalg.norm(y - old_y) > 0.01
+    step = np.abs(x_after - x_before)
+    assert np.all(
+        step[:n] <= np.abs(v) * period + spring_damper.stiffness * period**2 * np.abs(y - a)
+    )
