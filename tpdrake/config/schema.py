@@ -426,7 +426,7 @@ class TaskModelConfig:
     # folds: the default, since which one wins depends on the task).
     input_features: str = "auto"
     # How a query's trajectory is read from the conditional mixture, one of
-    # RETRIEVALS (tpdrake.numerics.task_model): "mean" (GMR, the paper's) or
+    # RETRIEVALS (tpdrake.numerics.model_file): "mean" (GMR, the paper's) or
     # "mode" (the conditional mean of the component most responsible for the
     # query: one demonstrated solution where the mean would average two
     # incompatible ones, e.g. both elbow sides of an obstacle).

@@ -28,8 +28,8 @@ from tpdrake.config.schema import (
 from tpdrake.numerics.exploration import STRATEGY_NAMES
 from tpdrake.numerics.features import INPUT_FEATURES
 from tpdrake.numerics.gmm import COVARIANCE_PRIORS
+from tpdrake.numerics.model_file import RETRIEVALS
 from tpdrake.numerics.selection import SELECTION_CRITERIA
-from tpdrake.numerics.task_model import RETRIEVALS
 from tpdrake.numerics.trajectory import END_OF_MOTION
 
 DIAGNOSTICS_PERIOD = 0.01

@@ -22,6 +22,7 @@ from tpdrake.numerics.gmm import GaussianMixture
 
 __all__ = [
     "MODEL_FORMAT_VERSION",
+    "RETRIEVALS",
     "ModelFile",
     "ModelFileError",
     "read_model_file",
@@ -31,9 +32,27 @@ __all__ = [
 MODEL_FORMAT_VERSION = 2
 """Version of the MODEL.npz layout written by :func:`write_model_file` (2: with
 ``input_features``; version-1 files, linear inputs, are still read). The
-optional ``retrieval`` array (a name of
-:data:`tpdrake.numerics.task_model.RETRIEVALS`) needs no new version: a file
-without it is read as ``"mean"``, the only retrieval such files were used with."""
+optional ``retrieval`` array (a name of :data:`RETRIEVALS`) needs no new
+version: a file without it is read as ``"mean"``, the only retrieval such
+files were used with."""
+
+RETRIEVALS = ("mean", "mode")
+"""How a task model reads a query's trajectory vector from ``p(x[t] | x[p])``.
+
+The conditional mixture given the query is the same either way (GMR's).
+
+``"mean"``: its mean, GMR (Eq. 15-17), the paper's. ``"mode"``: the conditional
+mean of its most responsible component (largest ``h_i(x[p])``). Why a mode:
+when the demonstrations hold two incompatible solutions for neighbouring
+queries (an arm passing an obstacle on either side, with the elbow left or
+right), the components of the two sides overlap in task space, and between
+them the mean averages two joint-space paths into one that follows neither
+(and may cross the obstacle); a component's conditional mean is the
+regression of one side, a path of the kind demonstrated. The price: the
+retrieved trajectory jumps where the most responsible component changes,
+whereas the mean is smooth in the query. With one component, or where one
+component's responsibility is 1, the two agree.
+"""
 
 
 class ModelFileError(UserError, ValueError):

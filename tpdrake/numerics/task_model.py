@@ -25,7 +25,13 @@ from scipy.stats import chi2
 
 from tpdrake.numerics.features import INPUT_FEATURES, QuadraticFeatures, check_task_vectors
 from tpdrake.numerics.gmm import GaussianMixture, fit_gmm
-from tpdrake.numerics.model_file import ModelFile, ModelFileError, read_model_file, write_model_file
+from tpdrake.numerics.model_file import (
+    RETRIEVALS,
+    ModelFile,
+    ModelFileError,
+    read_model_file,
+    write_model_file,
+)
 from tpdrake.numerics.selection import (
     ComponentSelection,
     choose_input_features,
@@ -57,23 +63,6 @@ dimensions at once, not in one. Few demonstrations do not fill their box,
 though (12 points in 6-D leave much of it beyond the threshold), and the
 warning there is true: no training data lie there.
 """
-
-RETRIEVALS = ("mean", "mode")
-"""How a query's trajectory vector is read from the conditional mixture ``p(x[t] | x[p])``.
-
-``"mean"``: its mean, GMR (Eq. 15-17), the paper's. ``"mode"``: the conditional
-mean of its most responsible component (largest ``h_i(x[p])``). Why a mode:
-when the demonstrations hold two incompatible solutions for neighbouring
-queries (an arm passing an obstacle on either side, with the elbow left or
-right), the components of the two sides overlap in task space, and between
-them the mean averages two joint-space paths into one that follows neither
-(and may cross the obstacle); a component's conditional mean is the
-regression of one side, a path of the kind demonstrated. The price: the
-retrieved trajectory jumps where the most responsible component changes,
-whereas the mean is smooth in the query. With one component, or where one
-component's responsibility is 1, the two agree.
-"""
-
 
 @dataclass(frozen=True, eq=False)
 class TaskModel:
