@@ -7,6 +7,7 @@ The trial diagram reads, left to right (``plant.control: explicit``, the default
     plant <--> scene_graph (obstacle collision geometry) [--> meshcat visualizer]
     plant --state--> state_log;  ds_gmr --desired_state--> desired_log
     [plant --whole state--> object_log, with free objects such as the push task's box]
+    [push_source --spatial_forces--> plant.applied_spatial_force, when built with pushes]
 
 and with ``plant.control: implicit``::
 
@@ -33,6 +34,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.primitives import LogVectorOutput, MatrixGain, VectorLogSink
 
 from tpdrake.config import Scenario
+from tpdrake.drake.disturbances import PushSource
 from tpdrake.drake.objects import add_scene_objects
 from tpdrake.drake.robots import add_obstacles, add_robot
 from tpdrake.drake.systems.ds_gmr import DsGmrSystem
@@ -59,6 +61,7 @@ class TrialDiagram:
     state_log: VectorLogSink
     desired_log: VectorLogSink
     object_log: VectorLogSink | None = None
+    push_source: PushSource | None = None
 
 
 def add_plant(builder: DiagramBuilder, scenario: Scenario):
@@ -179,7 +182,9 @@ def add_implicit_control(
     builder.Connect(actuation_map.get_output_port(), plant.get_actuation_input_port(robot))
 
 
-def build_trial_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> TrialDiagram:
+def build_trial_diagram(
+    scenario: Scenario, meshcat: Meshcat | None = None, pushes: bool = False
+) -> TrialDiagram:
     """Build the diagram of one trial: DS-GMR system -> PD joint control -> plant.
 
     Parameters
@@ -188,6 +193,10 @@ def build_trial_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> T
         Plant, gains, control law, obstacle, spring-damper, periods.
     meshcat : Meshcat, optional
         When given, a MeshcatVisualizer draws the illustration geometry.
+    pushes : bool
+        Add a :class:`~tpdrake.drake.disturbances.PushSource` feeding the
+        plant's applied spatial forces (no push until one is set); without it
+        the diagram is the undisturbed one.
     """
     builder = DiagramBuilder()
 
@@ -220,6 +229,16 @@ def build_trial_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> T
         object_log = LogVectorOutput(plant.get_state_output_port(), builder, time_step)
         object_log.set_name("object_log")
 
+    # External pushes on the robot's links, only when asked for.
+    push_source = None
+    if pushes:
+        push_source = PushSource(plant, robot)
+        builder.AddNamedSystem("push_source", push_source)
+        builder.Connect(
+            push_source.get_spatial_forces_output_port(),
+            plant.get_applied_spatial_force_input_port(),
+        )
+
     # Visualisation, only when asked for.
     visualizer = None
     if meshcat is not None:
@@ -234,7 +253,16 @@ def build_trial_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> T
     diagram = builder.Build()
     diagram.set_name(f"tpdrake_{scenario.name}")
     return TrialDiagram(
-        diagram, plant, scene_graph, robot, ds_gmr, visualizer, state_log, desired_log, object_log
+        diagram,
+        plant,
+        scene_graph,
+        robot,
+        ds_gmr,
+        visualizer,
+        state_log,
+        desired_log,
+        object_log,
+        push_source,
     )
 
 

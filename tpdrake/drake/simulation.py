@@ -37,6 +37,7 @@ from tpdrake.drake.distances import (
     self_collision_pairs,
     self_distance,
 )
+from tpdrake.drake.disturbances import DisturbanceError, Push
 from tpdrake.drake.objects import MeasuredPoint
 from tpdrake.drake.robots import add_robot, tip_frame
 from tpdrake.learner import TrialOutcome, start_position
@@ -93,13 +94,20 @@ class DrakeExecutor:
         Period of the returned samples of a trial (times, tip and joint
         positions) [s]; a multiple of the plant's time step. The diagnostics
         use every plant step.
+    pushes : bool
+        Build the diagram with a push source, so that :meth:`run` can push
+        the robot (:class:`~tpdrake.drake.disturbances.Push`).
     """
 
     def __init__(
-        self, scenario: Scenario, meshcat: Meshcat | None = None, sample_period: float = 0.01
+        self,
+        scenario: Scenario,
+        meshcat: Meshcat | None = None,
+        sample_period: float = 0.01,
+        pushes: bool = False,
     ):
         self.scenario = scenario
-        self.trial_diagram: TrialDiagram = build_trial_diagram(scenario, meshcat)
+        self.trial_diagram: TrialDiagram = build_trial_diagram(scenario, meshcat, pushes)
         trial = self.trial_diagram
         plant = trial.plant
         time_step = scenario.plant.time_step
@@ -152,17 +160,37 @@ class DrakeExecutor:
         return self.run(model, task_params)
 
     def reset(
-        self, model: TrajectoryModel | None, task_params: np.ndarray, start_time: float = 0.0
+        self,
+        model: TrajectoryModel | None,
+        task_params: np.ndarray,
+        start_time: float = 0.0,
+        push: Push | None = None,
+        start_offset: np.ndarray | None = None,
     ) -> None:
         """Restore the pristine context, then set the model and the start state.
 
         ``start_time`` [s] starts the trial at that context time (used to put
         several trials one after another in a recording). The logs are emptied.
+        ``push`` pushes the robot during the trial (an executor built with
+        ``pushes=True``). ``start_offset`` (n_dof) is added to the start
+        posture: the robot and the spring-damper both start there, at rest.
         """
         trial = self.trial_diagram
         self._context.SetTimeStateAndParametersFrom(self._default_context)
         self._context.SetTime(start_time)
         start = start_position(self.scenario, np.asarray(task_params, dtype=float))
+        if start_offset is not None:
+            offset = np.asarray(start_offset, dtype=float)
+            if offset.shape != start.shape:
+                raise DisturbanceError(
+                    f"start offset has shape {offset.shape}; give one value per joint {start.shape}"
+                )
+            start = start + offset
+        if trial.push_source is not None:
+            push_context = trial.push_source.GetMyMutableContextFromRoot(self._context)
+            trial.push_source.SetPush(push_context, push, start_time)
+        elif push is not None:
+            raise DisturbanceError("this executor cannot push: build it with pushes=True")
         trial.ds_gmr.SetModel(
             self._ds_context,
             model,
@@ -181,10 +209,18 @@ class DrakeExecutor:
         self.simulator.Initialize()
 
     def run(
-        self, model: TrajectoryModel | None, task_params: np.ndarray, start_time: float = 0.0
+        self,
+        model: TrajectoryModel | None,
+        task_params: np.ndarray,
+        start_time: float = 0.0,
+        push: Push | None = None,
+        start_offset: np.ndarray | None = None,
     ) -> TrialResult:
-        """Run one trial and return its measurement, diagnostics and sampled tip path."""
-        self.reset(model, task_params, start_time)
+        """Run one trial and return its measurement, diagnostics and sampled tip path.
+
+        ``push`` and ``start_offset`` disturb it (:meth:`reset`).
+        """
+        self.reset(model, task_params, start_time, push, start_offset)
         X_W_start = self._point.pose(self._plant_context)
         self.simulator.AdvanceTo(start_time + self._duration)
         times, states, desired = self._logged_states()
