@@ -9,6 +9,10 @@ discretisation or table).
 """
 
 import dataclasses
+import json
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -28,6 +32,8 @@ from tpdrake.learner import (
     start_position,
 )
 from tpdrake.numerics.task_model import TaskModel
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
@@ -162,3 +168,30 @@ def test_a_target_jump_continues_from_the_current_state(scenario, learnt):
     assert np.all(
         step[:n] <= np.abs(v) * period + spring_damper.stiffness * period**2 * np.abs(y - a)
     )
+
+
+def test_bench_reconditioning_script_runs_tiny(tmp_path):
+    path = tmp_path / "bench.json"
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "bench_reconditioning.py"),
+         "--repeats", "2", "--calls", "2", "--json", str(path)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert "re-conditioning" in result.stdout
+    summary = json.loads(path.read_text())
+    times = summary["times"]
+    assert set(times) == {
+        "re-conditioning",
+        "GMR alone",
+        "update step, model set before",
+        "update step, input unchanged",
+    }
+    for row in times.values():
+        assert 0 < row["q1_us"] <= row["median_us"] <= row["q3_us"]
+    # The WAM's step-3 model: 4 DOF, a 3-D target, the scenario's quadratic inputs.
+    assert summary["model"]["n_params"] == 3
+    assert summary["model"]["input_features"] == "quadratic"
+    baseline = times["update step, model set before"]["median_us"]
+    expected = 1e6 / (times["re-conditioning"]["median_us"] + baseline)
+    assert summary["sustained_rate_hz"] == pytest.approx(expected)
