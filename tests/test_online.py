@@ -23,6 +23,8 @@ from scipy.linalg import expm
 
 from tpdrake.config import Scenario, load_scenario
 from tpdrake.drake.diagrams import add_explicit_control, add_plant
+from tpdrake.drake.online import OnlineExecutor
+from tpdrake.drake.simulation import DrakeExecutor
 from tpdrake.drake.systems import DsGmrSystem
 from tpdrake.learner import (
     encode,
@@ -195,3 +197,50 @@ def test_bench_reconditioning_script_runs_tiny(tmp_path):
     baseline = times["update step, model set before"]["median_us"]
     expected = 1e6 / (times["re-conditioning"]["median_us"] + baseline)
     assert summary["sustained_rate_hz"] == pytest.approx(expected)
+
+
+def test_online_executor_with_a_constant_schedule_is_the_executors_trial(scenario, learnt):
+    task_model, task_params = learnt
+    query = task_params[2] + 0.01
+    trial = DrakeExecutor(scenario).run(task_model.predict(query), query)
+    goal = scenario.layout.goal(query)
+    expected = float(np.linalg.norm(scenario.layout.goal(trial.measured) - goal))
+    online = OnlineExecutor(scenario)
+    constant = online.run(task_model, [(0.0, query)])
+    assert constant.final_error == expected
+    np.testing.assert_array_equal(constant.final_tip, trial.tip_positions[-1])
+    # A jumped goal ends where the trial planned for it from the start ends, not
+    # where the unmoved one does: the attractor's end is the new model's.
+    target = query.copy()
+    target[scenario.layout.n_start :] += [0.0, 0.1, 0.0]
+    moving = online.run(task_model, [(0.0, query), (0.3 * scenario.duration, target)])
+    planned = online.run(task_model, [(0.0, target)])
+    assert np.linalg.norm(moving.final_tip - planned.final_tip) < 0.001
+    assert np.linalg.norm(moving.final_tip - constant.final_tip) > 0.05
+
+
+def test_online_executor_refuses_bad_schedules(scenario, learnt):
+    task_model, task_params = learnt
+    online = OnlineExecutor(scenario)
+    with pytest.raises(ValueError, match="starts with"):
+        online.run(task_model, [(0.1, task_params[0])])
+    with pytest.raises(ValueError, match="increase"):
+        online.run(task_model, [(0.0, task_params[0]), (0.0, task_params[1])])
+    with pytest.raises(ValueError, match="reaching task"):
+        OnlineExecutor(load_scenario("push"))
+
+
+def test_moving_targets_script_runs_tiny(tmp_path):
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "moving_targets.py"), "--scenarios", "reaching",
+         "--runs", "1", "--tests", "2", "--trials", "2", "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((tmp_path / "moving_targets_reaching.json").read_text())
+    assert summary["cases"] == 2 and len(summary["per_case"]) == 2
+    assert summary["unmoved_equals_campaign"] is True
+    for case in summary["per_case"]:
+        jump = np.subtract(case["target"], case["query"])[3:]
+        assert np.linalg.norm(jump) == pytest.approx(0.1)
+        assert case["ratio"] == pytest.approx(case["jump_error_m"] / case["planned_error_m"])

@@ -1,0 +1,142 @@
+"""Targets that jump during the motion: final error against a trial planned for the new target.
+
+Per run, a campaign run (:func:`tpdrake.campaign.run.execute_run`: the
+scenario's demonstrations, exploration and step-3 model, its test queries)
+gives the step-3 model and ``--tests`` queries. For each query the goal
+jumps by ``--jump`` metres, in a direction drawn uniformly on the sphere, at
+``--at`` of the motion (``scenario.duration``); the DS-GMR system
+re-conditions the step-3 model on the new task parameters from the
+spring-damper's state at that moment (:class:`tpdrake.drake.online.OnlineExecutor`).
+The reference is the trial planned for the new target from the start
+(the same executor with a constant input, which equals the campaign's own
+trial of a model chosen before it). Paired: same model, query and jump.
+
+Prints, per scenario, the final errors to the new target of both, median
+(q1-q3) over the cases, and their ratio; writes
+``OUT/moving_targets_<scenario>.json`` with every case.
+
+Usage::
+
+    python scripts/moving_targets.py [--scenarios wam reaching] [--runs 10] [--tests 3]
+        [--trials N] [--jump 0.1] [--at 0.3] [--seed 0] [--out results/online]
+"""
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from tpdrake.campaign.run import RunSpec, execute_run
+from tpdrake.config import load_scenario
+from tpdrake.drake.online import OnlineExecutor
+from tpdrake.files import write_text_atomic
+
+
+def quartiles(values) -> dict:
+    q1, median, q3 = np.percentile(np.asarray(values, dtype=float), [25, 50, 75])
+    return {"median": float(median), "q1": float(q1), "q3": float(q3)}
+
+
+def jumped(task_params: np.ndarray, layout, direction: np.ndarray, size: float) -> np.ndarray:
+    """Task parameters whose goal part moved by ``size * direction``."""
+    moved = np.array(task_params, dtype=float)
+    moved[layout.n_start : layout.n_params] += size * direction
+    return moved
+
+
+def measure(name: str, args) -> dict:
+    scenario = load_scenario(name)
+    trials = scenario.exploration.n_trials if args.trials is None else args.trials
+    executor = OnlineExecutor(scenario)
+    jump_time = args.at * scenario.duration
+    cases = []
+    for run in range(args.runs):
+        out = execute_run(RunSpec(scenario, run, args.seed, trials, args.tests))
+        model = out["model"]
+        record = out["record"]
+        rng = np.random.default_rng([args.seed, run, 1])
+        for query, campaign_error in zip(
+            record["queries"], record["errors_m"]["task_model"], strict=True
+        ):
+            query = np.asarray(query, dtype=float)
+            direction = rng.normal(size=scenario.layout.n_goal)
+            direction /= np.linalg.norm(direction)
+            target = jumped(query, scenario.layout, direction, args.jump)
+            moving = executor.run(model, [(0.0, query), (jump_time, target)])
+            planned = executor.run(model, [(0.0, target)])
+            unmoved = executor.run(model, [(0.0, query)])
+            cases.append(
+                {
+                    "run": run,
+                    "query": query.tolist(),
+                    "target": target.tolist(),
+                    "jump_error_m": moving.final_error,
+                    "planned_error_m": planned.final_error,
+                    "ratio": moving.final_error / planned.final_error,
+                    # The constant input is the campaign's trial of the model set before it.
+                    "unmoved_equals_campaign": unmoved.final_error == campaign_error,
+                }
+            )
+    jump_errors = [case["jump_error_m"] for case in cases]
+    planned_errors = [case["planned_error_m"] for case in cases]
+    ratios = [case["ratio"] for case in cases]
+    return {
+        "scenario": scenario.name,
+        "runs": args.runs,
+        "tests": args.tests,
+        "trials": trials,
+        "seed": args.seed,
+        "jump_m": args.jump,
+        "jump_at_fraction": args.at,
+        "jump_time_s": round(jump_time / executor.period) * executor.period,
+        "cases": len(cases),
+        "jump_error_m": quartiles(jump_errors),
+        "planned_error_m": quartiles(planned_errors),
+        "ratio": quartiles(ratios),
+        "within_2x": int(sum(ratio <= 2.0 for ratio in ratios)),
+        "unmoved_equals_campaign": all(case["unmoved_equals_campaign"] for case in cases),
+        "per_case": cases,
+    }
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenarios", nargs="+", default=["wam", "reaching"])
+    parser.add_argument("--runs", type=int, default=10)
+    parser.add_argument("--tests", type=int, default=3, help="queries per run (default 3)")
+    parser.add_argument("--trials", type=int, help="exploration trials (default: scenario's)")
+    parser.add_argument("--jump", type=float, default=0.1, help="jump of the goal [m]")
+    parser.add_argument("--at", type=float, default=0.3, help="jump time / motion duration")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", default="results/online")
+    args = parser.parse_args(argv)
+    if not 0.0 < args.at < 1.0:
+        parser.error("--at must be in (0, 1)")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for name in args.scenarios:
+        summary = measure(name, args)
+        write_text_atomic(
+            out / f"moving_targets_{name}.json", json.dumps(summary, indent=2) + "\n"
+        )
+
+        def mm(stats: dict) -> str:
+            return (
+                f"{1e3 * stats['median']:.2f} mm "
+                f"({1e3 * stats['q1']:.2f}-{1e3 * stats['q3']:.2f})"
+            )
+
+        ratio = summary["ratio"]
+        print(
+            f"{name}: {summary['cases']} cases, jump {args.jump} m at {args.at:.0%} of the "
+            f"motion; final error to the new target: jump {mm(summary['jump_error_m'])}, "
+            f"planned from the start {mm(summary['planned_error_m'])}; ratio "
+            f"{ratio['median']:.2f} ({ratio['q1']:.2f}-{ratio['q3']:.2f}), within 2x in "
+            f"{summary['within_2x']} of {summary['cases']}; constant input = campaign trial: "
+            f"{summary['unmoved_equals_campaign']}"
+        )
+
+
+if __name__ == "__main__":
+    main()
