@@ -1,6 +1,10 @@
 """task_model.retrieval: the mode retrieval against the GMR mean, closed forms and the scenario."""
 
 import dataclasses
+import json
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -151,3 +155,36 @@ def test_a_wrong_retrieval_is_a_one_line_scenario_error():
     with pytest.raises(ScenarioError, match=message) as error:
         apply_overrides(load_scenario("reaching"), ["task_model.retrieval=median"])
     assert "\n" not in str(error.value)
+
+
+def test_the_script_runs_both_retrievals_on_the_same_queries(tmp_path):
+    script = Path(__file__).resolve().parent.parent / "scripts" / "retrieval_modes.py"
+    out = tmp_path / "summary.json"
+    result = subprocess.run(
+        [sys.executable, str(script), "--runs", "1", "--trials", "1", "--queries", "2",
+         "-o", str(out)],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert "| centre (2) | mode |" in result.stdout
+    data = json.loads(out.read_text())
+    planner = load_scenario("wam").demonstrations.planner
+    ranges = {"centre": (0.0, 0.1), "between": (0.1, 0.2), "demonstrated": planner.target_abs_y}
+    record = data["per_run"][0]
+    for name, (low, high) in ranges.items():
+        queries = np.array(record[name]["queries"])
+        assert queries.shape == (2, 3)
+        assert np.all((low <= np.abs(queries[:, 1])) & (np.abs(queries[:, 1]) <= high))
+        assert np.all(
+            (planner.target_x[0] <= queries[:, 0]) & (queries[:, 0] <= planner.target_x[1])
+        )
+        for retrieval in RETRIEVALS:
+            outcome = record[name][retrieval]
+            assert outcome["mean_error_m"] == pytest.approx(np.mean(outcome["errors_m"]))
+            assert outcome["contact_count"] == sum(outcome["contacts"])
+            stats = data["summary"][name][retrieval]
+            assert stats["mean_error_m"]["median"] == pytest.approx(outcome["mean_error_m"])
+            assert stats["contacts"] == outcome["contact_count"]
+        components = record["task_model_components"]
+        assert all(0 <= j < components for j in record[name]["mode_components"])
+        assert all(1.0 / components - 1e-12 <= h <= 1.0 for h in record[name]["max_responsibility"])
