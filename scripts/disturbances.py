@@ -117,6 +117,9 @@ def summarize(cases: list[dict], min_deviation: float) -> dict:
         "push_error_m": quartiles(column("push_error_m")),
         "push_error_ratio": quartiles(ratio),
         "push_within_2x": int(sum(r <= 2.0 for r in ratio)),
+        "push_error_change_m": quartiles(
+            [c["push_error_m"] - c["reference_error_m"] for c in cases]
+        ),
         "peak_deviation_m": quartiles(column("peak_deviation_m")),
         "pushed_at_least_m": min_deviation,
         "pushed_enough": int(sum(d >= min_deviation for d in column("peak_deviation_m"))),
@@ -125,6 +128,9 @@ def summarize(cases: list[dict], min_deviation: float) -> dict:
         "offset_error_m": quartiles(column("offset_error_m")),
         "offset_error_ratio": quartiles(offset_ratio),
         "offset_within_2x": int(sum(r <= 2.0 for r in offset_ratio)),
+        "offset_error_change_m": quartiles(
+            [c["offset_error_m"] - c["reference_error_m"] for c in cases]
+        ),
         "offset_start_tip_shift_m": quartiles(column("offset_start_tip_shift_m")),
         "contacts": {
             "reference": int(sum(column("reference_contact"))),
@@ -149,10 +155,12 @@ def table(summary: dict) -> str:
         ("undisturbed final error", _figure(summary["reference_error_m"])),
         ("pushed final error", _figure(summary["push_error_m"])),
         ("pushed / undisturbed", _figure(summary["push_error_ratio"], 1.0, "")),
+        ("pushed - undisturbed", _figure(summary["push_error_change_m"], 1e6, "um")),
         ("peak deviation of the tip", _figure(summary["peak_deviation_m"])),
         ("recovery time", _figure(summary["recovery_time_s"], 1.0, "s")),
         ("offset-start final error", _figure(summary["offset_error_m"])),
         ("offset / nominal start", _figure(summary["offset_error_ratio"], 1.0, "")),
+        ("offset - nominal start", _figure(summary["offset_error_change_m"], 1e6, "um")),
         ("tip shift of the offset start", _figure(summary["offset_start_tip_shift_m"])),
     ]
     lines = ["| figure | median (q1-q3) |", "|---|---|"]
