@@ -122,8 +122,13 @@ def summarise(records: list[dict]) -> dict:
             "queries_shared_responsibility": int(
                 sum(h < 0.99 for rec in records for h in rec[name]["max_responsibility"])
             ),
+            # Paired: per run, the mode's mean error minus the mean's [m].
+            "mode_minus_mean_error_m": quartiles(np.subtract(means["mode"], means["mean"])),
             "runs_mode_error_smaller": int(
                 sum(b < a for a, b in zip(means["mean"], means["mode"], strict=True))
+            ),
+            "runs_mode_error_larger": int(
+                sum(b > a for a, b in zip(means["mean"], means["mode"], strict=True))
             ),
             "runs_mode_fewer_contacts": int(
                 sum(b < a for a, b in zip(contacts["mean"], contacts["mode"], strict=True))
@@ -155,10 +160,13 @@ def table(summary: dict) -> str:
                 f"{stats['runs_with_contacts']} |"
             )
     for name in QUERY_SETS:
+        stats = summary[name]
         lines.append(
-            f"\n{name}: mode's mean error smaller in {summary[name]['runs_mode_error_smaller']} "
-            f"runs; mode fewer contacts in {summary[name]['runs_mode_fewer_contacts']}, "
-            f"more in {summary[name]['runs_mode_more_contacts']}"
+            f"\n{name}: mode minus mean error {mm(stats['mode_minus_mean_error_m'])} mm; "
+            f"mode's error smaller in {stats['runs_mode_error_smaller']} runs, larger in "
+            f"{stats['runs_mode_error_larger']}; mode fewer contacts in "
+            f"{stats['runs_mode_fewer_contacts']}, more in {stats['runs_mode_more_contacts']}; "
+            f"{stats['queries_shared_responsibility']} queries with max h < 0.99"
         )
     return "\n".join(lines)
 
