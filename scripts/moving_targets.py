@@ -12,7 +12,9 @@ The reference is the trial planned for the new target from the start
 trial of a model chosen before it). Paired: same model, query and jump.
 
 Prints, per scenario, the final errors to the new target of both, median
-(q1-q3) over the cases, and their ratio; writes
+(q1-q3) over the cases, and their ratio, and the largest commanded joint
+acceleration of each trial over the joint's limit
+(:func:`tpdrake.drake.robots.acceleration_limits`); writes
 ``OUT/moving_targets_<scenario>.json`` with every case.
 
 Usage::
@@ -30,6 +32,7 @@ import numpy as np
 from tpdrake.campaign.run import RunSpec, execute_run
 from tpdrake.config import load_scenario
 from tpdrake.drake.online import OnlineExecutor
+from tpdrake.drake.robots import acceleration_limits, joint_limits
 from tpdrake.files import write_text_atomic
 
 
@@ -49,6 +52,7 @@ def measure(name: str, args) -> dict:
     scenario = load_scenario(name)
     trials = scenario.exploration.n_trials if args.trials is None else args.trials
     executor = OnlineExecutor(scenario)
+    limits = acceleration_limits(scenario.plant, joint_limits(scenario.plant))
     jump_time = args.at * scenario.duration
     cases = []
     for run in range(args.runs):
@@ -74,6 +78,9 @@ def measure(name: str, args) -> dict:
                     "jump_error_m": moving.final_error,
                     "planned_error_m": planned.final_error,
                     "ratio": moving.final_error / planned.final_error,
+                    # Largest commanded acceleration over the joints' limits.
+                    "jump_peak_acceleration": float(np.max(moving.peak_acceleration / limits)),
+                    "planned_peak_acceleration": float(np.max(planned.peak_acceleration / limits)),
                     # The constant input is the campaign's trial of the model set before it.
                     "unmoved_equals_campaign": unmoved.final_error == campaign_error,
                 }
@@ -95,6 +102,15 @@ def measure(name: str, args) -> dict:
         "planned_error_m": quartiles(planned_errors),
         "ratio": quartiles(ratios),
         "within_2x": int(sum(ratio <= 2.0 for ratio in ratios)),
+        "acceleration_limits": limits.tolist(),
+        "jump_peak_acceleration": quartiles([c["jump_peak_acceleration"] for c in cases]),
+        "planned_peak_acceleration": quartiles([c["planned_peak_acceleration"] for c in cases]),
+        "jump_beyond_acceleration_limits": int(
+            sum(c["jump_peak_acceleration"] > 1.0 for c in cases)
+        ),
+        "planned_beyond_acceleration_limits": int(
+            sum(c["planned_peak_acceleration"] > 1.0 for c in cases)
+        ),
         "unmoved_equals_campaign": all(case["unmoved_equals_campaign"] for case in cases),
         "per_case": cases,
     }
@@ -117,14 +133,11 @@ def main(argv: list[str] | None = None) -> None:
     out.mkdir(parents=True, exist_ok=True)
     for name in args.scenarios:
         summary = measure(name, args)
-        write_text_atomic(
-            out / f"moving_targets_{name}.json", json.dumps(summary, indent=2) + "\n"
-        )
+        write_text_atomic(out / f"moving_targets_{name}.json", json.dumps(summary, indent=2) + "\n")
 
         def mm(stats: dict) -> str:
             return (
-                f"{1e3 * stats['median']:.2f} mm "
-                f"({1e3 * stats['q1']:.2f}-{1e3 * stats['q3']:.2f})"
+                f"{1e3 * stats['median']:.2f} mm ({1e3 * stats['q1']:.2f}-{1e3 * stats['q3']:.2f})"
             )
 
         ratio = summary["ratio"]
@@ -135,6 +148,14 @@ def main(argv: list[str] | None = None) -> None:
             f"{ratio['median']:.2f} ({ratio['q1']:.2f}-{ratio['q3']:.2f}), within 2x in "
             f"{summary['within_2x']} of {summary['cases']}; constant input = campaign trial: "
             f"{summary['unmoved_equals_campaign']}"
+        )
+        jump, planned = summary["jump_peak_acceleration"], summary["planned_peak_acceleration"]
+        print(
+            f"  peak commanded acceleration / limit: jump {jump['median']:.2f} "
+            f"({jump['q1']:.2f}-{jump['q3']:.2f}), planned {planned['median']:.2f} "
+            f"({planned['q1']:.2f}-{planned['q3']:.2f}); beyond the limits in "
+            f"{summary['jump_beyond_acceleration_limits']} and "
+            f"{summary['planned_beyond_acceleration_limits']} of {summary['cases']}"
         )
 
 

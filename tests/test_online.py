@@ -209,6 +209,18 @@ def test_online_executor_with_a_constant_schedule_is_the_executors_trial(scenari
     constant = online.run(task_model, [(0.0, query)])
     assert constant.final_error == expected
     np.testing.assert_array_equal(constant.final_tip, trial.tip_positions[-1])
+    # The commanded accelerations are those of the system's own rollout of the model.
+    period = scenario.plant.time_step
+    _, desired = DsGmrSystem(scenario.n_dof, spring_damper_for(scenario), period).Rollout(
+        task_model.predict(query),
+        start_position(scenario, query),
+        online.duration,
+        scenario.duration,
+        scenario.trajectory.end_of_motion,
+    )
+    velocities = desired[:, scenario.n_dof :]
+    peak = np.abs(np.diff(velocities, axis=0)).max(axis=0) / period
+    np.testing.assert_allclose(constant.peak_acceleration, peak, rtol=1e-12)
     # A jumped goal ends where the trial planned for it from the start ends, not
     # where the unmoved one does: the attractor's end is the new model's.
     target = query.copy()
@@ -217,6 +229,9 @@ def test_online_executor_with_a_constant_schedule_is_the_executors_trial(scenari
     planned = online.run(task_model, [(0.0, target)])
     assert np.linalg.norm(moving.final_tip - planned.final_tip) < 0.001
     assert np.linalg.norm(moving.final_tip - constant.final_tip) > 0.05
+    # The jump adds Kp times the attractor's jump to the commanded acceleration of
+    # the point robot's y joint, along which the goal jumped.
+    assert moving.peak_acceleration[1] > 2 * planned.peak_acceleration[1]
 
 
 def test_online_executor_refuses_bad_schedules(scenario, learnt):

@@ -40,12 +40,16 @@ class OnlineTrial:
         The tip at the end of the trial (motion + settle) [m].
     final_error : float
         Distance from ``final_tip`` to the goal of the schedule's last task parameters [m].
+    peak_acceleration : array, shape (n_dof,)
+        Largest commanded joint acceleration over the trial, ``|v_d(t+h) - v_d(t)| / h``
+        between logged desired states ``h`` apart [rad/s^2 or m/s^2].
     """
 
     times: np.ndarray
     joint_positions: np.ndarray
     final_tip: np.ndarray
     final_error: float
+    peak_acceleration: np.ndarray
 
 
 class OnlineExecutor:
@@ -80,6 +84,7 @@ class OnlineExecutor:
         self._log = LogVectorOutput(
             plant.get_state_output_port(robot), builder, scenario.plant.time_step
         )
+        self._desired_log = LogVectorOutput(desired, builder, scenario.plant.time_step)
         diagram = builder.Build()
         self.simulator = Simulator(diagram)
         self._context = self.simulator.get_mutable_context()
@@ -119,6 +124,10 @@ class OnlineExecutor:
         self._plant.SetVelocities(self._plant_context, self._robot, np.zeros(start.size))
         log = self._log.GetLog(self._log.GetMyContextFromRoot(self._context))
         log.Clear()
+        desired_log = self._desired_log.GetLog(
+            self._desired_log.GetMyContextFromRoot(self._context)
+        )
+        desired_log.Clear()
         port = self.ds_gmr.get_task_params_input_port()
         port.FixValue(self._ds_context, first)
         self.simulator.Initialize()
@@ -133,6 +142,12 @@ class OnlineExecutor:
         final_tip = self._tip(final[None, :])[0]
         last = np.asarray(schedule[-1][1], dtype=float)
         goal = scenario.layout.goal(last[None, :])[0]
+        velocities = desired_log.data().T[:, self._n_dof :]
+        peak = np.abs(np.diff(velocities, axis=0)).max(axis=0) / scenario.plant.time_step
         return OnlineTrial(
-            log.sample_times(), positions, final_tip, float(np.linalg.norm(final_tip - goal))
+            log.sample_times(),
+            positions,
+            final_tip,
+            float(np.linalg.norm(final_tip - goal)),
+            peak,
         )
