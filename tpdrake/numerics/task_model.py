@@ -64,6 +64,7 @@ though (12 points in 6-D leave much of it beyond the threshold), and the
 warning there is true: no training data lie there.
 """
 
+
 @dataclass(frozen=True, eq=False)
 class TaskModel:
     """The task-parameterised model: a GMM over task vectors and GMR (Eq. 14-17).
