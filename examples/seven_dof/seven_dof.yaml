@@ -332,6 +332,12 @@ task_model:
   # has the smaller cross-validated regression error, over selection_folds
   # folds: the default, since which one wins depends on the task).
   input_features: auto
+  # How a query's trajectory is read from the conditional mixture, one of
+  # RETRIEVALS (tpdrake.numerics.model_file): "mean" (GMR, the paper's) or
+  # "mode" (the conditional mean of the component most responsible for the
+  # query: one demonstrated solution where the mean would average two
+  # incompatible ones, e.g. both elbow sides of an obstacle).
+  retrieval: mean
   # Strength of the covariance prior (MAP EM, tpdrake.numerics.gmm):
   # reg_covar * I is added to a covariance holding an equal share of the
   # data [units of the task vectors squared].
