@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 from pathlib import Path
@@ -185,3 +186,54 @@ def campaign_arguments(args, scenario: Scenario, demos, pairs: int) -> dict:
 
 def format_mm(value: float | None) -> str:
     return "n/a" if value is None else f"{value * 1000:.1f} mm"
+
+
+def _numbers(text: str, what: str, option: str, count: int | None = None) -> list[float]:
+    """Comma-separated finite numbers, ``count`` of them when given."""
+    try:
+        values = [float(part) for part in text.split(",")]
+    except ValueError:
+        raise UsageError(f"{option}: {what} {text!r} must be comma-separated numbers") from None
+    if not all(math.isfinite(value) for value in values):
+        raise UsageError(f"{option}: {what} {text!r} must be finite numbers")
+    if count is not None and len(values) != count:
+        raise UsageError(f"{option}: {what} {text!r} needs {count} values, got {len(values)}")
+    return values
+
+
+def parse_target_schedule(texts: list[str], n_params: int) -> list[tuple[float, list[float]]]:
+    """``T:V,V,...`` entries as (time [s], task parameters), times > 0 and increasing.
+
+    The time 0 entry is ``--params``; the caller adds it and checks the trial's end.
+    """
+    schedule: list[tuple[float, list[float]]] = []
+    for text in texts:
+        time_text, sep, values_text = text.partition(":")
+        if not sep:
+            raise UsageError(
+                f"--target-schedule entry {text!r} must be T:V,V,... (a time in seconds, "
+                "a colon, the task parameters)"
+            )
+        (time,) = _numbers(time_text, "time", "--target-schedule", 1)
+        values = _numbers(values_text, "task parameters", "--target-schedule", n_params)
+        if time <= (schedule[-1][0] if schedule else 0.0):
+            raise UsageError(
+                f"--target-schedule times must be > 0 and increase (--params holds at 0 s), "
+                f"got {time:g} s in {text!r}"
+            )
+        schedule.append((time, values))
+    return schedule
+
+
+def parse_push(text: str) -> tuple[str, tuple[float, float, float], float, float]:
+    """``LINK:FX,FY,FZ:START:DURATION`` as (link, force [N], start [s], duration [s])."""
+    parts = text.split(":")
+    if len(parts) != 4 or not parts[0]:
+        raise UsageError(
+            f"--push {text!r} must be LINK:FX,FY,FZ:START:DURATION (newtons in the world "
+            "frame, seconds from the trial's start)"
+        )
+    fx, fy, fz = _numbers(parts[1], "force", "--push", 3)
+    (start,) = _numbers(parts[2], "start", "--push", 1)
+    (duration,) = _numbers(parts[3], "duration", "--push", 1)
+    return parts[0], (fx, fy, fz), start, duration

@@ -21,6 +21,8 @@ from tpdrake.cli.arguments import (
     format_mm,
     load_demos_of,
     load_scenario_of,
+    parse_push,
+    parse_target_schedule,
     scenario_and_demos,
 )
 
@@ -131,6 +133,8 @@ def cmd_reproduce(args) -> int:
         raise UsageError("--params must be finite numbers")
     # Beyond the training data GMR extrapolates linearly: say so, then reproduce.
     warning = model.out_of_distribution_warning(params)
+    if args.target_schedule or args.push or args.start_offset:
+        return _reproduce_adaptive(args, scenario, model, params)
     if warning is not None:
         print(f"tpdrake reproduce: {warning}", file=sys.stderr)
     # The demonstrations drawn in the recording, checked before anything is written:
@@ -169,6 +173,108 @@ def cmd_reproduce(args) -> int:
         )
     )
     return 0
+
+
+def _reproduce_adaptive(args, scenario: Scenario, model, params) -> int:
+    """``reproduce`` with a target schedule, or with a push and/or a start offset.
+
+    A schedule runs in :class:`~tpdrake.drake.online.OnlineExecutor`, which
+    re-conditions the task model when the parameters change; a push or a start
+    offset runs the model's trajectory for ``--params`` in a
+    :class:`~tpdrake.drake.simulation.DrakeExecutor` that can push. Neither is
+    recorded nor saved: the recording and the saved trajectory show one
+    undisturbed reference, so those options are refused here.
+    """
+    import json
+
+    import numpy as np
+
+    flags = " and ".join(
+        option
+        for option, value in (
+            ("--target-schedule", args.target_schedule),
+            ("--push", args.push),
+            ("--start-offset", args.start_offset),
+        )
+        if value
+    )
+    for option, value in (("--record", args.record), ("--save-trajectory", args.save_trajectory)):
+        if value:
+            raise UsageError(f"{option} is not supported together with {flags} yet; drop one")
+    if args.target_schedule and (args.push or args.start_offset):
+        raise UsageError(
+            "--target-schedule cannot be combined with --push or --start-offset; give one or the"
+            " other"
+        )
+    if args.target_schedule:
+        from tpdrake.drake.online import OnlineExecutor
+
+        entries = parse_target_schedule(args.target_schedule, scenario.n_task_params)
+        try:
+            online = OnlineExecutor(scenario)
+        except ValueError as error:
+            raise UsageError(f"--target-schedule: {error}") from None
+        if entries[-1][0] >= online.duration:
+            raise UsageError(
+                f"--target-schedule times must be before the trial's end, {online.duration:g} s "
+                f"(motion and settle), got {entries[-1][0]:g} s"
+            )
+        schedule = [(0.0, params)] + [(time, np.asarray(v)) for time, v in entries]
+        queries = [values for _, values in schedule]
+        try:
+            trial = online.run(model, schedule)
+        except ValueError as error:  # two times within one update period of the system
+            raise UsageError(f"--target-schedule: {error}") from None
+        output = {
+            "target_schedule": [[time, np.asarray(v).tolist()] for time, v in schedule],
+            "final_tip": trial.final_tip.tolist(),
+            "final_error_to_last_goal_m": trial.final_error,
+            "final_joint_positions": trial.joint_positions[-1].tolist(),
+            "peak_commanded_acceleration": trial.peak_acceleration.tolist(),
+        }
+    else:
+        from tpdrake.drake.disturbances import Push
+        from tpdrake.drake.simulation import DrakeExecutor
+
+        push = None if args.push is None else Push(*parse_push(args.push))
+        offset = None
+        if args.start_offset:
+            offset = np.asarray(args.start_offset, dtype=float)
+            if offset.size != scenario.n_dof or not np.all(np.isfinite(offset)):
+                raise UsageError(
+                    f"--start-offset needs {scenario.n_dof} finite values (one per joint) for "
+                    f"scenario {scenario.name!r}, got {args.start_offset}"
+                )
+        executor = DrakeExecutor(scenario, pushes=push is not None)
+        queries = [params]
+        result = executor.run(model.predict(params), params, push=push, start_offset=offset)
+        output = {
+            "measured_task_params": result.measured.tolist(),
+            "final_point_error_m": scenario.layout.final_point_error(params, result.measured),
+            "final_joint_positions": result.joint_positions[-1].tolist(),
+            **result.diagnostics.as_dict(),
+            "push": None
+            if push is None
+            else {
+                "link": push.link,
+                "force_n": list(push.force),
+                "start_s": push.start,
+                "duration_s": push.duration,
+            },
+            "start_offset": None if offset is None else offset.tolist(),
+        }
+    # After the trial, so that a bad option's error is the only line on stderr.
+    _warn_out_of_distribution(model, queries)
+    print(json.dumps(output))
+    return 0
+
+
+def _warn_out_of_distribution(model, queries) -> None:
+    """Say which task parameters lie beyond the training data (GMR extrapolates there)."""
+    for query in queries:
+        warning = model.out_of_distribution_warning(query)
+        if warning is not None:
+            print(f"tpdrake reproduce: {warning}", file=sys.stderr)
 
 
 def _save_checked_trajectory(args, scenario: Scenario, trajectory, params) -> dict:

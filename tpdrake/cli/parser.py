@@ -125,6 +125,27 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="write the saved trajectory even when it exceeds the robot's limits (a warning)",
     )
+    reproduce.add_argument(
+        "--target-schedule",
+        nargs="+",
+        metavar="T:V,V,V",
+        help="change the task parameters during the trial: from T seconds after its start "
+        "on, the task parameters V,V,... (--params hold from 0 s); reaching tasks only",
+    )
+    reproduce.add_argument(
+        "--push",
+        metavar="LINK:FX,FY,FZ:START:DURATION",
+        help="push the robot's link LINK with the force FX,FY,FZ [N, world frame] from START "
+        "for DURATION [s, from the trial's start]",
+    )
+    reproduce.add_argument(
+        "--start-offset",
+        nargs="+",
+        type=float,
+        metavar="Q",
+        help="start the robot (and the spring-damper) this far from the start posture, one "
+        "value per joint [rad or m]",
+    )
     _set_option(reproduce)
     reproduce.set_defaults(func=cmd_reproduce)
 
