@@ -21,6 +21,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 from scipy.linalg import expm
 
+from tpdrake.campaign.run import RunSpec, execute_run
 from tpdrake.config import Scenario, load_scenario
 from tpdrake.drake.diagrams import add_explicit_control, add_plant
 from tpdrake.drake.online import OnlineExecutor
@@ -259,3 +260,40 @@ def test_moving_targets_script_runs_tiny(tmp_path):
         jump = np.subtract(case["target"], case["query"])[3:]
         assert np.linalg.norm(jump) == pytest.approx(0.1)
         assert case["ratio"] == pytest.approx(case["jump_error_m"] / case["planned_error_m"])
+
+
+@pytest.fixture(scope="module")
+def wam_case():
+    """(scenario, step-3 task model, its test queries) of a tiny WAM campaign run."""
+    scenario = load_scenario("wam")
+    output = execute_run(RunSpec(scenario, 0, 0, 2, 1))
+    return scenario, output["model"], np.asarray(output["record"]["queries"], dtype=float)
+
+
+def test_online_trials_have_the_executors_diagnostics(wam_case):
+    scenario, task_model, queries = wam_case
+    query = queries[0]
+    online = OnlineExecutor(scenario)
+    trial = DrakeExecutor(scenario).run(task_model.predict(query), query)
+    constant = online.run(task_model, [(0.0, query)])
+    assert constant.diagnostics.as_dict() == trial.diagnostics.as_dict()
+    assert 0.0 < constant.diagnostics.min_obstacle_distance < 0.2  # the pillar is near
+    # The logged tip path: forward kinematics of every logged state, ending at the final tip.
+    assert constant.tip_positions.shape == (constant.times.size, 3)
+    np.testing.assert_array_equal(constant.tip_positions[-1], constant.final_tip)
+    np.testing.assert_allclose(constant.tip_positions[::5], trial.tip_positions, atol=1e-12)
+
+
+def test_a_jump_across_the_pillar_reports_the_contact_of_its_path(wam_case):
+    scenario, task_model, queries = wam_case
+    query = queries[0]
+    across = query.copy()
+    across[1] = -across[1]  # the target mirrored to the pillar's other side
+    online = OnlineExecutor(scenario)
+    trial = online.run(task_model, [(0.0, query), (0.3 * scenario.duration, across)])
+    # Against a signed-distance query at every logged state (no bounds, no search).
+    checks = online.path_diagnostics
+    distances = np.array([checks.obstacle_distance(q) for q in trial.joint_positions])
+    assert trial.diagnostics.obstacle_contact and distances.min() < 0.0
+    assert trial.diagnostics.min_obstacle_distance == distances.min()
+    assert trial.diagnostics.failure == "obstacle contact"

@@ -8,7 +8,9 @@ re-conditions the task model at each change, from the spring-damper's state
 of that moment. With one entry in the schedule the trial is the one a
 trajectory model chosen before the trial gives. The diagram is the trial
 diagram's plant and joint control (:mod:`tpdrake.drake.diagrams`) without
-recording or logs other than the robot's state.
+recording or logs other than the robot's and the desired state, from which
+the trial's diagnostics (contacts, limits, speeds, tracking) are computed as
+:class:`~tpdrake.drake.simulation.DrakeExecutor` computes them.
 """
 
 from dataclasses import dataclass
@@ -20,8 +22,9 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from tpdrake.config import Scenario
+from tpdrake.drake.diagnostics import TrialDiagnostics
 from tpdrake.drake.diagrams import add_explicit_control, add_implicit_control, add_plant
-from tpdrake.drake.simulation import TipKinematics
+from tpdrake.drake.simulation import PathDiagnostics, TipKinematics, contact_failure, logged_states
 from tpdrake.drake.systems import DsGmrSystem
 from tpdrake.learner import spring_damper_for, start_position
 from tpdrake.numerics.task_model import TaskModel
@@ -36,6 +39,8 @@ class OnlineTrial:
     times : array, shape (S,)
         Times of the logged states, every plant step from the start [s].
     joint_positions : array, shape (S, n_dof)
+    tip_positions : array, shape (S, 3)
+        The tip in the world at those times [m].
     final_tip : array, shape (3,)
         The tip at the end of the trial (motion + settle) [m].
     final_error : float
@@ -43,13 +48,19 @@ class OnlineTrial:
     peak_acceleration : array, shape (n_dof,)
         Largest commanded joint acceleration over the trial, ``|v_d(t+h) - v_d(t)| / h``
         between logged desired states ``h`` apart [rad/s^2 or m/s^2].
+    diagnostics : TrialDiagnostics
+        Obstacle and self contacts, smallest distances, joint limits, speeds and
+        tracking over every logged state, as in the executor's trials (its
+        ``failure`` names a contact).
     """
 
     times: np.ndarray
     joint_positions: np.ndarray
+    tip_positions: np.ndarray
     final_tip: np.ndarray
     final_error: float
     peak_acceleration: np.ndarray
+    diagnostics: TrialDiagnostics
 
 
 class OnlineExecutor:
@@ -67,7 +78,7 @@ class OnlineExecutor:
             )
         self.scenario = scenario
         builder = DiagramBuilder()
-        plant, _, robot = add_plant(builder, scenario)
+        plant, scene_graph, robot = add_plant(builder, scenario)
         self._plant, self._robot = plant, robot
         n_dof = plant.num_positions(robot)
         period = scenario.simulation.ds_period or scenario.plant.time_step
@@ -81,11 +92,12 @@ class OnlineExecutor:
             add_explicit_control(builder, scenario, plant, robot, desired)
         else:
             add_implicit_control(builder, scenario, plant, robot, desired)
-        self._log = LogVectorOutput(
-            plant.get_state_output_port(robot), builder, scenario.plant.time_step
-        )
+        self._state_port = plant.get_state_output_port(robot)
+        self._desired_port = desired
+        self._log = LogVectorOutput(self._state_port, builder, scenario.plant.time_step)
         self._desired_log = LogVectorOutput(desired, builder, scenario.plant.time_step)
         diagram = builder.Build()
+        self.path_diagnostics = PathDiagnostics(diagram, plant, scene_graph, robot)
         self.simulator = Simulator(diagram)
         self._context = self.simulator.get_mutable_context()
         self._default = self._context.Clone()
@@ -104,8 +116,8 @@ class OnlineExecutor:
         """
         if not schedule or schedule[0][0] != 0.0:
             raise ValueError("a schedule starts with the task parameters at time 0")
-        times = [round(t / self.period) * self.period for t, _ in schedule]
-        if any(b <= a for a, b in pairwise(times)) or times[-1] >= (self.duration):
+        change_times = [round(t / self.period) * self.period for t, _ in schedule]
+        if any(b <= a for a, b in pairwise(change_times)) or change_times[-1] >= self.duration:
             raise ValueError("schedule times must increase and end before the trial's end")
         scenario = self.scenario
         self._context.SetTimeStateAndParametersFrom(self._default)
@@ -131,23 +143,34 @@ class OnlineExecutor:
         port = self.ds_gmr.get_task_params_input_port()
         port.FixValue(self._ds_context, first)
         self.simulator.Initialize()
-        for time, (_, task_params) in zip(times[1:], schedule[1:], strict=True):
+        for time, (_, task_params) in zip(change_times[1:], schedule[1:], strict=True):
             # Drake runs the update of a time at the start of the step from it:
             # the value fixed here is the one that update reads.
             self.simulator.AdvanceTo(time)
             port.FixValue(self._ds_context, np.asarray(task_params, dtype=float))
         self.simulator.AdvanceTo(self.duration)
-        positions = log.data().T[:, : self._n_dof]
-        final = self._plant.GetPositions(self._plant_context, self._robot)
-        final_tip = self._tip(final[None, :])[0]
+        times, states, desired = logged_states(
+            self._context,
+            self._log,
+            self._desired_log,
+            self._state_port,
+            self._desired_port,
+            scenario.plant.time_step,
+        )
+        positions = states[:, : self._n_dof]
+        diagnostics, _ = self.path_diagnostics(states, desired)
+        tips = self._tip(positions)
+        final_tip = tips[-1]
         last = np.asarray(schedule[-1][1], dtype=float)
         goal = scenario.layout.goal(last[None, :])[0]
-        velocities = desired_log.data().T[:, self._n_dof :]
+        velocities = desired[:, self._n_dof :]
         peak = np.abs(np.diff(velocities, axis=0)).max(axis=0) / scenario.plant.time_step
         return OnlineTrial(
-            log.sample_times(),
+            times,
             positions,
+            tips,
             final_tip,
             float(np.linalg.norm(final_tip - goal)),
             peak,
+            contact_failure(diagnostics),
         )

@@ -20,11 +20,15 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import cast
 
 import numpy as np
-from pydrake.geometry import Meshcat
+from pydrake.geometry import Meshcat, SceneGraph
 from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Context, Diagram, OutputPort, System
+from pydrake.systems.primitives import VectorLogSink
 
 from tpdrake.config import Scenario
 from tpdrake.drake.diagnostics import TrialDiagnostics, trial_diagnostics
@@ -124,29 +128,23 @@ class DrakeExecutor:
         self._ds_context = trial.ds_gmr.GetMyMutableContextFromRoot(self._context)
         self._state_log_context = trial.state_log.GetMyContextFromRoot(self._context)
         self._desired_log_context = trial.desired_log.GetMyContextFromRoot(self._context)
-        # A second context for the kinematics and distance queries after a trial.
-        self._query_context = trial.diagram.CreateDefaultContext()
-        self._query_plant_context = plant.GetMyMutableContextFromRoot(self._query_context)
         self._tip_kinematics = TipKinematics(scenario)
         self._n_dof = plant.num_positions(trial.robot)
         self._duration = scenario.duration + scenario.simulation.settle
-        # The robot's limits (a free box adds positions without limits).
-        self._lower = plant.GetPositionsFromArray(trial.robot, plant.GetPositionLowerLimits())
-        self._upper = plant.GetPositionsFromArray(trial.robot, plant.GetPositionUpperLimits())
         self._point = MeasuredPoint(plant, scenario, trial.robot)
         self._object_log_context = (
             None
             if trial.object_log is None
             else trial.object_log.GetMyContextFromRoot(self._context)
         )
-        inspector = trial.scene_graph.model_inspector()
-        self._obstacle_ids = obstacle_geometry_ids(plant, inspector)
-        self._distance_bound = ObstacleDistanceBound(
-            plant, inspector, trial.robot, self._obstacle_ids
+        self.path_diagnostics = PathDiagnostics(
+            trial.diagram, plant, trial.scene_graph, trial.robot
         )
-        self._speed_bounds = geometry_speed_bounds(plant, inspector, trial.robot)
-        # The robot's own geometry pairs its model lets collide (none for the built-in robots).
-        self._self_pairs = self_collision_pairs(plant, inspector, trial.robot)
+        checks = self.path_diagnostics  # its parts, under the names scripts and tests read
+        self._lower, self._upper = checks.lower, checks.upper
+        self._obstacle_ids, self._distance_bound = checks.obstacle_ids, checks.distance_bound
+        self._speed_bounds = checks.speed_bounds
+        self._obstacle_distance = checks.obstacle_distance
         self.last_distance_queries = 0
         """Signed-distance queries the latest trial's diagnostics made."""
 
@@ -224,25 +222,8 @@ class DrakeExecutor:
         X_W_start = self._point.pose(self._plant_context)
         self.simulator.AdvanceTo(start_time + self._duration)
         times, states, desired = self._logged_states()
-        n_dof = self._n_dof
-        positions = states[:, :n_dof]
-        distance_at, distance_bounds, self_at = None, None, None
-        if self._obstacle_ids:
-            distance_at = lambda k: self._obstacle_distance(positions[k])  # noqa: E731
-            distance_bounds = self._distance_bound(positions)
-        if self._self_pairs:
-            self_at = lambda k: self._self_distance(positions[k])  # noqa: E731
-        diagnostics, self.last_distance_queries = trial_diagnostics(
-            positions,
-            states[:, n_dof:],
-            desired[:, :n_dof],
-            self._lower,
-            self._upper,
-            distance_at,
-            distance_bounds,
-            self._speed_bounds,
-            self_at,
-        )
+        positions = states[:, : self._n_dof]
+        diagnostics, self.last_distance_queries = self.path_diagnostics(states, desired)
         samples = np.unique(np.append(np.arange(0, times.size, self._stride), times.size - 1))
         joints = positions[samples]
         if self._point.is_body:
@@ -250,13 +231,9 @@ class DrakeExecutor:
             diagnostics = dataclasses.replace(diagnostics, **self._body_check(X_W_start))
         else:
             goal = self.tip_path(joints[-1:])[0][self._point.dims]
-        if diagnostics.obstacle_contact:
-            diagnostics = dataclasses.replace(diagnostics, failure="obstacle contact")
-        elif diagnostics.self_contact:
-            diagnostics = dataclasses.replace(diagnostics, failure="self contact")
         return TrialResult(
             self.scenario.layout.compose(self.tip_path(joints[:1])[0], goal),
-            diagnostics,
+            contact_failure(diagnostics),
             times[samples],
             joints,
             self.tip_path,
@@ -317,35 +294,124 @@ class DrakeExecutor:
         sample fell just short of it.
         """
         trial = self.trial_diagram
-        state_log = trial.state_log.GetLog(self._state_log_context)
-        desired_log = trial.desired_log.GetLog(self._desired_log_context)
-        times = state_log.sample_times()
-        states = state_log.data().T
-        desired = desired_log.data().T
-        now = self._context.get_time()
-        if times.size == 0 or times[-1] < now - 0.5 * self.scenario.plant.time_step:
-            state_port = trial.plant.get_state_output_port(trial.robot)
-            desired_port = trial.ds_gmr.get_desired_state_output_port()
-            times = np.append(times, now)
-            states = np.vstack([states, np.asarray(state_port.Eval(self._plant_context))])
-            desired = np.vstack([desired, np.asarray(desired_port.Eval(self._ds_context))])
-        return times, states, desired
-
-    def _obstacle_distance(self, q: np.ndarray) -> float:
-        """Signed distance between the robot at ``q`` and the nearest obstacle [m]."""
-        trial = self.trial_diagram
-        trial.plant.SetPositions(self._query_plant_context, trial.robot, q)
-        return obstacle_distance(trial.plant, self._query_plant_context, self._obstacle_ids)
-
-    def _self_distance(self, q: np.ndarray) -> float:
-        """Smallest signed distance between the robot's own links at ``q`` [m]."""
-        trial = self.trial_diagram
-        trial.plant.SetPositions(self._query_plant_context, trial.robot, q)
-        return self_distance(trial.plant, self._query_plant_context, self._self_pairs)
+        return logged_states(
+            self._context,
+            trial.state_log,
+            trial.desired_log,
+            trial.plant.get_state_output_port(trial.robot),
+            trial.ds_gmr.get_desired_state_output_port(),
+            self.scenario.plant.time_step,
+        )
 
     def tip_path(self, joint_positions: np.ndarray) -> np.ndarray:
         """Tip positions (S, 3) of a joint-space path (S, n_dof), by forward kinematics."""
         return self._tip_kinematics(joint_positions)
+
+
+def logged_states(
+    context: Context,
+    state_log: VectorLogSink,
+    desired_log: VectorLogSink,
+    state_port: OutputPort,
+    desired_port: OutputPort,
+    time_step: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Times (S,), robot states (S, 2 n_dof) and desired states (S, 2 n_dof) of a trial.
+
+    ``state_log`` and ``desired_log`` record ``state_port`` and
+    ``desired_port`` of the diagram whose root context is ``context`` at the
+    start of every plant step (``time_step``); the state at the context's
+    time is appended when the last periodic sample fell just short of it.
+    """
+    state_data = state_log.GetLog(state_log.GetMyContextFromRoot(context))
+    times = state_data.sample_times()
+    states = state_data.data().T
+    desired = desired_log.GetLog(desired_log.GetMyContextFromRoot(context)).data().T
+    now = context.get_time()
+    if times.size == 0 or times[-1] < now - 0.5 * time_step:
+
+        def now_value(port: OutputPort) -> np.ndarray:
+            system = cast(System, port.get_system())
+            return np.asarray(port.Eval(system.GetMyContextFromRoot(context)))
+
+        times = np.append(times, now)
+        states = np.vstack([states, now_value(state_port)])
+        desired = np.vstack([desired, now_value(desired_port)])
+    return times, states, desired
+
+
+class PathDiagnostics:
+    """The diagnostics of a robot's logged path in a trial diagram.
+
+    Holds what :func:`~tpdrake.drake.diagnostics.trial_diagnostics` needs
+    from the diagram: the robot's joint limits (a free box adds positions
+    without limits), the obstacles' geometries and the lower bounds of their
+    distances, the speed bounds of the robot's geometry, the robot's own
+    geometry pairs its model lets collide (none for the built-in robots), and
+    a context of its own for the signed-distance queries after a trial.
+    """
+
+    def __init__(
+        self,
+        diagram: Diagram,
+        plant: MultibodyPlant,
+        scene_graph: SceneGraph,
+        robot: ModelInstanceIndex,
+    ):
+        self._plant, self._robot = plant, robot
+        self._n_dof = plant.num_positions(robot)
+        self._query_context = diagram.CreateDefaultContext()
+        self._query_plant_context = plant.GetMyMutableContextFromRoot(self._query_context)
+        self.lower = plant.GetPositionsFromArray(robot, plant.GetPositionLowerLimits())
+        self.upper = plant.GetPositionsFromArray(robot, plant.GetPositionUpperLimits())
+        inspector = scene_graph.model_inspector()
+        self.obstacle_ids = obstacle_geometry_ids(plant, inspector)
+        self.distance_bound = ObstacleDistanceBound(plant, inspector, robot, self.obstacle_ids)
+        self.speed_bounds = geometry_speed_bounds(plant, inspector, robot)
+        self.self_pairs = self_collision_pairs(plant, inspector, robot)
+
+    def __call__(self, states: np.ndarray, desired: np.ndarray) -> tuple[TrialDiagnostics, int]:
+        """Diagnostics of logged robot states and desired states (S, 2 n_dof), and the
+        number of signed-distance queries they made."""
+        n_dof = self._n_dof
+        positions = states[:, :n_dof]
+        distance_at, distance_bounds, self_at = None, None, None
+        if self.obstacle_ids:
+            distance_at = lambda k: self.obstacle_distance(positions[k])  # noqa: E731
+            distance_bounds = self.distance_bound(positions)
+        if self.self_pairs:
+            self_at = lambda k: self.self_distance(positions[k])  # noqa: E731
+        return trial_diagnostics(
+            positions,
+            states[:, n_dof:],
+            desired[:, :n_dof],
+            self.lower,
+            self.upper,
+            distance_at,
+            distance_bounds,
+            self.speed_bounds,
+            self_at,
+        )
+
+    def obstacle_distance(self, q: np.ndarray) -> float:
+        """Signed distance between the robot at ``q`` and the nearest obstacle [m]."""
+        self._plant.SetPositions(self._query_plant_context, self._robot, q)
+        return obstacle_distance(self._plant, self._query_plant_context, self.obstacle_ids)
+
+    def self_distance(self, q: np.ndarray) -> float:
+        """Smallest signed distance between the robot's own links at ``q`` [m]."""
+        self._plant.SetPositions(self._query_plant_context, self._robot, q)
+        return self_distance(self._plant, self._query_plant_context, self.self_pairs)
+
+
+def contact_failure(diagnostics: TrialDiagnostics) -> TrialDiagnostics:
+    """``diagnostics`` whose failure is a contact when there was one (it outranks
+    a measured body's failure)."""
+    if diagnostics.obstacle_contact:
+        return dataclasses.replace(diagnostics, failure="obstacle contact")
+    if diagnostics.self_contact:
+        return dataclasses.replace(diagnostics, failure="self contact")
+    return diagnostics
 
 
 class TipKinematics:
