@@ -134,3 +134,8 @@ evaluation:
   runs: 30
   tests: 10
   recorded_reproductions: 3
+
+robustness:
+  # The task's goal is where the box ends, not a point the tip reaches: the
+  # goal cannot jump during the motion.
+  cases: [push, start_offset]

@@ -106,3 +106,9 @@ evaluation:
   extension: 0.5
   # Extended region: candidates drawn per test query at most before giving up.
   max_candidates_per_test: 50
+
+robustness:
+  # The point robot is a 1 kg body: 200 N for 0.1 s moves it well over 5 cm
+  # off its path. Its joints are metres: the start offset is 5 cm per axis.
+  push_force: 200.0
+  start_offset: 0.05

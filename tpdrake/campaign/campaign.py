@@ -18,6 +18,7 @@ from pathlib import Path
 
 from tpdrake.campaign.folder import CampaignFolder
 from tpdrake.campaign.pools import connect_dask, execute_runs
+from tpdrake.campaign.robustness import check_robustness
 from tpdrake.campaign.run import CampaignError
 from tpdrake.config import Scenario
 from tpdrake.learner import scenario_timed_like
@@ -69,6 +70,7 @@ def run_campaign(
     progress: bool | None = None,
     record: bool = True,
     overrides: Sequence[str] = (),
+    robustness: bool = False,
 ) -> dict:
     """Run (or resume) a campaign into ``out_dir`` and write its results.
 
@@ -78,7 +80,9 @@ def run_campaign(
     arguments skips finished runs; other arguments on a folder holding a
     campaign are refused. ``overrides`` (the command line's ``KEY=VALUE``
     scenario changes, already applied to ``scenario``) is recorded in
-    results.json.
+    results.json. ``robustness`` runs the scenario's robustness cases on
+    every run's step-3 model (:mod:`tpdrake.campaign.robustness`): results.json
+    gains a ``robustness`` object and the folder ``robustness.png``.
 
     Returns
     -------
@@ -88,6 +92,8 @@ def run_campaign(
     scenario = check_arguments(
         scenario, runs=runs, trials=trials, tests=tests, jobs=jobs, demos=demos
     )
+    if robustness:
+        check_robustness(scenario)
     folder = CampaignFolder(
         scenario,
         Path(out_dir),
@@ -97,6 +103,7 @@ def run_campaign(
         seed=seed,
         demos=demos,
         overrides=overrides,
+        robustness=robustness,
     )
     folder.check()
     # Connect first: an unreachable scheduler must leave no folder behind.

@@ -8,8 +8,9 @@ Layout of ``DIR``:
 - ``runs/run_NNN.json``: each finished run's record, written last, with
   ``runs/run_NNN_model.npz`` (its step-3 model) and for run 0
   ``runs/run_000_recording.npz`` (the recording's queries and demonstrations);
-- ``results.json``, ``errors.png``, ``learning_curve.png`` and, when
-  recorded, ``paths.png`` and ``recording.html``, once every run is there.
+- ``results.json``, ``errors.png``, ``learning_curve.png``, with
+  ``--robustness`` ``robustness.png``, and, when recorded, ``paths.png`` and
+  ``recording.html``, once every run is there.
 
 Every file is written atomically (a temporary file renamed over the name),
 so whatever stands under a final name is complete: a campaign killed at any
@@ -25,7 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tpdrake.campaign.plots import plot_errors, plot_learning_curve, plot_paths
+from tpdrake.campaign.plots import plot_errors, plot_learning_curve, plot_paths, plot_robustness
+from tpdrake.campaign.robustness import summarise_robustness
 from tpdrake.campaign.run import CampaignError, RunSpec
 from tpdrake.campaign.summaries import summarise
 from tpdrake.config import Scenario
@@ -45,6 +47,7 @@ def fingerprint(
     tests: int,
     seed: int,
     demos: Demonstrations | None,
+    robustness: bool = False,
 ) -> dict:
     """campaign.json: what a campaign's numbers depend on (the demonstrations by digest)."""
     digest = None
@@ -61,6 +64,7 @@ def fingerprint(
         "tests": tests,
         "seed": seed,
         "demos_sha256": digest,
+        "robustness": robustness,
     }
 
 
@@ -98,13 +102,15 @@ class CampaignFolder:
         seed: int,
         demos: Demonstrations | None,
         overrides: Sequence[str],
+        robustness: bool = False,
     ):
         self.scenario = scenario
         self.out_dir = out_dir
         self.runs, self.trials, self.tests, self.seed = runs, trials, tests, seed
         self.demos = demos
         self.overrides = list(overrides)
-        self.fingerprint = fingerprint(scenario, runs, trials, tests, seed, demos)
+        self.robustness = robustness
+        self.fingerprint = fingerprint(scenario, runs, trials, tests, seed, demos, robustness)
         self.first_run: dict | None = None
         self.pending: list[int] = []
 
@@ -131,7 +137,8 @@ class CampaignFolder:
         if stored != self.fingerprint:
             raise CampaignError(
                 f"{self.out_dir} holds a campaign with other arguments (scenario, --set, runs, "
-                "trials, tests, seed or demonstrations); use another -o DIR or delete that one"
+                "trials, tests, seed, demonstrations or --robustness); use another -o DIR or "
+                "delete that one"
             )
 
     def open(self) -> list[RunSpec]:
@@ -141,7 +148,16 @@ class CampaignFolder:
         self.pending = [i for i in range(self.runs) if not run_path(self.out_dir, i).exists()]
         recorded = self.scenario.evaluation.recorded_reproductions
         return [
-            RunSpec(self.scenario, i, self.seed, self.trials, self.tests, self.demos, recorded)
+            RunSpec(
+                self.scenario,
+                i,
+                self.seed,
+                self.trials,
+                self.tests,
+                self.demos,
+                recorded,
+                self.robustness,
+            )
             for i in self.pending
         ]
 
@@ -171,6 +187,9 @@ class CampaignFolder:
             trials=self.trials,
             tests=self.tests,
         )
+        if self.robustness:
+            results["robustness"] = summarise_robustness(self.scenario, records)
+            plot_robustness(results, self.out_dir / "robustness.png")
         results["overrides"] = self.overrides
         results["wall_time_s"] = time.perf_counter() - started
         results["jobs"] = jobs

@@ -61,6 +61,42 @@ def plot_errors(results: dict, path: Path) -> "Figure":
     return save_figure(figure, path)
 
 
+ROBUSTNESS_TITLES = {
+    "target_jump": ("target jump", "planned for the new target"),
+    "push": ("push", "undisturbed"),
+    "start_offset": ("start offset", "nominal start"),
+}
+"""Each robustness case's label and its reference's, in robustness.png."""
+
+
+def plot_robustness(results: dict, path: Path) -> "Figure":
+    """Per robustness case, box plots of the per-run errors against their paired references, in mm.
+
+    The error axis is logarithmic: a case's errors may sit orders of
+    magnitude above the reference's.
+    """
+    robustness = results["robustness"]
+    cases = [case for case in ROBUSTNESS_TITLES if case in robustness]
+    figure = new_figure(2.4 * len(cases) + 1.0, 3.6)
+    for k, case in enumerate(cases):
+        axes = figure.add_subplot(1, len(cases), k + 1)
+        entry = robustness[case]
+        data = [
+            np.asarray(entry["reference_errors_m"]) * 1000.0,
+            np.asarray(entry["errors_m"]) * 1000.0,
+        ]
+        title, reference = ROBUSTNESS_TITLES[case]
+        axes.boxplot(data, tick_labels=[reference, title])
+        axes.set_yscale("log")
+        axes.tick_params(axis="x", labelsize=7)
+        axes.set_title(f"{title}: {entry['contacts']} contacts", fontsize=9)
+        if k == 0:
+            axes.set_ylabel("final-point error [mm]")
+        axes.grid(axis="y", alpha=0.3)
+    figure.suptitle(f"{results['scenario']}: {results['runs']} paired runs", fontsize=10)
+    return save_figure(figure, path)
+
+
 def _band(axes, trials, stats, label, color) -> None:
     """Median line and interquartile band of per-checkpoint statistics, in mm."""
     median = [s["median_m"] * 1000.0 for s in stats]

@@ -31,10 +31,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tpdrake.campaign.robustness import RobustnessExecutors, robustness_seed, run_cases
 from tpdrake.campaign.summaries import CURVE_STEPS, STEP_NUMBERS, STEPS
 from tpdrake.config import (
     EvaluationConfig,
     ExplorationConfig,
+    RobustnessConfig,
     Scenario,
     TaskModelConfig,
 )
@@ -55,6 +57,7 @@ class CampaignError(UserError, ValueError):
 # and the demonstrations of the last few runs (a comparison runs the same run
 # for every strategy). Diagrams are built where they run, never pickled.
 _EXECUTORS: dict[str, object] = {}
+_ROBUSTNESS_EXECUTORS: dict[str, RobustnessExecutors] = {}
 _REACHABLE: dict[str, Callable[[np.ndarray], np.ndarray]] = {}
 _DEMOS: dict[tuple, Demonstrations] = {}
 _DEMOS_KEPT = 8
@@ -69,6 +72,7 @@ def _trial_setup_key(scenario: Scenario, seed: bool = False) -> str:
             exploration=ExplorationConfig(),
             task_model=TaskModelConfig(),
             evaluation=EvaluationConfig(),
+            robustness=RobustnessConfig(),
         )
     )
 
@@ -82,6 +86,16 @@ def executor_for(scenario: Scenario):
         _EXECUTORS.clear()
         _EXECUTORS[key] = DrakeExecutor(scenario)
     return _EXECUTORS[key]
+
+
+def robustness_executors_for(scenario: Scenario) -> RobustnessExecutors:
+    """The diagrams of the robustness cases, built once per process and trial setup
+    (and the cases asked: a target jump needs an online diagram of its own)."""
+    key = _trial_setup_key(scenario) + repr(scenario.robustness.cases)
+    if key not in _ROBUSTNESS_EXECUTORS:
+        _ROBUSTNESS_EXECUTORS.clear()
+        _ROBUSTNESS_EXECUTORS[key] = RobustnessExecutors(scenario)
+    return _ROBUSTNESS_EXECUTORS[key]
 
 
 def reachable_for(scenario: Scenario) -> Callable[[np.ndarray], np.ndarray]:
@@ -208,6 +222,8 @@ class RunSpec:
     tests: int
     demos: Demonstrations | None = None
     recorded: int = 3
+    robustness: bool = False
+    """Run the scenario's robustness cases on the step-3 model (``evaluate --robustness``)."""
 
 
 def score_predictor(
@@ -394,6 +410,16 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
         ),
         "demonstration_replays_discarded": sum(not replay.accepted for replay in result.replays),
     }
+    if spec.robustness:
+        robustness_started = time.perf_counter()
+        record["robustness"] = run_cases(
+            scenario,
+            robustness_executors_for(scenario),
+            result.step3,
+            queries,
+            robustness_seed(spec.seed, spec.run_index),
+        )
+        record["robustness_wall_time_s"] = time.perf_counter() - robustness_started
     if tests.inside is not None:
         record["queries_inside"] = tests.inside.tolist()
         record["errors_inside_m"], record["errors_outside_m"] = split_errors(errors, tests.inside)

@@ -365,6 +365,7 @@ def cmd_evaluate(args) -> int:
         scenario,
         args.output,
         record=not args.no_record,
+        robustness=args.robustness,
         **campaign_arguments(args, scenario, demos, 1),
     )
     print(
@@ -398,11 +399,40 @@ def cmd_evaluate(args) -> int:
         )
     if scenario.task_model.n_components == "auto":
         print(f"  K* per run: {results['task_model_components']}")
-    files = "results.json, errors.png, learning_curve.png" + (
-        "" if args.no_record else ", paths.png, recording.html"
+    if args.robustness:
+        _print_robustness(results["robustness"])
+    files = (
+        "results.json, errors.png, learning_curve.png"
+        + (", robustness.png" if args.robustness else "")
+        + ("" if args.no_record else ", paths.png, recording.html")
     )
     print(f"results in {args.output}: {files}")
     return 0
+
+
+def _print_robustness(robustness: dict) -> None:
+    """One line per robustness case: its error against its reference's, medians over runs."""
+    from tpdrake.campaign.robustness import SIZE_KEYS
+
+    for case, size_key in SIZE_KEYS.items():
+        if case not in robustness:
+            continue
+        entry = robustness[case]
+        size = entry["size"]["median"]
+        size_text = f"{size:.3g}" if case == "start_offset" else f"{size * 1000:.1f} mm"
+        print(
+            f"  robustness {case} ({size_key.removesuffix('_m')} {size_text}): median "
+            f"{entry['errors']['median'] * 1000:.2f} mm against "
+            f"{entry['reference_errors']['median'] * 1000:.2f} mm, "
+            f"{entry['runs_within_2x']} of {len(entry['errors_m'])} runs within 2x, "
+            f"{entry['contacts']} contacts (reference {entry['reference_contacts']}), "
+            f"{entry['failures']} failed trials"
+            + (
+                f", {entry['never_recovered']} never recovered"
+                if entry.get("never_recovered")
+                else ""
+            )
+        )
 
 
 def _self_contacts_note(count: int) -> str:

@@ -154,6 +154,13 @@ def build_parser() -> argparse.ArgumentParser:
     _campaign_options(evaluate, TEST_REGIONS)
     _strategy_option(evaluate, STRATEGY_NAMES)
     evaluate.add_argument("--no-record", action="store_true", help="skip recording.html")
+    evaluate.add_argument(
+        "--robustness",
+        action="store_true",
+        help="also reproduce each run's step-3 model under the scenario's robustness cases "
+        "(target jump, push, start offset; section robustness) against paired references: "
+        "results.json's robustness object and robustness.png",
+    )
     evaluate.add_argument("-o", "--output", required=True, help="output folder DIR")
     evaluate.set_defaults(func=cmd_evaluate)
 

@@ -49,6 +49,12 @@ DEMONSTRATION_OUTCOMES = ("recorded", "measured")
 TEST_REGIONS = ("demonstrated", "extended")
 """Values of ``evaluation.test_region``."""
 
+COUPLINGS = ("open_loop", "reset", "phase_stop")
+"""Values of ``simulation.coupling``."""
+
+ROBUSTNESS_CASES = ("target_jump", "push", "start_offset")
+"""Values of ``robustness.cases``: the disturbances of ``tpdrake evaluate --robustness``."""
+
 MODELS_PACKAGE = "tpdrake"
 """The package name of the project's ``models/`` folder (``package://tpdrake/wam4.urdf``)."""
 
@@ -454,6 +460,15 @@ class SimulationConfig:
     settle: float = 0.5
     # Update period of the DS-GMR system (0 = the plant's time step) [s].
     ds_period: float = 0.0
+    # How the DS-GMR spring-damper sees the measured robot state (COUPLINGS):
+    # open_loop (not at all), reset (to the robot's state when the tracking
+    # error exceeds coupling_bound) or phase_stop (the attractor's clock slows
+    # by 1 / (1 + phase_gain * (error - coupling_bound)) beyond the bound).
+    coupling: str = "open_loop"
+    # Tracking error max_i |q_i - q_d,i| beyond which the coupling acts [rad or m].
+    coupling_bound: float = 0.05
+    # Phase stopping's gain [1/rad or 1/m].
+    phase_gain: float = 50.0
 
 
 @dataclass
@@ -511,6 +526,44 @@ class EvaluationConfig:
 
 
 @dataclass
+class RobustnessConfig:
+    """The disturbed reproductions of ``tpdrake evaluate --robustness``.
+
+    Per run, the run's step-3 model reproduces its first ``queries`` test
+    queries once per case of ``cases`` (ROBUSTNESS_CASES), each against the
+    same queries undisturbed: the goal jumps during the motion, the robot is
+    pushed, or it starts away from its start posture.
+    """
+
+    # Cases run, a subset of ROBUSTNESS_CASES ("target_jump" needs a task that
+    # measures the tip at a 3-D goal).
+    cases: list[str] = field(default_factory=lambda: list(ROBUSTNESS_CASES))
+    # Test queries of each run reproduced per case (0 = all of the run's).
+    queries: int = 0
+    # Fraction of the motion at which the goal jumps.
+    jump_at: float = 0.3
+    # Distance the goal jumps [m], in a direction drawn uniformly on the sphere
+    # per query (the run's robustness stream).
+    jump_size: float = 0.1
+    # Robot link pushed ("" = the body of plant.tip_frame).
+    push_link: str = ""
+    # Size of the push [N], a constant force at the link's origin.
+    push_force: float = 50.0
+    # Direction of the push in the world (normalised).
+    push_direction: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.0])
+    # Fraction of the motion at which the push starts.
+    push_at: float = 0.3
+    # Length of the push [s].
+    push_duration: float = 0.1
+    # Offset of every joint of the start posture, each with a random sign
+    # [rad or m]: the robot and the spring-damper start there, at rest.
+    start_offset: float = 0.2
+    # A pushed tip has recovered once it stays this close to its undisturbed
+    # path to the trial's end [m].
+    recovered: float = 0.01
+
+
+@dataclass
 class Scenario:
     """One experiment, every number of it."""
 
@@ -538,6 +591,8 @@ class Scenario:
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
     # What a trial measures as the task parameters it achieved.
     measurement: MeasurementConfig = field(default_factory=MeasurementConfig)
+    # The disturbed reproductions of `tpdrake evaluate --robustness`.
+    robustness: RobustnessConfig = field(default_factory=RobustnessConfig)
 
     @property
     def duration(self) -> float:

@@ -14,8 +14,10 @@ import math
 import re
 from collections.abc import Callable
 
+from tpdrake.config.robustness import validate_robustness
 from tpdrake.config.schema import (
     CONTROL_MODES,
+    COUPLINGS,
     DEMONSTRATION_OUTCOMES,
     GENERATORS,
     MODELS_PACKAGE,
@@ -76,9 +78,24 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
     _validate_task_model(scenario, fail)
     if scenario.simulation.settle < 0 or scenario.simulation.ds_period < 0:
         fail("simulation", "needs settle >= 0 and ds_period >= 0")
+    _validate_coupling(scenario, fail)
     _validate_evaluation(scenario, fail)
     _validate_objects_and_measurement(scenario, fail)
     _validate_reachability(scenario, fail)
+    validate_robustness(scenario, fail)
+
+
+def _validate_coupling(scenario: Scenario, fail: Fail) -> None:
+    """The DS-GMR system's coupling to the measured robot state."""
+    simulation = scenario.simulation
+    if simulation.coupling not in COUPLINGS:
+        fail(
+            "simulation.coupling", f"is {simulation.coupling!r}; use one of {', '.join(COUPLINGS)}"
+        )
+    if simulation.coupling_bound <= 0:
+        fail("simulation.coupling_bound", f"is {simulation.coupling_bound}; give a bound > 0")
+    if simulation.phase_gain < 0:
+        fail("simulation.phase_gain", f"is {simulation.phase_gain}; give a gain >= 0")
 
 
 def _non_finite_field(node, path: str = "") -> str | None:

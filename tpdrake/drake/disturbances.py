@@ -139,3 +139,21 @@ class PushSource(LeafSystem):
             force.F_Bq_W = SpatialForce(tau=np.zeros(3), f=np.asarray(push.force, dtype=float))
             forces.append(force)
         output.set_value(forces)
+
+
+def recovery_time(
+    times: np.ndarray, deviation: np.ndarray, start: float, bound: float
+) -> float | None:
+    """Time from ``start`` until ``deviation`` stays below ``bound`` to the end [s].
+
+    ``deviation`` (S,) is sampled at ``times`` (S,); 0 when it never reaches
+    ``bound``, None when it is still at or above it at the last sample (never
+    recovered).
+    """
+    above = np.flatnonzero(np.asarray(deviation) >= bound)
+    if above.size == 0:
+        return 0.0
+    last = above[-1]
+    if last == len(times) - 1:
+        return None
+    return max(0.0, float(times[last + 1] - start))
