@@ -62,34 +62,43 @@ def plot_errors(results: dict, path: Path) -> "Figure":
 
 
 ROBUSTNESS_TITLES = {
-    "target_jump": ("target jump", "planned for the new target"),
-    "push": ("push", "undisturbed"),
-    "start_offset": ("start offset", "nominal start"),
+    "target_jump": ("target jump", "planned", "jumped"),
+    "push": ("push", "undisturbed", "pushed"),
+    "start_offset": ("start offset", "nominal", "offset"),
 }
-"""Each robustness case's label and its reference's, in robustness.png."""
+"""Each robustness case's title and its boxes' labels (reference, disturbed) in robustness.png."""
 
 
 def plot_robustness(results: dict, path: Path) -> "Figure":
     """Per robustness case, box plots of the per-run errors against their paired references, in mm.
 
-    The error axis is logarithmic: a case's errors may sit orders of
-    magnitude above the reference's.
+    One logarithmic error axis for every case, spanning at least a decade
+    around the data, so that the cases compare at a glance and equal errors
+    look equal.
     """
     robustness = results["robustness"]
     cases = [case for case in ROBUSTNESS_TITLES if case in robustness]
-    figure = new_figure(2.4 * len(cases) + 1.0, 3.6)
-    for k, case in enumerate(cases):
-        axes = figure.add_subplot(1, len(cases), k + 1)
-        entry = robustness[case]
-        data = [
-            np.asarray(entry["reference_errors_m"]) * 1000.0,
-            np.asarray(entry["errors_m"]) * 1000.0,
+    figure = new_figure(2.2 * len(cases) + 1.0, 3.6)
+    data = {
+        case: [
+            np.asarray(robustness[case]["reference_errors_m"]) * 1000.0,
+            np.asarray(robustness[case]["errors_m"]) * 1000.0,
         ]
-        title, reference = ROBUSTNESS_TITLES[case]
-        axes.boxplot(data, tick_labels=[reference, title])
+        for case in cases
+    }
+    values = np.concatenate([np.concatenate(pair) for pair in data.values()])
+    values = values[values > 0]
+    limits = (values.min() / 3.0, values.max() * 3.0) if values.size else (1e-3, 1e3)
+    first = None
+    for k, case in enumerate(cases):
+        axes = figure.add_subplot(1, len(cases), k + 1, sharey=first)
+        first = first or axes
+        title, reference, disturbed = ROBUSTNESS_TITLES[case]
+        axes.boxplot(data[case], tick_labels=[reference, disturbed])
         axes.set_yscale("log")
-        axes.tick_params(axis="x", labelsize=7)
-        axes.set_title(f"{title}: {entry['contacts']} contacts", fontsize=9)
+        axes.set_ylim(*limits)
+        entry = robustness[case]
+        axes.set_title(f"{title}\n{entry['contacts']} contacts", fontsize=9)
         if k == 0:
             axes.set_ylabel("final-point error [mm]")
         axes.grid(axis="y", alpha=0.3)
