@@ -24,7 +24,7 @@ from scipy.linalg import expm
 from tpdrake.campaign.run import RunSpec, execute_run
 from tpdrake.config import Scenario, load_scenario
 from tpdrake.drake.diagrams import add_explicit_control, add_plant
-from tpdrake.drake.online import OnlineExecutor
+from tpdrake.drake.online import OnlineExecutor, compose_schedule, moving_schedule
 from tpdrake.drake.simulation import DrakeExecutor
 from tpdrake.drake.systems import DsGmrSystem
 from tpdrake.learner import (
@@ -259,7 +259,7 @@ def test_moving_targets_script_runs_tiny(tmp_path):
     for case in summary["per_case"]:
         jump = np.subtract(case["target"], case["query"])[3:]
         assert np.linalg.norm(jump) == pytest.approx(0.1)
-        assert case["ratio"] == pytest.approx(case["jump_error_m"] / case["planned_error_m"])
+        assert case["ratio"] == pytest.approx(case["moving_error_m"] / case["planned_error_m"])
 
 
 @pytest.fixture(scope="module")
@@ -297,3 +297,69 @@ def test_a_jump_across_the_pillar_reports_the_contact_of_its_path(wam_case):
     assert trial.diagnostics.obstacle_contact and distances.min() < 0.0
     assert trial.diagnostics.min_obstacle_distance == distances.min()
     assert trial.diagnostics.failure == "obstacle contact"
+
+
+def test_a_moving_schedule_moves_at_constant_velocity_between_its_times():
+    start, end = np.array([0.0, 1.0, 2.0]), np.array([1.0, -1.0, 2.0])
+    period = 0.002
+    schedule = moving_schedule(start, end, 0.1, 0.3, period)
+    times = np.array([time for time, _ in schedule])
+    values = np.array([value for _, value in schedule])
+    # Held at 0, then one entry per period from the first update after t0 to t1.
+    np.testing.assert_array_equal(values[0], start)
+    assert times[0] == 0.0 and len(schedule) == 1 + 100
+    np.testing.assert_allclose(np.diff(times[1:]), period, rtol=1e-9)
+    np.testing.assert_allclose(times[[1, -1]], [0.1 + period, 0.3], rtol=1e-12)
+    # On the straight line from start to end, at the time's fraction of the move.
+    fraction = (times[1:] - 0.1) / 0.2
+    np.testing.assert_allclose(values[1:], start + fraction[:, None] * (end - start), atol=1e-12)
+    np.testing.assert_array_equal(values[-1], end)
+    with pytest.raises(ValueError, match="t0 < t1"):
+        moving_schedule(start, end, 0.3, 0.3, period)
+    # A jump, then a move from the jumped values; a change inside the previous one is refused.
+    chained = compose_schedule(start, [(0.05, 0.05, end), (0.1, 0.2, start)], period)
+    assert chained[1][0] == 0.05 and np.array_equal(chained[1][1], end)
+    np.testing.assert_allclose(chained[2][1], end + (start - end) / 50, atol=1e-12)
+    np.testing.assert_array_equal(chained[-1][1], start)
+    with pytest.raises(ValueError, match="before the previous one ends"):
+        compose_schedule(start, [(0.1, 0.2, end), (0.15, 0.15, start)], period)
+
+
+def test_a_moving_goal_is_followed_smoothly_to_its_end(scenario, learnt):
+    task_model, task_params = learnt
+    query = task_params[2] + 0.01
+    target = query.copy()
+    target[scenario.layout.n_start :] += [0.0, 0.1, 0.0]
+    online = OnlineExecutor(scenario)
+    t0, t1 = 0.3 * scenario.duration, 0.6 * scenario.duration
+    schedule = moving_schedule(query, target, t0, t1, online.period)
+    moving = online.run(task_model, schedule)
+    # Re-conditioned at every update of the move (and once at the start).
+    assert online.ds_gmr.ConditioningCount(online._ds_context) == len(schedule)
+    planned = online.run(task_model, [(0.0, target)])
+    jump = online.run(task_model, [(0.0, query), (t0, target)])
+    assert np.linalg.norm(moving.final_tip - planned.final_tip) < 0.001
+    # The attractor moves by small steps: far less added acceleration than the jump.
+    assert moving.peak_acceleration[1] < 0.5 * jump.peak_acceleration[1]
+    # The tip follows: at t1 it has left the first goal's path towards the second.
+    at_t1 = np.searchsorted(moving.times, t1)
+    unmoved = online.run(task_model, [(0.0, query)])
+    y_planned, y_unmoved = planned.tip_positions[at_t1, 1], unmoved.tip_positions[at_t1, 1]
+    assert y_unmoved < moving.tip_positions[at_t1, 1] < y_planned
+
+
+def test_moving_targets_script_moves_tiny(tmp_path):
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "moving_targets.py"), "--mode", "move",
+         "--scenarios", "reaching", "--runs", "1", "--tests", "1", "--trials", "2",
+         "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert "move 0.1 m from 30% to 60% of the motion" in result.stdout
+    summary = json.loads((tmp_path / "moving_targets_move_reaching.json").read_text())
+    (case,) = summary["per_case"]
+    # One change per 2 ms update of the DS-GMR system during the move.
+    expected = round(summary["move_end_s"] / 0.002) - round(summary["jump_time_s"] / 0.002)
+    assert case["schedule_changes"] == expected > 10
+    assert summary["moving_contacts"] == 0 and case["moving_contact"] is False

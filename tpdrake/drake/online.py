@@ -7,16 +7,24 @@ the input follows a schedule of (time, task parameters) and the system
 re-conditions the task model at each change, from the spring-damper's state
 of that moment. With one entry in the schedule the trial is the one a
 trajectory model chosen before the trial gives. The diagram is the trial
-diagram's plant and joint control (:mod:`tpdrake.drake.diagrams`) without
-recording or logs other than the robot's and the desired state, from which
-the trial's diagnostics (contacts, limits, speeds, tracking) are computed as
+diagram's plant and joint control (:mod:`tpdrake.drake.diagrams`), with a
+Meshcat visualizer and a push source on request, and logs of the robot's
+and the desired state, from which the trial's diagnostics (contacts,
+limits, speeds, tracking) are computed as
 :class:`~tpdrake.drake.simulation.DrakeExecutor` computes them.
+
+:func:`moving_schedule` makes the schedule of a goal that moves at constant
+velocity between two times: one entry per update period of the system, so
+the attractor moves by small steps rather than one jump;
+:func:`compose_schedule` chains jumps and such moves.
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from itertools import pairwise
 
 import numpy as np
+from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
@@ -24,6 +32,7 @@ from pydrake.systems.primitives import LogVectorOutput
 from tpdrake.config import Scenario
 from tpdrake.drake.diagnostics import TrialDiagnostics
 from tpdrake.drake.diagrams import add_explicit_control, add_implicit_control, add_plant
+from tpdrake.drake.disturbances import DisturbanceError, Push, PushSource
 from tpdrake.drake.simulation import PathDiagnostics, TipKinematics, contact_failure, logged_states
 from tpdrake.drake.systems import DsGmrSystem
 from tpdrake.learner import spring_damper_for, start_position
@@ -63,14 +72,89 @@ class OnlineTrial:
     diagnostics: TrialDiagnostics
 
 
+Schedule = list[tuple[float, np.ndarray]]
+"""Task parameters (Np,) from a time on [s]; the first entry's time is 0."""
+
+
+def moving_schedule(
+    start_params: np.ndarray,
+    end_params: np.ndarray,
+    t0: float,
+    t1: float,
+    period: float,
+) -> Schedule:
+    """A schedule whose task parameters move at constant velocity from ``start_params``
+    (held from 0 to ``t0``) to ``end_params`` (reached at ``t1``, then held).
+
+    One entry per ``period`` (the DS-GMR system's update period) from the
+    first update after ``t0`` to ``t1``, both rounded to the period: at
+    ``t0 + k period`` the parameters are ``start + k / n (end - start)``,
+    ``n = (t1 - t0) / period``.
+    """
+    start = np.asarray(start_params, dtype=float)
+    return [(0.0, start), *_moving_entries(start, end_params, t0, t1, period)]
+
+
+def _moving_entries(start, end_params, t0: float, t1: float, period: float) -> Schedule:
+    """The entries of :func:`moving_schedule` after time ``t0``."""
+    end = np.asarray(end_params, dtype=float)
+    first, last = round(t0 / period), round(t1 / period)
+    if first < 0 or last <= first:
+        raise ValueError(
+            f"a moving goal needs 0 <= t0 < t1 at least one update period ({period:g} s) "
+            f"apart, got t0 = {t0:g} s, t1 = {t1:g} s"
+        )
+    steps = last - first
+    fractions = [(k, (k - first) / steps) for k in range(first + 1, last + 1)]
+    return [(k * period, start + fraction * (end - start)) for k, fraction in fractions]
+
+
+def compose_schedule(
+    params: np.ndarray,
+    changes: Sequence[tuple[float, float, np.ndarray]],
+    period: float,
+) -> Schedule:
+    """The schedule of ``params`` at time 0 followed by ``changes`` in time order.
+
+    Each change ``(t0, t1, values)`` is a jump to ``values`` at ``t0`` when
+    ``t1 == t0``, and otherwise a move at constant velocity from the
+    parameters of that moment to ``values`` between ``t0`` and ``t1``
+    (:func:`moving_schedule`). A change starts no earlier than the previous
+    one ends (the executor refuses two entries at one time).
+    """
+    current = np.asarray(params, dtype=float)
+    schedule: Schedule = [(0.0, current)]
+    end = 0.0
+    for t0, t1, values in changes:
+        if t0 < end:
+            raise ValueError(
+                f"a change at {t0:g} s starts before the previous one ends ({end:g} s)"
+            )
+        if t1 == t0:
+            schedule.append((t0, np.asarray(values, dtype=float)))
+        else:
+            schedule.extend(_moving_entries(current, values, t0, t1, period))
+        current, end = schedule[-1][1], t1
+    return schedule
+
+
 class OnlineExecutor:
     """Runs trials of a task model whose task parameters follow a schedule.
 
     For scenarios whose measured point is the robot's tip and whose goal is
     a point in the world (the reaching tasks).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    meshcat : Meshcat, optional
+        Visualise (and record) trials in this Meshcat.
+    pushes : bool
+        Build the diagram with a push source, so that :meth:`run` can push
+        the robot (:class:`~tpdrake.drake.disturbances.Push`).
     """
 
-    def __init__(self, scenario: Scenario):
+    def __init__(self, scenario: Scenario, meshcat: Meshcat | None = None, pushes: bool = False):
         if scenario.measurement.body or list(scenario.measurement.dims) != [0, 1, 2]:
             raise ValueError(
                 f"scenario {scenario.name!r} does not measure the tip at a 3-D goal; "
@@ -96,6 +180,21 @@ class OnlineExecutor:
         self._desired_port = desired
         self._log = LogVectorOutput(self._state_port, builder, scenario.plant.time_step)
         self._desired_log = LogVectorOutput(desired, builder, scenario.plant.time_step)
+        # External pushes on the robot's links, only when asked for.
+        self.push_source = None
+        if pushes:
+            self.push_source = PushSource(plant, robot)
+            builder.AddNamedSystem("push_source", self.push_source)
+            builder.Connect(
+                self.push_source.get_spatial_forces_output_port(),
+                plant.get_applied_spatial_force_input_port(),
+            )
+        # Visualisation, only when asked for.
+        self.visualizer = None
+        if meshcat is not None:
+            self.visualizer = MeshcatVisualizer.AddToBuilder(
+                builder, scene_graph, meshcat, MeshcatVisualizerParams(publish_period=1 / 32)
+            )
         diagram = builder.Build()
         self.path_diagnostics = PathDiagnostics(diagram, plant, scene_graph, robot)
         self.simulator = Simulator(diagram)
@@ -107,12 +206,21 @@ class OnlineExecutor:
         self.duration = scenario.duration + scenario.simulation.settle
         self._tip = TipKinematics(scenario)
 
-    def run(self, task_model: TaskModel, schedule: list[tuple[float, np.ndarray]]) -> OnlineTrial:
+    def run(
+        self,
+        task_model: TaskModel,
+        schedule: Schedule,
+        push: Push | None = None,
+        start_offset: np.ndarray | None = None,
+    ) -> OnlineTrial:
         """One trial whose task parameters are ``schedule[i][1]`` from ``schedule[i][0]`` on.
 
         The first entry's time must be 0; it also sets the start state.
         Times are rounded to the system's update period; a change takes
-        effect at the update of that time.
+        effect at the update of that time. ``push`` pushes the robot (an
+        executor built with ``pushes=True``); ``start_offset`` (n_dof) is
+        added to the start posture, where the robot and the spring-damper
+        both start at rest.
         """
         if not schedule or schedule[0][0] != 0.0:
             raise ValueError("a schedule starts with the task parameters at time 0")
@@ -131,6 +239,18 @@ class OnlineExecutor:
             scenario.trajectory.end_of_motion,
         )
         start = start_position(scenario, first)
+        if start_offset is not None:
+            offset = np.asarray(start_offset, dtype=float)
+            if offset.shape != start.shape:
+                raise DisturbanceError(
+                    f"start offset has shape {offset.shape}; give one value per joint {start.shape}"
+                )
+            start = start + offset
+        if self.push_source is not None:
+            push_context = self.push_source.GetMyMutableContextFromRoot(self._context)
+            self.push_source.SetPush(push_context, push)
+        elif push is not None:
+            raise DisturbanceError("this executor cannot push: build it with pushes=True")
         self.ds_gmr.SetSpringDamperState(self._ds_context, start)
         self._plant.SetPositions(self._plant_context, self._robot, start)
         self._plant.SetVelocities(self._plant_context, self._robot, np.zeros(start.size))
