@@ -12,20 +12,27 @@ seed ``--seed``), the run's step-3 model reproduces each of the run's first
   posture plus ``--offset`` on every joint, each with a random sign (a stream
   of its own per run and query: ``SeedSequence([seed, run, query, 1])``).
 
-The spring-damper runs open loop: it does not see the pushed robot. Per case,
-the final-point errors of the three trials, the contacts, and for the push the
-tip's peak deviation from the undisturbed path [m] and the recovery time [s]:
+Every case runs once per ``--coupling`` of the DS-GMR spring-damper to the
+measured robot state (``simulation.coupling``: ``open_loop``, ``reset``,
+``phase_stop``; bound ``--coupling-bound``, gain ``--phase-gain``), on the
+same model and query: the couplings are paired. Per case and coupling, the
+final-point errors of the three trials, the contacts, and for the push the
+tip's peak deviation from the undisturbed path [m], the recovery time [s]:
 from the push's start until the deviation stays below ``--recovered`` [m] to
-the trial's end (None when it never does). The summary holds every case and
-the median (q1-q3) over the cases; a table is printed.
+the trial's end (None when it never does), the plant steps from the push on
+in which a joint's commanded torque exceeds its effort limit (the plant
+clamps it there), the attractor clock's lag at the trial's end [s] and
+whether the undisturbed trial equals the open-loop one. The summary holds
+every case and the median (q1-q3) over the cases; a table is printed.
 
 Usage::
 
     python scripts/disturbances.py wam --runs 10 --queries 3 \\
-        -o results/disturbances/summary.json
+        --coupling open_loop reset phase_stop -o results/disturbances/summary.json
 """
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -34,6 +41,8 @@ import numpy as np
 from tpdrake.campaign.folder import write_json_atomic
 from tpdrake.campaign.run import RunSpec, execute_run
 from tpdrake.config import Scenario, load_scenario
+from tpdrake.config.schema import COUPLINGS
+from tpdrake.drake.diagrams import robot_is_alone
 from tpdrake.drake.disturbances import Push
 from tpdrake.drake.simulation import DrakeExecutor, TrialResult
 
@@ -66,6 +75,71 @@ def offset_signs(seed: int, run: int, query: int, n_dof: int) -> np.ndarray:
     return rng.choice([-1.0, 1.0], size=n_dof)
 
 
+def with_coupling(scenario: Scenario, coupling: str, bound: float, gain: float) -> Scenario:
+    """The scenario with the DS-GMR system's coupling to the robot state set."""
+    simulation = dataclasses.replace(
+        scenario.simulation, coupling=coupling, coupling_bound=bound, phase_gain=gain
+    )
+    return dataclasses.replace(scenario, simulation=simulation)
+
+
+class Saturation:
+    """Plant steps of the latest trial in which a commanded joint torque exceeds its limit.
+
+    The explicit PD law with gravity feed-forward
+    (``u = kp (q_d - q) + kd (v_d - v) - tau_g(q)``, the joint controller's),
+    recomputed from the logged robot and desired states of every plant step
+    and compared with the actuators' effort limits.
+    """
+
+    def __init__(self, scenario: Scenario, executor: DrakeExecutor):
+        trial = executor.trial_diagram
+        self._executor, self._plant = executor, trial.plant
+        self._robot = trial.robot
+        self._context = trial.plant.CreateDefaultContext()
+        self._kp = np.asarray(scenario.plant.kp, dtype=float)
+        self._kd = np.asarray(scenario.plant.kd, dtype=float)
+        actuators = trial.plant.GetJointActuatorIndices()
+        self._effort = np.array(
+            [trial.plant.get_joint_actuator(i).effort_limit() for i in actuators]
+        )
+        self._gravity = scenario.plant.gravity_compensation
+        self.applies = scenario.plant.control == "explicit" and robot_is_alone(
+            trial.plant, trial.robot
+        )
+
+    def __call__(self, start: float) -> dict:
+        """Saturated steps from ``start`` [s] on, per joint, and the last saturated time."""
+        if not self.applies:
+            return {"saturated_steps": None, "saturated_until_s": None}
+        trial = self._executor.trial_diagram
+        context = self._executor.simulator.get_context()
+        log = trial.state_log.FindLog(context)
+        times, states = log.sample_times(), log.data().T
+        desired = trial.desired_log.FindLog(context).data().T
+        n = self._kp.size
+        saturated = np.zeros((times.size, n), dtype=bool)
+        for k in np.flatnonzero(times >= start - 1e-12):
+            self._plant.SetPositionsAndVelocities(self._context, self._robot, states[k])
+            torque = self._kp * (desired[k, :n] - states[k, :n])
+            torque += self._kd * (desired[k, n:] - states[k, n:])
+            if self._gravity:
+                torque -= self._plant.CalcGravityGeneralizedForces(self._context)
+            saturated[k] = np.abs(torque) > self._effort
+        steps = np.flatnonzero(saturated.any(axis=1))
+        return {
+            "saturated_steps": saturated.sum(axis=0).tolist(),
+            "saturated_until_s": float(times[steps[-1]]) if steps.size else None,
+        }
+
+
+def clock_lag(executor: DrakeExecutor) -> float:
+    """Trial time minus the attractor's model time at the end of the latest trial [s]."""
+    trial = executor.trial_diagram
+    context = trial.ds_gmr.GetMyContextFromRoot(executor.simulator.get_context())
+    return executor.duration - trial.ds_gmr.GetClock(context)
+
+
 def measure_case(
     scenario: Scenario,
     executor: DrakeExecutor,
@@ -74,8 +148,14 @@ def measure_case(
     push: Push,
     offset: np.ndarray,
     recovered: float,
+    saturation: "Saturation | None" = None,
+    open_loop: TrialResult | None = None,
 ) -> dict:
-    """The three trials of one case and what they measure."""
+    """The three trials of one case and what they measure.
+
+    ``open_loop``, the same query's undisturbed trial open loop, is what the
+    undisturbed trial of a coupled ``executor`` is compared with.
+    """
     layout = scenario.layout
 
     def error(result: TrialResult) -> float:
@@ -84,9 +164,17 @@ def measure_case(
     trajectory = model.predict(query)
     reference = executor.run(trajectory, query)
     pushed = executor.run(trajectory, query, push=push)
+    extra = {"push_clock_lag_s": clock_lag(executor)}
+    if saturation is not None:
+        extra.update({f"push_{k}": v for k, v in saturation(push.start).items()})
     started = executor.run(trajectory, query, start_offset=offset)
     deviation = np.linalg.norm(pushed.tip_positions - reference.tip_positions, axis=1)
-    return {
+    if open_loop is not None:
+        extra["reference_equals_open_loop"] = bool(
+            np.array_equal(reference.joint_positions, open_loop.joint_positions)
+            and np.array_equal(reference.measured, open_loop.measured)
+        )
+    return extra | {
         "query": query.tolist(),
         "reference_error_m": error(reference),
         "reference_contact": bool(reference.diagnostics.obstacle_contact),
@@ -137,6 +225,12 @@ def summarize(cases: list[dict], min_deviation: float) -> dict:
             "push": int(sum(column("push_contact"))),
             "offset": int(sum(column("offset_contact"))),
         },
+        "push_clock_lag_s": quartiles([c.get("push_clock_lag_s") for c in cases]),
+        "saturated_cases": int(sum(bool(c.get("push_saturated_until_s")) for c in cases)),
+        "saturated_until_s": quartiles([c.get("push_saturated_until_s") for c in cases]),
+        "undisturbed_equal_open_loop": int(
+            sum(c.get("reference_equals_open_loop", True) for c in cases)
+        ),
     }
 
 
@@ -149,30 +243,41 @@ def _figure(stats: dict, scale: float = 1000.0, unit: str = "mm") -> str:
     )
 
 
-def table(summary: dict) -> str:
-    """The summary as a Markdown table."""
-    rows = [
-        ("undisturbed final error", _figure(summary["reference_error_m"])),
-        ("pushed final error", _figure(summary["push_error_m"])),
-        ("pushed / undisturbed", _figure(summary["push_error_ratio"], 1.0, "")),
-        ("pushed - undisturbed", _figure(summary["push_error_change_m"], 1e6, "um")),
-        ("peak deviation of the tip", _figure(summary["peak_deviation_m"])),
-        ("recovery time", _figure(summary["recovery_time_s"], 1.0, "s")),
-        ("offset-start final error", _figure(summary["offset_error_m"])),
-        ("offset / nominal start", _figure(summary["offset_error_ratio"], 1.0, "")),
-        ("offset - nominal start", _figure(summary["offset_error_change_m"], 1e6, "um")),
-        ("tip shift of the offset start", _figure(summary["offset_start_tip_shift_m"])),
+def table(summaries: dict[str, dict]) -> str:
+    """The summaries, one per coupling, as a Markdown table (median (q1-q3), counts)."""
+    names = list(summaries)
+    figures = [
+        ("undisturbed final error", "reference_error_m", 1000.0, "mm"),
+        ("pushed final error", "push_error_m", 1000.0, "mm"),
+        ("pushed / undisturbed", "push_error_ratio", 1.0, ""),
+        ("pushed - undisturbed", "push_error_change_m", 1e6, "um"),
+        ("peak deviation of the tip", "peak_deviation_m", 1000.0, "mm"),
+        ("recovery time", "recovery_time_s", 1.0, "s"),
+        ("clock lag at the end", "push_clock_lag_s", 1.0, "s"),
+        ("torque saturated until", "saturated_until_s", 1.0, "s"),
+        ("offset-start final error", "offset_error_m", 1000.0, "mm"),
+        ("offset / nominal start", "offset_error_ratio", 1.0, ""),
+        ("offset - nominal start", "offset_error_change_m", 1e6, "um"),
+        ("tip shift of the offset start", "offset_start_tip_shift_m", 1000.0, "mm"),
     ]
-    lines = ["| figure | median (q1-q3) |", "|---|---|"]
-    lines += [f"| {name} | {value} |" for name, value in rows]
-    contacts = summary["contacts"]
-    lines.append(
-        f"\n{summary['cases']} cases; pushed >= {1000 * summary['pushed_at_least_m']:.0f} mm: "
-        f"{summary['pushed_enough']}; never recovered: {summary['never_recovered']}; "
-        f"push within 2x: {summary['push_within_2x']}; offset within 2x: "
-        f"{summary['offset_within_2x']}; contacts undisturbed/push/offset: "
-        f"{contacts['reference']}/{contacts['push']}/{contacts['offset']}"
-    )
+    counts = [
+        ("pushed >= min deviation", lambda s: s["pushed_enough"]),
+        ("never recovered", lambda s: s["never_recovered"]),
+        ("push within 2x", lambda s: s["push_within_2x"]),
+        ("torque saturated after the push", lambda s: s["saturated_cases"]),
+        ("contacts undisturbed/push/offset", lambda s: "/".join(map(str, s["contacts"].values()))),
+        ("undisturbed = open loop", lambda s: s["undisturbed_equal_open_loop"]),
+        ("offset within 2x", lambda s: s["offset_within_2x"]),
+    ]
+    lines = ["| figure | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
+    for label, key, scale, unit in figures:
+        cells = [_figure(summaries[name][key], scale, unit) for name in names]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    for label, count in counts:
+        cells = [str(count(summaries[name])) for name in names]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    first = summaries[names[0]]
+    lines.append(f"\n{first['cases']} cases per coupling (median (q1-q3) over the cases)")
     return "\n".join(lines)
 
 
@@ -188,19 +293,37 @@ def run(args: argparse.Namespace) -> dict:
         args.push_at * scenario.duration,
         args.push_duration,
     )
-    executor = DrakeExecutor(scenario, pushes=True)
-    n_dof = executor.trial_diagram.plant.num_positions(executor.trial_diagram.robot)
-    cases = []
+    simulation = scenario.simulation
+    couplings = list(dict.fromkeys(args.coupling or [simulation.coupling]))
+    bound = simulation.coupling_bound if args.coupling_bound is None else args.coupling_bound
+    gain = simulation.phase_gain if args.phase_gain is None else args.phase_gain
+    scenarios = {c: with_coupling(scenario, c, bound, gain) for c in couplings}
+    executors = {c: DrakeExecutor(scenarios[c], pushes=True) for c in couplings}
+    saturations = {c: Saturation(scenarios[c], executors[c]) for c in couplings}
+    open_loop = DrakeExecutor(with_coupling(scenario, "open_loop", 1.0, 0.0))
+    trial = open_loop.trial_diagram
+    n_dof = trial.plant.num_positions(trial.robot)
+    cases: dict[str, list[dict]] = {c: [] for c in couplings}
     for index in range(args.runs):
         output = execute_run(RunSpec(scenario, index, args.seed, trials, args.queries))
         queries = np.asarray(output["record"]["queries"], dtype=float)
         for k, query in enumerate(queries):
             offset = args.offset * offset_signs(args.seed, index, k, n_dof)
-            case = measure_case(
-                scenario, executor, output["model"], query, push, offset, args.recovered
-            )
-            case.update(run=index, query_index=k)
-            cases.append(case)
+            plain = open_loop.run(output["model"].predict(query), query)
+            for c in couplings:
+                case = measure_case(
+                    scenarios[c],
+                    executors[c],
+                    output["model"],
+                    query,
+                    push,
+                    offset,
+                    args.recovered,
+                    saturations[c],
+                    plain,
+                )
+                case.update(run=index, query_index=k)
+                cases[c].append(case)
     return {
         "scenario": scenario.name,
         "seed": args.seed,
@@ -215,9 +338,12 @@ def run(args: argparse.Namespace) -> dict:
         },
         "recovered_below_m": args.recovered,
         "start_offset": {"size": args.offset, "signs": "uniform +-1 per joint"},
-        "coupling": "none: the spring-damper runs open loop ahead of a pushed arm",
-        "summary": summarize(cases, args.min_deviation),
-        "cases": cases,
+        "coupling_bound": bound,
+        "phase_gain": gain,
+        "couplings": {
+            c: {"summary": summarize(cases[c], args.min_deviation), "cases": cases[c]}
+            for c in couplings
+        },
     }
 
 
@@ -236,10 +362,24 @@ def main(argv=None) -> int:
     parser.add_argument("--offset", type=float, default=0.2, help="per joint [rad or m]")
     parser.add_argument("--recovered", type=float, default=0.01, help="deviation bound [m]")
     parser.add_argument("--min-deviation", type=float, default=0.05, help="[m]")
+    parser.add_argument(
+        "--coupling",
+        nargs="+",
+        choices=COUPLINGS,
+        default=None,
+        help="couplings of the DS state to the robot state, each run on every case "
+        "(default: the scenario's simulation.coupling)",
+    )
+    parser.add_argument(
+        "--coupling-bound", type=float, default=None, help="[rad or m]; default: the scenario's"
+    )
+    parser.add_argument(
+        "--phase-gain", type=float, default=None, help="[1/rad or 1/m]; default: the scenario's"
+    )
     parser.add_argument("-o", "--output", type=Path, default=None)
     args = parser.parse_args(argv)
     result = run(args)
-    print(table(result["summary"]))
+    print(table({c: entry["summary"] for c, entry in result["couplings"].items()}))
     if args.output is not None:
         args.output.parent.mkdir(parents=True, exist_ok=True)
         write_json_atomic(args.output, result)

@@ -141,13 +141,23 @@ def test_script_at_a_tiny_size(tmp_path):
     script = load_script()
     output = tmp_path / "summary.json"
     arguments = ["wam", "--runs", "1", "--queries", "1", "--trials", "2", "-o", str(output)]
+    arguments += ["--coupling", "open_loop", "reset", "--coupling-bound", "0.05"]
     assert script.main(arguments) == 0
     result = json.loads(output.read_text())
-    summary = result["summary"]
-    assert summary["cases"] == 1
-    (case,) = result["cases"]
-    assert case["peak_deviation_m"] >= 0.05
-    assert summary["pushed_enough"] == 1
+    assert list(result["couplings"]) == ["open_loop", "reset"]
+    for coupling in ("open_loop", "reset"):
+        summary = result["couplings"][coupling]["summary"]
+        assert summary["cases"] == 1
+        (case,) = result["couplings"][coupling]["cases"]
+        assert case["peak_deviation_m"] >= 0.05
+        assert summary["pushed_enough"] == 1
+        # Undisturbed, the tiny run's arm never strays 0.05 rad from its reference.
+        assert case["reference_equals_open_loop"]
+        assert case["push_clock_lag_s"] == pytest.approx(0.0, abs=1e-9)
+    open_loop, reset = (result["couplings"][c]["cases"][0] for c in ("open_loop", "reset"))
+    assert open_loop["reference_error_m"] == reset["reference_error_m"]
+    assert open_loop["push_error_m"] != reset["push_error_m"]
+    assert len(open_loop["push_saturated_steps"]) == 4
     assert case["recovery_time_s"] is not None and 0.0 < case["recovery_time_s"] < 2.0
     assert np.allclose(np.abs(case["start_offset_rad"]), 0.2)
     assert case["offset_start_tip_shift_m"] > 0.0

@@ -466,9 +466,9 @@ class SimulationConfig:
     # by 1 / (1 + phase_gain * (error - coupling_bound)) beyond the bound).
     coupling: str = "open_loop"
     # Tracking error max_i |q_i - q_d,i| beyond which the coupling acts [rad or m].
-    coupling_bound: float = 0.05
+    coupling_bound: float = 0.1
     # Phase stopping's gain [1/rad or 1/m].
-    phase_gain: float = 50.0
+    phase_gain: float = 20.0
 
 
 @dataclass

@@ -8,6 +8,7 @@ The trial diagram reads, left to right (``plant.control: explicit``, the default
     plant --state--> state_log;  ds_gmr --desired_state--> desired_log
     [plant --whole state--> object_log, with free objects such as the push task's box]
     [push_source --spatial_forces--> plant.applied_spatial_force, when built with pushes]
+    [plant --state--> ds_gmr.robot_state, with simulation.coupling other than open_loop]
 
 and with ``plant.control: implicit``::
 
@@ -182,6 +183,36 @@ def add_implicit_control(
     builder.Connect(actuation_map.get_output_port(), plant.get_actuation_input_port(robot))
 
 
+def add_ds_gmr(
+    builder: DiagramBuilder,
+    scenario: Scenario,
+    plant: MultibodyPlant,
+    robot: ModelInstanceIndex,
+    n_task_params: int | None = None,
+) -> DsGmrSystem:
+    """The scenario's DS-GMR system, added as ``ds_gmr`` and coupled to the robot's state.
+
+    With ``simulation.coupling`` other than ``open_loop`` the system reads the
+    robot's measured state ``[q; v]`` (the plant's state output, a state of
+    the discrete plant: no algebraic loop); open loop it has no such input,
+    and the diagram is the one without coupling.
+    """
+    simulation = scenario.simulation
+    ds_gmr = DsGmrSystem(
+        plant.num_positions(robot),
+        SpringDamper(scenario.trajectory.stiffness, scenario.trajectory.damping_gain),
+        simulation.ds_period or scenario.plant.time_step,
+        n_task_params,
+        simulation.coupling,
+        simulation.coupling_bound,
+        simulation.phase_gain,
+    )
+    builder.AddNamedSystem("ds_gmr", ds_gmr)
+    if simulation.coupling != "open_loop":
+        builder.Connect(plant.get_state_output_port(robot), ds_gmr.get_robot_state_input_port())
+    return ds_gmr
+
+
 def build_trial_diagram(
     scenario: Scenario, meshcat: Meshcat | None = None, pushes: bool = False
 ) -> TrialDiagram:
@@ -202,13 +233,9 @@ def build_trial_diagram(
 
     # The robot and the world: a discrete plant (PD-controlled actuators if implicit).
     plant, scene_graph, robot = add_plant(builder, scenario)
-    n_dof = plant.num_positions(robot)
 
     # The DS-GMR attractor and spring-damper, producing the desired joint state.
-    period = scenario.simulation.ds_period or scenario.plant.time_step
-    spring_damper = SpringDamper(scenario.trajectory.stiffness, scenario.trajectory.damping_gain)
-    ds_gmr = DsGmrSystem(n_dof, spring_damper, period)
-    builder.AddNamedSystem("ds_gmr", ds_gmr)
+    ds_gmr = add_ds_gmr(builder, scenario, plant, robot)
     desired_state = ds_gmr.get_desired_state_output_port()
 
     # Joint PD control with gravity feed-forward, explicit (C++ controller) or implicit.

@@ -3,7 +3,9 @@
 The system plays a trajectory model chosen before the trial (a parameter),
 or, built with ``n_task_params``, conditions a task model on the task
 parameters of its input port (GMR, Eq. 15-17) and plays the resulting
-model's attractor, re-conditioning when the input changes.
+model's attractor, re-conditioning when the input changes. Built with a
+``coupling`` other than ``open_loop``, it reads the measured robot state and
+couples the spring-damper to it (``simulation.coupling``).
 """
 
 from dataclasses import dataclass, field
@@ -19,6 +21,7 @@ from pydrake.systems.framework import (
     ValueProducer,
 )
 
+from tpdrake.config.schema import COUPLINGS
 from tpdrake.numerics.task_model import TaskModel
 from tpdrake.numerics.trajectory import SpringDamper, TrajectoryModel
 
@@ -98,6 +101,17 @@ class DsGmrParameters:
         if step < self.attractor_table.shape[0]:
             return self.attractor_table[step]
         return self._attractor_at(np.array([step * self.period]))[0]
+
+    def attractor_at_clock(self, clock: float) -> np.ndarray:
+        """``y`` at ``clock`` update periods of model time, shape (n_dof,).
+
+        An integral clock is :meth:`attractor` of that step (the table);
+        between steps, the model's GMR at ``clock * period``.
+        """
+        step = int(clock)
+        if clock == step:
+            return self.attractor(step)
+        return self._attractor_at(np.array([clock * self.period]))[0]
 
     def _attractor_at(self, times: np.ndarray) -> np.ndarray:
         """The model's attractor at model ``times`` (T,), on the end-of-motion clock."""
@@ -185,6 +199,23 @@ class DsGmrSystem(LeafSystem):
     attractor's jump. A constant input plays exactly what :meth:`SetModel`
     with that model plays.
 
+    With a ``coupling`` other than ``open_loop``, the system has an input
+    port ``robot_state`` (2 n_dof, the measured ``[q; v]``), read at each
+    update, and a tracking error ``e = max_i |q_i - a_i|`` (joint space: the
+    PD law and the effort limits act per joint, and it needs no kinematics):
+
+    - ``reset``: at an update where ``e`` exceeds the bound, ``[a; a']`` is
+      set to ``[q; v]`` before the step, so the reference restarts from the
+      robot and the spring-damper pulls it back to the attractor;
+    - ``phase_stop``: the attractor's clock advances by
+      ``1 / (1 + gain max(0, e - bound))`` update periods per update (phase
+      stopping with a dead band at the bound). ``phase_stop`` adds a discrete state of
+    its own, the attractor's clock in update periods of model time
+    (:meth:`GetClock`), which then replaces the context time: a slowed clock
+    falls between the table's steps, where the attractor is evaluated by GMR
+    directly. As long as the tracking error stays within the bound, every
+    coupling plays exactly what ``open_loop`` plays.
+
     Why discrete at the plant's period: the plant is discrete anyway, the
     exact discretisation is stable for any gains and equal to
     :meth:`SpringDamper.rollout` up to rounding, and one Python call per step
@@ -201,10 +232,20 @@ class DsGmrSystem(LeafSystem):
         spring_damper: SpringDamper,
         period: float,
         n_task_params: int | None = None,
+        coupling: str = "open_loop",
+        coupling_bound: float = np.inf,
+        phase_gain: float = 0.0,
     ):
         super().__init__()
         if period <= 0:
             raise ValueError("DsGmrSystem period must be > 0")
+        if coupling not in COUPLINGS:
+            raise ValueError(f"DsGmrSystem coupling {coupling!r} is not one of {COUPLINGS}")
+        if not coupling_bound >= 0 or not phase_gain >= 0:
+            raise ValueError("DsGmrSystem coupling_bound and phase_gain must be >= 0")
+        self._coupling = coupling
+        self._coupling_bound = float(coupling_bound)
+        self._phase_gain = float(phase_gain)
         self._n_dof = n_dof
         self._period = period
         transition, gain = spring_damper.discretize(period)
@@ -247,6 +288,13 @@ class DsGmrSystem(LeafSystem):
                 {input_ticket, self.all_parameters_ticket()},
             )
             attractor_prerequisites.add(input_ticket)
+        self._robot_state_port = None
+        self._clock_index = None
+        if coupling != "open_loop":
+            self._robot_state_port = self.DeclareVectorInputPort("robot_state", 2 * n_dof)
+        if coupling == "phase_stop":
+            # Model time in update periods: integral while the clock runs at rate 1.
+            self._clock_index = int(self.DeclareDiscreteState(1))
         self._desired_state_port = self.DeclareStateOutputPort("desired_state", self._state_index)
         self._attractor_port = self.DeclareVectorOutputPort(
             "attractor",
@@ -265,6 +313,23 @@ class DsGmrSystem(LeafSystem):
 
     def get_attractor_output_port(self):
         return self._attractor_port
+
+    @property
+    def coupling(self) -> str:
+        """The coupling to the measured robot state, one of :data:`COUPLINGS`."""
+        return self._coupling
+
+    def get_robot_state_input_port(self):
+        """The ``robot_state`` input port (a system built with a coupling)."""
+        if self._robot_state_port is None:
+            raise ValueError("this DsGmrSystem runs open loop: it has no robot_state input")
+        return self._robot_state_port
+
+    def GetClock(self, context: Context) -> float:
+        """Model time of the attractor [s]: the clock with ``phase_stop``, else the context's."""
+        if self._clock_index is None:
+            return context.get_time() - self.GetParameters(context).start_time
+        return float(context.get_discrete_state(self._clock_index).get_value()[0]) * self._period
 
     def get_task_params_input_port(self):
         """The ``task_params`` input port (a system built with ``n_task_params``)."""
@@ -440,8 +505,37 @@ class DsGmrSystem(LeafSystem):
             parameters = cast(DsGmrParameters, parameter.get_value())  # type: ignore[func-returns-value]
         else:
             parameters = self.GetParameters(context)
-        step = round((context.get_time() - parameters.start_time) / self._period)
-        self._advance(discrete_state.get_mutable_value(self._state_index_int), parameters, step)
+        x = discrete_state.get_mutable_value(self._state_index_int)
+        if self._robot_state_port is None:
+            step = round((context.get_time() - parameters.start_time) / self._period)
+            self._advance(x, parameters, step)
+            return
+        robot = cast(np.ndarray, self._robot_state_port.Eval(context))
+        error = float(np.max(np.abs(robot[: self._n_dof] - x[: self._n_dof])))
+        if self._clock_index is None:  # reset
+            if error > self._coupling_bound:
+                x[:] = robot
+            step = round((context.get_time() - parameters.start_time) / self._period)
+            self._advance(x, parameters, step)
+            return
+        clock = discrete_state.get_mutable_value(self._clock_index)
+        self._advance_at(x, parameters, float(clock[0]))
+        excess = max(0.0, error - self._coupling_bound)
+        clock[0] += 1.0 / (1.0 + self._phase_gain * excess)
+
+    def _advance_at(self, x: np.ndarray, parameters: DsGmrParameters, clock: float) -> None:
+        """One update of ``x`` under the attractor at ``clock`` update periods of model time.
+
+        An integral clock is a table step (the very update of :meth:`_advance`);
+        between steps the attractor is the model's GMR at that time.
+        """
+        step = int(clock)
+        if clock == step or parameters.model is None:
+            self._advance(x, parameters, step)
+            return
+        assert parameters.input_gain is not None
+        attractor = parameters.attractor_at_clock(clock)
+        np.add(self._transition @ x, np.outer(parameters.input_gain, attractor).reshape(-1), out=x)
 
     def _advance(self, x: np.ndarray, parameters: DsGmrParameters, step: int) -> None:
         """One update of ``x = [a; a']`` in place, at update ``step`` of the model's time
@@ -458,5 +552,8 @@ class DsGmrSystem(LeafSystem):
         if parameters.model is None:
             x = context.get_discrete_state(int(self._state_index)).get_value()
             output.SetFromVector(x[: self._n_dof])
-        else:
+        elif self._clock_index is None:
             output.SetFromVector(parameters.attractor(self._step(context, parameters)))
+        else:
+            clock = float(context.get_discrete_state(self._clock_index).get_value()[0])
+            output.SetFromVector(parameters.attractor_at_clock(clock))
