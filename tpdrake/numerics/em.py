@@ -12,20 +12,26 @@ Two covariance regularisations (``covariance_prior``): ``"map"``, the EM of a
 maximum a posteriori objective (:func:`run_em`), and ``"additive"``, PbDlib's
 ``EM_tensorGMM`` (``+ reg I`` on every covariance, its stopping rule).
 A fit whose covariances become singular raises :class:`FitError` telling what
-to change; nothing here returns NaN. The module runs a little over 500 lines:
-the loop, its steps and the buffers they share belong together, and most of
-it is the derivation of the two M-steps.
+to change; nothing here returns NaN. The loop, its steps and the buffers they
+share belong together here; the settings, the result and the errors of a fit
+are :mod:`tpdrake.numerics.em_settings`'s (imported from here too).
 """
 
 from __future__ import annotations
 
 import math
-import warnings
 from typing import NamedTuple
 
 import numpy as np
 
-from tpdrake.errors import UserError
+from tpdrake.numerics.em_settings import (
+    COVARIANCE_PRIORS,
+    ConvergenceWarning,
+    EMResult,
+    FitError,
+    check_fit_parameters,
+    warn_if_not_converged,
+)
 from tpdrake.numerics.linalg import (
     LOG_2PI,
     compute_cholesky,
@@ -49,9 +55,6 @@ __all__ = [
     "warn_if_not_converged",
 ]
 
-COVARIANCE_PRIORS = ("map", "additive")
-"""Covariance regularisations of the EM: the MAP prior (default) or PbDlib's ``+ reg I``."""
-
 # Added to the responsibility sums as in sklearn.mixture, so that a component
 # that lost all its datapoints gets finite (if useless) parameters.
 _NK_FLOOR = 10.0 * np.finfo(float).eps
@@ -62,37 +65,6 @@ _DEGENERATE_ADVICE = (
     "decrease n_components or increase reg_covar (the scenario's trajectory.* for the "
     "demonstrations' tensor GMM, task_model.* for step 3; --set overrides them), or scale the data"
 )
-
-
-class FitError(UserError, ValueError):
-    """A mixture that cannot be fitted to the data given (degenerate, or more components
-    than datapoints): the data or the settings must change, the message says how."""
-
-
-class ConvergenceWarning(UserWarning):
-    """EM stopped at ``max_iter`` before the objective's gain fell below ``tol``."""
-
-
-def check_fit_parameters(
-    max_iter: int,
-    tol: float,
-    reg_covar: float,
-    covariance_prior: str = "map",
-    min_iter: int = 0,
-) -> None:
-    """Raise a ValueError naming the first invalid EM setting."""
-    if covariance_prior not in COVARIANCE_PRIORS:
-        raise ValueError(
-            f"covariance_prior is {covariance_prior!r}; use one of {', '.join(COVARIANCE_PRIORS)}"
-        )
-    if int(min_iter) != min_iter or min_iter < 0:
-        raise ValueError(f"min_iter must be a non-negative integer, got {min_iter!r}")
-    if int(max_iter) != max_iter or max_iter < 0:
-        raise ValueError(f"max_iter must be a non-negative integer, got {max_iter!r}")
-    if not np.isfinite(tol) or tol < 0:
-        raise ValueError(f"tol must be finite and >= 0, got {tol!r}")
-    if not np.isfinite(reg_covar) or reg_covar < 0:
-        raise ValueError(f"reg_covar must be finite and >= 0, got {reg_covar!r}")
 
 
 def compute_residuals(
@@ -386,16 +358,6 @@ def _factorise_for_fit(covariances: np.ndarray, when: str) -> _Factors:
     return _Factors(cholesky, compute_precision_cholesky(cholesky), log_det_cholesky(cholesky))
 
 
-class EMResult(NamedTuple):
-    priors: np.ndarray  # (K,)
-    means: np.ndarray  # (P, K, D)
-    covariances: np.ndarray  # (P, K, D, D)
-    objective: np.ndarray  # (n_iter + 1,), the monitored, penalised objective
-    log_likelihood: np.ndarray  # (n_iter + 1,)
-    n_iter: int
-    converged: bool
-
-
 def run_em(
     data: np.ndarray,
     priors: np.ndarray,
@@ -526,13 +488,3 @@ def _log_prior(factors: _Factors, reg_covar: float, additive: bool) -> float:
     if additive:
         return 0.0
     return _log_prior_per_datapoint(factors.precisions_cholesky, reg_covar)
-
-
-def warn_if_not_converged(result: EMResult, max_iter: int, tol: float, name: str) -> None:
-    if tol > 0 and not result.converged:
-        warnings.warn(
-            f"{name} did not converge: the EM objective's gain was still >= tol={tol:g} "
-            f"after max_iter={max_iter} iterations; increase max_iter or tol",
-            ConvergenceWarning,
-            stacklevel=3,
-        )

@@ -36,14 +36,13 @@ from typing import Any
 
 import numpy as np
 
-from tpdrake.numerics.em import (
+from tpdrake.numerics.em import m_step, run_em
+from tpdrake.numerics.em_settings import (
     COVARIANCE_PRIORS,
     ConvergenceWarning,
     EMResult,
     FitError,
     check_fit_parameters,
-    m_step,
-    run_em,
     warn_if_not_converged,
 )
 from tpdrake.numerics.initialisation import (
