@@ -19,8 +19,9 @@ the layers below ``drake/``):
   teacher and the arm planner;
 - :mod:`~tpdrake.drake.teachers`: a scenario's demonstrations by its generator;
 - :mod:`~tpdrake.drake.demonstration_checks`: the user's demonstrations against the scenario;
-- :mod:`~tpdrake.drake.reachability`, :mod:`~tpdrake.drake.export`: reachable
-  task parameters, trajectories for the real arm;
+- :mod:`~tpdrake.drake.reachability`: reachable task parameters;
+- :mod:`~tpdrake.drake.trajectory_limits`, :mod:`~tpdrake.drake.export`: a
+  trajectory against the robot's limits, trajectories for the real arm;
 - :mod:`~tpdrake.drake.recording`: Meshcat recordings;
 - :mod:`~tpdrake.drake.arm_scenario`: a scenario for a user's arm from its model (``tpdrake init``).
 """
