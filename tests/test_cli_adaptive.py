@@ -99,11 +99,18 @@ TARGET = ",".join(str(v) for v in PARAMS)
         (["--push", "elbow:0,0,0:0.3:0.2"], "the robot has no link 'elbow'"),
         (["--start-offset", "0.1", "0.2"], "needs 3 finite values (one per joint)"),
         (
-            ["--target-schedule", "0.5:" + TARGET, "--push", "point_tool:0,0,0:0.3:0.2"],
-            "cannot be combined with --push",
+            ["--target-schedule", "0.5:" + TARGET, "--save-trajectory", "{tmp}/t.npz"],
+            "--save-trajectory saves the undisturbed reference",
         ),
-        (["--push", "point_tool:0,0,0:0.3:0.2", "--record", "{tmp}/r.html"], "--record is not"),
-        (["--start-offset", "0", "0", "0", "--save-trajectory", "{tmp}/t.npz"], "together with"),
+        (
+            ["--start-offset", "0", "0", "0", "--save-trajectory", "{tmp}/t.npz"],
+            "drop it or --start-offset",
+        ),
+        (["--target-schedule", "0.5..0.5:" + TARGET], "must be > 0 and increase"),
+        (["--target-schedule", "0.2..0.5:" + TARGET, "0.4:" + TARGET], "must be > 0 and increase"),
+        (["--target-schedule", "0.2..x:" + TARGET], "time 'x' must be comma-separated numbers"),
+        (["--target-schedule", "0.5..0.501:" + TARGET], "at least one update period"),
+        (["--target-schedule", "0.2..99:" + TARGET], "before the trial's end"),
     ],
 )
 def test_bad_values_are_one_line_errors(capsys, model, tmp_path, extra, message):

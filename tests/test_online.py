@@ -24,6 +24,7 @@ from scipy.linalg import expm
 from tpdrake.campaign.run import RunSpec, execute_run
 from tpdrake.config import Scenario, load_scenario
 from tpdrake.drake.diagrams import add_explicit_control, add_plant
+from tpdrake.drake.disturbances import DisturbanceError, Push
 from tpdrake.drake.online import OnlineExecutor, compose_schedule, moving_schedule
 from tpdrake.drake.simulation import DrakeExecutor
 from tpdrake.drake.systems import DsGmrSystem
@@ -363,3 +364,22 @@ def test_moving_targets_script_moves_tiny(tmp_path):
     expected = round(summary["move_end_s"] / 0.002) - round(summary["jump_time_s"] / 0.002)
     assert case["schedule_changes"] == expected > 10
     assert summary["moving_contacts"] == 0 and case["moving_contact"] is False
+
+
+def test_a_zero_push_and_a_zero_offset_leave_a_scheduled_trial_as_it_is(scenario, learnt):
+    task_model, task_params = learnt
+    query, target = task_params[0] + 0.01, task_params[1]
+    schedule = [(0.0, query), (0.2, target)]
+    plain = OnlineExecutor(scenario).run(task_model, schedule)
+    pushing = OnlineExecutor(scenario, pushes=True)
+    zero = pushing.run(task_model, schedule, Push("point_tool", (0.0, 0.0, 0.0), 0.1, 0.2))
+    np.testing.assert_array_equal(zero.joint_positions, plain.joint_positions)
+    at_rest = pushing.run(task_model, schedule, start_offset=np.zeros(3))
+    np.testing.assert_array_equal(at_rest.joint_positions, plain.joint_positions)
+    # A real push moves the arm off the plain path; an offset start starts there.
+    pushed = pushing.run(task_model, schedule, Push("point_tool", (0.0, 0.0, 20.0), 0.1, 0.2))
+    assert np.abs(pushed.joint_positions - plain.joint_positions).max() > 0.005
+    offset = pushing.run(task_model, schedule, start_offset=np.array([0.05, 0.0, 0.0]))
+    np.testing.assert_allclose(offset.joint_positions[0], plain.joint_positions[0] + [0.05, 0, 0])
+    with pytest.raises(DisturbanceError, match="build it with pushes=True"):
+        OnlineExecutor(scenario).run(task_model, schedule, Push("point_tool", (0, 0, 1.0), 0, 1))

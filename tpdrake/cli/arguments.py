@@ -201,27 +201,36 @@ def _numbers(text: str, what: str, option: str, count: int | None = None) -> lis
     return values
 
 
-def parse_target_schedule(texts: list[str], n_params: int) -> list[tuple[float, list[float]]]:
-    """``T:V,V,...`` entries as (time [s], task parameters), times > 0 and increasing.
+def parse_target_schedule(
+    texts: list[str], n_params: int
+) -> list[tuple[float, float, list[float]]]:
+    """``T:V,V,...`` (a jump at T) and ``T0..T1:V,V,...`` (a move from T0 to T1) entries.
 
-    The time 0 entry is ``--params``; the caller adds it and checks the trial's end.
+    Returns (start [s], end [s], task parameters) per entry, the end equal to
+    the start for a jump; a jump after 0 s and after the previous entry's end,
+    a move from there on (from 0 s for the first). The time 0 entry is
+    ``--params``; the caller adds it and checks the trial's end.
     """
-    schedule: list[tuple[float, list[float]]] = []
+    schedule: list[tuple[float, float, list[float]]] = []
     for text in texts:
         time_text, sep, values_text = text.partition(":")
         if not sep:
             raise UsageError(
-                f"--target-schedule entry {text!r} must be T:V,V,... (a time in seconds, "
-                "a colon, the task parameters)"
+                f"--target-schedule entry {text!r} must be T:V,V,... or T0..T1:V,V,... (a time "
+                "or a move's start and end in seconds, a colon, the task parameters)"
             )
-        (time,) = _numbers(time_text, "time", "--target-schedule", 1)
+        first_text, move, last_text = time_text.partition("..")
+        (start,) = _numbers(first_text, "time", "--target-schedule", 1)
+        (end,) = _numbers(last_text, "time", "--target-schedule", 1) if move else (start,)
         values = _numbers(values_text, "task parameters", "--target-schedule", n_params)
-        if time <= (schedule[-1][0] if schedule else 0.0):
+        previous = schedule[-1][1] if schedule else 0.0
+        if not (end > start >= previous if move else start > previous):
             raise UsageError(
-                f"--target-schedule times must be > 0 and increase (--params holds at 0 s), "
-                f"got {time:g} s in {text!r}"
+                f"--target-schedule times must be > 0 and increase (--params holds at 0 s; a "
+                f"move T0..T1 may start where the previous entry ends), got {time_text} s in "
+                f"{text!r}"
             )
-        schedule.append((time, values))
+        schedule.append((start, end, values))
     return schedule
 
 

@@ -176,18 +176,23 @@ def cmd_reproduce(args) -> int:
 
 
 def _reproduce_adaptive(args, scenario: Scenario, model, params) -> int:
-    """``reproduce`` with a target schedule, or with a push and/or a start offset.
+    """``reproduce`` with a target schedule, a push and/or a start offset.
 
     A schedule runs in :class:`~tpdrake.drake.online.OnlineExecutor`, which
-    re-conditions the task model when the parameters change; a push or a start
-    offset runs the model's trajectory for ``--params`` in a
-    :class:`~tpdrake.drake.simulation.DrakeExecutor` that can push. Neither is
-    recorded nor saved: the recording and the saved trajectory show one
-    undisturbed reference, so those options are refused here.
+    re-conditions the task model when the parameters change (and pushes or
+    offsets the start when asked); a push or a start offset alone runs the
+    model's trajectory for ``--params`` in a
+    :class:`~tpdrake.drake.simulation.DrakeExecutor` that can push. ``--record``
+    records the trial with the goal following the schedule and the push as an
+    arrow (:mod:`tpdrake.drake.adaptive_recording`). ``--save-trajectory`` is
+    refused: the saved trajectory is one model's undisturbed reference from the
+    start posture, which a schedule, a push or an offset start are not.
     """
     import json
 
     import numpy as np
+
+    from tpdrake.drake.disturbances import Push
 
     flags = " and ".join(
         option
@@ -198,75 +203,115 @@ def _reproduce_adaptive(args, scenario: Scenario, model, params) -> int:
         )
         if value
     )
-    for option, value in (("--record", args.record), ("--save-trajectory", args.save_trajectory)):
-        if value:
-            raise UsageError(f"{option} is not supported together with {flags} yet; drop one")
-    if args.target_schedule and (args.push or args.start_offset):
+    if args.save_trajectory:
         raise UsageError(
-            "--target-schedule cannot be combined with --push or --start-offset; give one or the"
-            " other"
+            f"--save-trajectory saves the undisturbed reference from the start posture; drop it "
+            f"or {flags}"
         )
+    push = None if args.push is None else Push(*parse_push(args.push))
+    offset = None
+    if args.start_offset:
+        offset = np.asarray(args.start_offset, dtype=float)
+        if offset.size != scenario.n_dof or not np.all(np.isfinite(offset)):
+            raise UsageError(
+                f"--start-offset needs {scenario.n_dof} finite values (one per joint) for "
+                f"scenario {scenario.name!r}, got {args.start_offset}"
+            )
+    disturbance = {
+        "push": None
+        if push is None
+        else {
+            "link": push.link,
+            "force_n": list(push.force),
+            "start_s": push.start,
+            "duration_s": push.duration,
+        },
+        "start_offset": None if offset is None else offset.tolist(),
+    }
     if args.target_schedule:
-        from tpdrake.drake.online import OnlineExecutor
+        from tpdrake.drake.adaptive_recording import record_online_trial
+        from tpdrake.drake.online import OnlineExecutor, compose_schedule
 
-        entries = parse_target_schedule(args.target_schedule, scenario.n_task_params)
+        changes = parse_target_schedule(args.target_schedule, scenario.n_task_params)
         try:
-            online = OnlineExecutor(scenario)
+            online = OnlineExecutor(scenario, pushes=push is not None)
         except ValueError as error:
             raise UsageError(f"--target-schedule: {error}") from None
-        if entries[-1][0] >= online.duration:
+        if changes[-1][1] >= online.duration:
             raise UsageError(
                 f"--target-schedule times must be before the trial's end, {online.duration:g} s "
-                f"(motion and settle), got {entries[-1][0]:g} s"
+                f"(motion and settle), got {changes[-1][1]:g} s"
             )
-        schedule = [(0.0, params)] + [(time, np.asarray(v)) for time, v in entries]
-        queries = [values for _, values in schedule]
         try:
-            trial = online.run(model, schedule)
+            schedule = compose_schedule(
+                params, [(t0, t1, np.asarray(v)) for t0, t1, v in changes], online.period
+            )
+            online.check_schedule(schedule)
         except ValueError as error:  # two times within one update period of the system
             raise UsageError(f"--target-schedule: {error}") from None
+        demos = _recording_demos(args, scenario, push)
+        if args.record:
+            trial = record_online_trial(
+                scenario, model, schedule, demos, Path(args.record), push, offset
+            )
+        else:
+            trial = online.run(model, schedule, push, offset)
+        queries = [params] + [np.asarray(v) for _, _, v in changes]
         output = {
-            "target_schedule": [[time, np.asarray(v).tolist()] for time, v in schedule],
+            # A jump as [time, values], a move as [[start, end], values].
+            "target_schedule": [[0.0, params.tolist()]]
+            + [[t0 if t0 == t1 else [t0, t1], list(v)] for t0, t1, v in changes],
+            "schedule_changes": len(schedule) - 1,
             "final_tip": trial.final_tip.tolist(),
             "final_error_to_last_goal_m": trial.final_error,
             "final_joint_positions": trial.joint_positions[-1].tolist(),
             "peak_commanded_acceleration": trial.peak_acceleration.tolist(),
+            **trial.diagnostics.as_dict(),
+            **disturbance,
         }
     else:
-        from tpdrake.drake.disturbances import Push
+        from tpdrake.drake.adaptive_recording import record_disturbed_trial
         from tpdrake.drake.simulation import DrakeExecutor
 
-        push = None if args.push is None else Push(*parse_push(args.push))
-        offset = None
-        if args.start_offset:
-            offset = np.asarray(args.start_offset, dtype=float)
-            if offset.size != scenario.n_dof or not np.all(np.isfinite(offset)):
-                raise UsageError(
-                    f"--start-offset needs {scenario.n_dof} finite values (one per joint) for "
-                    f"scenario {scenario.name!r}, got {args.start_offset}"
-                )
-        executor = DrakeExecutor(scenario, pushes=push is not None)
         queries = [params]
-        result = executor.run(model.predict(params), params, push=push, start_offset=offset)
+        trajectory = model.predict(params)
+        demos = _recording_demos(args, scenario, push)
+        if args.record:
+            result = record_disturbed_trial(
+                scenario, trajectory, params, demos, Path(args.record), push, offset
+            )
+        else:
+            executor = DrakeExecutor(scenario, pushes=push is not None)
+            result = executor.run(trajectory, params, push=push, start_offset=offset)
         output = {
             "measured_task_params": result.measured.tolist(),
             "final_point_error_m": scenario.layout.final_point_error(params, result.measured),
             "final_joint_positions": result.joint_positions[-1].tolist(),
             **result.diagnostics.as_dict(),
-            "push": None
-            if push is None
-            else {
-                "link": push.link,
-                "force_n": list(push.force),
-                "start_s": push.start,
-                "duration_s": push.duration,
-            },
-            "start_offset": None if offset is None else offset.tolist(),
+            **disturbance,
         }
     # After the trial, so that a bad option's error is the only line on stderr.
     _warn_out_of_distribution(model, queries)
     print(json.dumps(output))
     return 0
+
+
+def _recording_demos(args, scenario: Scenario, push) -> Demonstrations | None:
+    """The demonstrations a recording draws: ``--demos``, else the scenario's generated
+    ones (said on stderr), else none; None without ``--record``. The push's link is
+    checked first, so that a bad one's error is the only line on stderr."""
+    from tpdrake.config import check_generator
+    from tpdrake.drake.adaptive_recording import check_push_link
+
+    if not args.record:
+        return None
+    if push is not None:
+        check_push_link(scenario, push)
+    if args.demos:
+        return load_demos_of(args, scenario)
+    if scenario.demonstrations.generator != "none":
+        check_generator(scenario, source=str(args.scenario))
+    return _demos_for_recording(scenario, args.scenario)
 
 
 def _warn_out_of_distribution(model, queries) -> None:

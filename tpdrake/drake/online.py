@@ -163,7 +163,7 @@ class OnlineExecutor:
         self.scenario = scenario
         builder = DiagramBuilder()
         plant, scene_graph, robot = add_plant(builder, scenario)
-        self._plant, self._robot = plant, robot
+        self.plant, self.robot = plant, robot
         n_dof = plant.num_positions(robot)
         period = scenario.simulation.ds_period or scenario.plant.time_step
         self.period = period
@@ -204,7 +204,20 @@ class OnlineExecutor:
         self._plant_context = plant.GetMyMutableContextFromRoot(self._context)
         self._n_dof = n_dof
         self.duration = scenario.duration + scenario.simulation.settle
-        self._tip = TipKinematics(scenario)
+        self.tip_path = TipKinematics(scenario)
+
+    def check_schedule(self, schedule: Schedule) -> list[float]:
+        """The schedule's times rounded to the update period; a ValueError unless they
+        start at 0, increase (after rounding) and end before the trial's end."""
+        if not schedule or schedule[0][0] != 0.0:
+            raise ValueError("a schedule starts with the task parameters at time 0")
+        change_times = [round(t / self.period) * self.period for t, _ in schedule]
+        if any(b <= a for a, b in pairwise(change_times)) or change_times[-1] >= self.duration:
+            raise ValueError(
+                f"schedule times must increase by at least the update period "
+                f"({self.period:g} s) and end before the trial's end"
+            )
+        return change_times
 
     def run(
         self,
@@ -222,11 +235,7 @@ class OnlineExecutor:
         added to the start posture, where the robot and the spring-damper
         both start at rest.
         """
-        if not schedule or schedule[0][0] != 0.0:
-            raise ValueError("a schedule starts with the task parameters at time 0")
-        change_times = [round(t / self.period) * self.period for t, _ in schedule]
-        if any(b <= a for a, b in pairwise(change_times)) or change_times[-1] >= self.duration:
-            raise ValueError("schedule times must increase and end before the trial's end")
+        change_times = self.check_schedule(schedule)
         scenario = self.scenario
         self._context.SetTimeStateAndParametersFrom(self._default)
         first = np.asarray(schedule[0][1], dtype=float)
@@ -252,8 +261,8 @@ class OnlineExecutor:
         elif push is not None:
             raise DisturbanceError("this executor cannot push: build it with pushes=True")
         self.ds_gmr.SetSpringDamperState(self._ds_context, start)
-        self._plant.SetPositions(self._plant_context, self._robot, start)
-        self._plant.SetVelocities(self._plant_context, self._robot, np.zeros(start.size))
+        self.plant.SetPositions(self._plant_context, self.robot, start)
+        self.plant.SetVelocities(self._plant_context, self.robot, np.zeros(start.size))
         log = self._log.GetLog(self._log.GetMyContextFromRoot(self._context))
         log.Clear()
         desired_log = self._desired_log.GetLog(
@@ -279,7 +288,7 @@ class OnlineExecutor:
         )
         positions = states[:, : self._n_dof]
         diagnostics, _ = self.path_diagnostics(states, desired)
-        tips = self._tip(positions)
+        tips = self.tip_path(positions)
         final_tip = tips[-1]
         last = np.asarray(schedule[-1][1], dtype=float)
         goal = scenario.layout.goal(last[None, :])[0]

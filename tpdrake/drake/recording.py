@@ -55,6 +55,8 @@ from pathlib import Path
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams, MeshcatVisualizer, Rgba, Sphere
 from pydrake.math import RigidTransform
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex
 
 from tpdrake.config import Scenario
 from tpdrake.drake.boxes import box_corners
@@ -321,12 +323,18 @@ def robot_points(executor: DrakeExecutor, task_params: np.ndarray) -> np.ndarray
     """Origins (B, 3) of the robot's drawn bodies (with visual geometry) at the
     start of a trial for ``task_params`` (Np,) [m]."""
     trial = executor.trial_diagram
-    plant = trial.plant
+    start = start_position(executor.scenario, np.asarray(task_params))
+    return robot_origins(trial.plant, trial.robot, start)
+
+
+def robot_origins(
+    plant: MultibodyPlant, robot: ModelInstanceIndex, joint_positions: np.ndarray
+) -> np.ndarray:
+    """Origins (B, 3) of the robot's drawn bodies (with visual geometry) at joint
+    positions (n_dof,) [m]."""
     context = plant.CreateDefaultContext()
-    plant.SetPositions(
-        context, trial.robot, start_position(executor.scenario, np.asarray(task_params))
-    )
-    bodies = [plant.get_body(index) for index in plant.GetBodyIndices(trial.robot)]
+    plant.SetPositions(context, robot, np.asarray(joint_positions, dtype=float))
+    bodies = [plant.get_body(index) for index in plant.GetBodyIndices(robot)]
     drawn = [body for body in bodies if plant.GetVisualGeometriesForBody(body)]
     return np.array(
         [body.EvalPoseInWorld(context).translation() for body in drawn], dtype=float
@@ -380,14 +388,14 @@ def record_reproductions(
     queries = np.atleast_2d(np.asarray(queries, dtype=float))
     if html_path is None:
         executor = DrakeExecutor(scenario)
-        demo_tips = _demo_tip_paths(scenario, demos, executor)
+        demo_tips = demo_tip_paths(scenario, demos, executor.tip_path)
         targets = executor.goal_points(queries)
         results = [executor.run(model.predict(query), query) for query in queries]
     else:
         results = []
         with local_meshcat() as meshcat:
             executor = DrakeExecutor(scenario, meshcat=meshcat)
-            demo_tips = _demo_tip_paths(scenario, demos, executor)
+            demo_tips = demo_tip_paths(scenario, demos, executor.tip_path)
             targets = executor.goal_points(queries)
             visualizer = executor.trial_diagram.visualizer
             assert visualizer is not None  # a Meshcat was given
@@ -430,13 +438,16 @@ def _framed_points(
     return np.vstack(parts)
 
 
-def _demo_tip_paths(
-    scenario: Scenario, demos: Demonstrations | None, executor: DrakeExecutor
+def demo_tip_paths(
+    scenario: Scenario,
+    demos: Demonstrations | None,
+    tip_path: Callable[[np.ndarray], np.ndarray],
 ) -> list[np.ndarray]:
     """Tip paths of the demonstrations (none for None): the positions themselves for the
-    Cartesian point robot, forward kinematics of the joint paths otherwise."""
+    Cartesian point robot, ``tip_path`` (forward kinematics, (M, n_dof) -> (M, 3)) of the
+    joint paths otherwise."""
     if demos is None:
         return []
     if scenario.start_in_task_params:
         return [demos.positions[j] for j in range(demos.n_demos)]
-    return [executor.tip_path(demos.positions[j]) for j in range(demos.n_demos)]
+    return [tip_path(demos.positions[j]) for j in range(demos.n_demos)]
