@@ -129,8 +129,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--target-schedule",
         nargs="+",
         metavar="T:V,V,V",
-        help="change the task parameters during the trial: from T seconds after its start "
-        "on, the task parameters V,V,... (--params hold from 0 s); reaching tasks only",
+        help="change the task parameters during the trial: T:V,V,... jumps to V,V,... T seconds "
+        "after its start, T0..T1:V,V,... moves to them at constant velocity from T0 to T1 "
+        "(--params hold from 0 s); reaching tasks only",
     )
     reproduce.add_argument(
         "--push",
