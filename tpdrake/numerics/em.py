@@ -14,7 +14,7 @@ maximum a posteriori objective (:func:`run_em`), and ``"additive"``, PbDlib's
 A fit whose covariances become singular raises :class:`FitError` telling what
 to change; nothing here returns NaN. The loop, its steps and the buffers they
 share belong together here; the settings, the result and the errors of a fit
-are :mod:`tpdrake.numerics.em_settings`'s (imported from here too).
+are :mod:`tpdrake.numerics.em_settings`'s.
 """
 
 from __future__ import annotations
@@ -24,14 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from tpdrake.numerics.em_settings import (
-    COVARIANCE_PRIORS,
-    ConvergenceWarning,
-    EMResult,
-    FitError,
-    check_fit_parameters,
-    warn_if_not_converged,
-)
+from tpdrake.numerics.em_settings import EMResult, FitError
 from tpdrake.numerics.linalg import (
     LOG_2PI,
     compute_cholesky,
@@ -42,17 +35,11 @@ from tpdrake.numerics.linalg import (
 )
 
 __all__ = [
-    "COVARIANCE_PRIORS",
-    "ConvergenceWarning",
-    "EMResult",
-    "FitError",
-    "check_fit_parameters",
     "compute_residuals",
     "e_step",
     "estimate_weighted_log_prob",
     "m_step",
     "run_em",
-    "warn_if_not_converged",
 ]
 
 # Added to the responsibility sums as in sklearn.mixture, so that a component
