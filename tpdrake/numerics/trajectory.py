@@ -18,30 +18,15 @@ from functools import cached_property
 
 import numpy as np
 
+from tpdrake.numerics.attractor import END_OF_MOTION as END_OF_MOTION  # named from here too
 from tpdrake.numerics.attractor import (
-    END_OF_MOTION,
     SpringDamper,
     TimeGMR,
     attractor_clock,
     attractor_hold_time,
-    attractor_times,
 )
 from tpdrake.numerics.demonstrations import Demonstrations
 from tpdrake.numerics.gmm import GaussianMixture, TensorGMMFitResult, fit_tensor_gmm
-
-__all__ = [
-    "END_OF_MOTION",
-    "EncodedDemonstrations",
-    "SpringDamper",
-    "TimeGMR",
-    "TrajectoryModel",
-    "attractor_clock",
-    "attractor_datapoints",
-    "attractor_hold_time",
-    "attractor_times",
-    "encode_demonstrations",
-    "principal_vectors",
-]
 
 
 @dataclass(frozen=True, eq=False)
