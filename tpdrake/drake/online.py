@@ -152,6 +152,23 @@ class OnlineExecutor:
     pushes : bool
         Build the diagram with a push source, so that :meth:`run` can push
         the robot (:class:`~tpdrake.drake.disturbances.Push`).
+
+    Attributes
+    ----------
+    plant, robot
+        The diagram's MultibodyPlant and the robot's model instance.
+    ds_gmr : DsGmrSystem
+        The DS-GMR system with the task-parameter input.
+    period : float
+        Its update period [s]: schedule times are rounded to it.
+    duration : float
+        Simulated time per trial, motion + settle [s].
+    tip_path : TipKinematics
+        Forward kinematics of the tip, (S, n_dof) -> (S, 3).
+    path_diagnostics : PathDiagnostics
+        The executor's diagnostics of a logged path.
+    visualizer, push_source
+        The MeshcatVisualizer and the PushSource, or None when not asked for.
     """
 
     def __init__(self, scenario: Scenario, meshcat: Meshcat | None = None, pushes: bool = False):
