@@ -143,6 +143,10 @@ task_model:
 simulation:
   settle: 0.5
   ds_period: 0.0
+  # The paper's spring-damper runs open loop: it never sees the robot's state.
+  coupling: open_loop
+  coupling_bound: 0.1
+  phase_gain: 20.0
 evaluation:
   runs: 30
   tests: 10

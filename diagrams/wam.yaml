@@ -146,6 +146,11 @@ task_model:
 simulation:
   settle: 0.5
   ds_period: 0.0
+  # Reset the spring-damper to the measured robot state when the tracking
+  # error exceeds coupling_bound (docs/disturbances.md).
+  coupling: reset
+  coupling_bound: 0.1
+  phase_gain: 20.0
 evaluation:
   runs: 30
   tests: 10

@@ -22,6 +22,7 @@ PAPER_CHOICES = {
     "trajectory.max_iter": 200,
     "trajectory.end_of_motion": "extrapolate",
     "trajectory.covariance_prior": "map",
+    "simulation.coupling": "open_loop",
 }
 
 # Per task: the fields whose best measured value is not the paper's, and that value.
@@ -30,12 +31,14 @@ BEST_DEPARTURES = {
         "exploration.strategy": "least_explored",
         "exploration.demonstration_outcomes": "measured",
         "trajectory.end_of_motion": "brake",
+        "simulation.coupling": "reset",
     },
     "wam": {
         "exploration.strategy": "least_explored",
         "exploration.demonstration_outcomes": "measured",
         "task_model.input_features": "quadratic",
         "trajectory.end_of_motion": "brake",
+        "simulation.coupling": "reset",
     },
     "push": {
         "exploration.strategy": "least_explored",
@@ -43,6 +46,7 @@ BEST_DEPARTURES = {
         "task_model.input_features": "quadratic",
         "trajectory.max_iter": 5,
         "trajectory.end_of_motion": "brake",
+        "simulation.coupling": "reset",
     },
 }
 

@@ -464,7 +464,7 @@ class SimulationConfig:
     # open_loop (not at all), reset (to the robot's state when the tracking
     # error exceeds coupling_bound) or phase_stop (the attractor's clock slows
     # by 1 / (1 + phase_gain * (error - coupling_bound)) beyond the bound).
-    coupling: str = "open_loop"
+    coupling: str = "reset"
     # Tracking error max_i |q_i - q_d,i| beyond which the coupling acts [rad or m].
     coupling_bound: float = 0.1
     # Phase stopping's gain [1/rad or 1/m].

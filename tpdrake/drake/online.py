@@ -31,11 +31,15 @@ from pydrake.systems.primitives import LogVectorOutput
 
 from tpdrake.config import Scenario
 from tpdrake.drake.diagnostics import TrialDiagnostics
-from tpdrake.drake.diagrams import add_explicit_control, add_implicit_control, add_plant
+from tpdrake.drake.diagrams import (
+    add_ds_gmr,
+    add_explicit_control,
+    add_implicit_control,
+    add_plant,
+)
 from tpdrake.drake.disturbances import DisturbanceError, Push, PushSource
 from tpdrake.drake.simulation import PathDiagnostics, TipKinematics, contact_failure, logged_states
-from tpdrake.drake.systems import DsGmrSystem
-from tpdrake.learner import spring_damper_for, start_position
+from tpdrake.learner import start_position
 from tpdrake.numerics.task_model import TaskModel
 
 
@@ -184,10 +188,8 @@ class OnlineExecutor:
         n_dof = plant.num_positions(robot)
         period = scenario.simulation.ds_period or scenario.plant.time_step
         self.period = period
-        self.ds_gmr = DsGmrSystem(
-            n_dof, spring_damper_for(scenario), period, scenario.n_task_params
-        )
-        builder.AddNamedSystem("ds_gmr", self.ds_gmr)
+        # The scenario's coupling to the measured robot state, wired as in a trial.
+        self.ds_gmr = add_ds_gmr(builder, scenario, plant, robot, scenario.n_task_params)
         desired = self.ds_gmr.get_desired_state_output_port()
         if scenario.plant.control == "explicit":
             add_explicit_control(builder, scenario, plant, robot, desired)

@@ -85,12 +85,16 @@ class DsGmrSystem(LeafSystem):
       robot and the spring-damper pulls it back to the attractor;
     - ``phase_stop``: the attractor's clock advances by
       ``1 / (1 + gain max(0, e - bound))`` update periods per update (phase
-      stopping with a dead band at the bound). ``phase_stop`` adds a discrete state of
-    its own, the attractor's clock in update periods of model time
-    (:meth:`GetClock`), which then replaces the context time: a slowed clock
-    falls between the table's steps, where the attractor is evaluated by GMR
-    directly. As long as the tracking error stays within the bound, every
-    coupling plays exactly what ``open_loop`` plays.
+      stopping with a dead band at the bound).
+
+    ``phase_stop`` adds a discrete state of its own, the attractor's clock in
+    update periods of model time (:meth:`GetClock`), which then replaces the
+    context time: a slowed clock falls between the table's steps, where the
+    attractor is evaluated by GMR directly. The robot state the update of
+    ``t_k`` reads from the discrete plant is the one a logger of the plant's
+    state records at ``t_{k+1}``, while its own state is the one recorded at
+    ``t_k``. As long as the tracking error stays
+    within the bound, every coupling plays exactly what ``open_loop`` plays.
 
     Why discrete at the plant's period: the plant is discrete anyway, the
     exact discretisation is stable for any gains and equal to
