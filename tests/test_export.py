@@ -240,9 +240,14 @@ def test_an_exported_wam_trajectory_is_the_trials_reference_and_ends_at_rest(
 ):
     """Sample for sample (bit for bit: the same update on the same numbers) the file's
     q_desired and v_desired are the desired state a Drake WAM trial feeds its controller;
-    the file ends at the first sample from which the reference stays at rest."""
+    the file ends at the first sample from which the reference stays at rest.
+
+    The file cannot see the robot: it is the open-loop reference. The trial
+    runs open loop too, because this reach touches the pillar, where the
+    default coupling would reset the spring-damper to the stopped arm."""
     scenario = wam.replace(
-        trajectory=dataclasses.replace(wam.trajectory, end_of_motion=end_of_motion)
+        trajectory=dataclasses.replace(wam.trajectory, end_of_motion=end_of_motion),
+        simulation=dataclasses.replace(wam.simulation, coupling="open_loop"),
     )
     model = wam_models[0]
     query = np.zeros(3)  # the WAM starts at its posture: the query does not enter
