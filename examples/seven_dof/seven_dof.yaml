@@ -358,6 +358,15 @@ simulation:
   settle: 0.5
   # Update period of the DS-GMR system (0 = the plant's time step) [s].
   ds_period: 0.0
+  # How the DS-GMR spring-damper sees the measured robot state (COUPLINGS):
+  # open_loop (not at all), reset (to the robot's state when the tracking
+  # error exceeds coupling_bound) or phase_stop (the attractor's clock slows
+  # by 1 / (1 + phase_gain * (error - coupling_bound)) beyond the bound).
+  coupling: reset
+  # Tracking error max_i |q_i - q_d,i| beyond which the coupling acts [rad or m].
+  coupling_bound: 0.1
+  # Phase stopping's gain [1/rad or 1/m].
+  phase_gain: 20.0
 
 # The campaign: runs, test queries and learning-curve checkpoints.
 evaluation:
@@ -397,3 +406,32 @@ measurement:
   # A measured body that ends lower than its start by more than this left
   # the table [m].
   max_drop: 0.02
+
+# The disturbed reproductions of `tpdrake evaluate --robustness`.
+robustness:
+  # Cases run, a subset of ROBUSTNESS_CASES ("target_jump" needs a task that
+  # measures the tip at a 3-D goal).
+  cases: [target_jump, push, start_offset]
+  # Test queries of each run reproduced per case (0 = all of the run's).
+  queries: 0
+  # Fraction of the motion at which the goal jumps.
+  jump_at: 0.3
+  # Distance the goal jumps [m], in a direction drawn uniformly on the sphere
+  # per query (the run's robustness stream).
+  jump_size: 0.1
+  # Robot link pushed ("" = the body of plant.tip_frame).
+  push_link: ""
+  # Size of the push [N], a constant force at the link's origin.
+  push_force: 50.0
+  # Direction of the push in the world (normalised).
+  push_direction: [0.0, 0.0, 1.0]
+  # Fraction of the motion at which the push starts.
+  push_at: 0.3
+  # Length of the push [s].
+  push_duration: 0.1
+  # Offset of every joint of the start posture, each with a random sign
+  # [rad or m]: the robot and the spring-damper start there, at rest.
+  start_offset: 0.2
+  # A pushed tip has recovered once it stays this close to its undisturbed
+  # path to the trial's end [m].
+  recovered: 0.01
