@@ -43,7 +43,7 @@ from tpdrake.campaign.run import RunSpec, execute_run
 from tpdrake.config import Scenario, load_scenario
 from tpdrake.config.schema import COUPLINGS
 from tpdrake.drake.diagrams import robot_is_alone
-from tpdrake.drake.disturbances import Push
+from tpdrake.drake.disturbances import Push, recovery_time
 from tpdrake.drake.simulation import DrakeExecutor, TrialResult
 
 
@@ -54,19 +54,6 @@ def quartiles(values) -> dict:
         return {"median": None, "q1": None, "q3": None}
     q1, median, q3 = np.percentile(values, [25, 50, 75])
     return {"median": float(median), "q1": float(q1), "q3": float(q3)}
-
-
-def recovery_time(
-    times: np.ndarray, deviation: np.ndarray, start: float, bound: float
-) -> float | None:
-    """Time from ``start`` until ``deviation`` stays below ``bound`` to the end (None: never)."""
-    above = np.flatnonzero(deviation >= bound)
-    if above.size == 0:
-        return 0.0
-    last = above[-1]
-    if last == times.size - 1:
-        return None
-    return max(0.0, float(times[last + 1] - start))
 
 
 def offset_signs(seed: int, run: int, query: int, n_dof: int) -> np.ndarray:

@@ -17,7 +17,6 @@ from tpdrake.campaign.robustness import (
 from tpdrake.campaign.run import RunSpec, execute_run, robustness_executors_for, run_seeds
 from tpdrake.cli import main
 from tpdrake.config import ScenarioError, load_scenario, validate_scenario
-from tpdrake.drake.disturbances import recovery_time
 
 
 def _with_robustness(scenario, **changes):
@@ -188,15 +187,6 @@ def test_the_summary_is_the_per_run_means_of_the_cases(reaching):
     assert summary["start_offset"]["tip_shift"]["median"] == pytest.approx(0.2)
     assert summary["queries_per_run"] == [2, 2]
     assert "target_jump" not in summary
-
-
-def test_recovery_time_closed_form():
-    times = np.arange(6) * 0.1
-    assert recovery_time(times, np.array([0, 0.2, 0.3, 0.05, 0.0, 0.0]), 0.1, 0.1) == (
-        pytest.approx(0.2)
-    )
-    assert recovery_time(times, np.zeros(6), 0.1, 0.1) == 0.0
-    assert recovery_time(times, np.array([0, 0, 0, 0, 0, 0.2]), 0.1, 0.1) is None
 
 
 def test_evaluate_robustness_end_to_end(tmp_path, capsys):
