@@ -18,6 +18,7 @@ Import the public names from here (``from tpdrake.config import Scenario``).
 """
 
 from tpdrake.config.loading import SCENARIOS_DIR, apply_overrides, load_scenario, scenario_path
+from tpdrake.config.plant_checks import DIAGNOSTICS_PERIOD
 from tpdrake.config.schema import (
     CONTROL_MODES,
     DEMONSTRATION_OUTCOMES,
@@ -44,7 +45,7 @@ from tpdrake.config.schema import (
     TaskModelConfig,
     TrajectoryConfig,
 )
-from tpdrake.config.validation import DIAGNOSTICS_PERIOD, check_generator, validate_scenario
+from tpdrake.config.validation import check_generator, validate_scenario
 
 __all__ = [
     "CONTROL_MODES",
