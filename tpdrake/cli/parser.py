@@ -11,8 +11,8 @@ from tpdrake.cli.commands import (
     cmd_evaluate,
     cmd_init,
     cmd_learn,
-    cmd_reproduce,
 )
+from tpdrake.cli.reproduce import cmd_reproduce
 
 
 def _set_option(parser: argparse.ArgumentParser) -> None:
