@@ -9,6 +9,7 @@ import pytest
 from tpdrake.campaign.robustness import (
     RobustnessError,
     check_robustness,
+    clear_offset,
     push_link,
     robustness_seed,
     run_cases,
@@ -142,6 +143,27 @@ def test_the_cases_do_not_change_each_others_draws(reaching, reaching_run):
     assert record["start_offset"] == reaching_run["record"]["robustness"]["start_offset"]
 
 
+def test_an_offset_start_inside_the_pillar_is_passed_over():
+    """Of the 16 sign patterns of 0.2 rad around the WAM's start, some put the arm in the
+    pillar: the first clear one in the candidates' order is run."""
+    from itertools import product
+
+    wam = load_scenario("wam")
+    executor = robustness_executors_for(wam).drake
+    start = np.asarray(wam.plant.start_posture)
+    patterns = 0.2 * np.array(list(product([-1.0, 1.0], repeat=4)))
+    distance = executor.path_diagnostics.obstacle_distance
+    touching = [p for p in patterns if distance(start + p) <= 0.0]
+    clear = [p for p in patterns if distance(start + p) > 0.0]
+    assert touching and clear
+    candidates = np.array([touching[0], *touching[1:2], clear[0], clear[1]])
+    passed, offset = clear_offset(executor, start, candidates)
+    assert passed == min(len(touching), 2)
+    np.testing.assert_array_equal(offset, clear[0])
+    # None clear: the last candidate, counted as passed over.
+    assert clear_offset(executor, start, np.array(touching[:2]))[0] == 1
+
+
 def test_the_summary_is_the_per_run_means_of_the_cases(reaching):
     scenario = _with_robustness(reaching, cases=["push", "start_offset"])
 
@@ -185,6 +207,7 @@ def test_the_summary_is_the_per_run_means_of_the_cases(reaching):
     assert push["runs_within_2x"] == 1  # ratios 3 and 1
     assert push["ratio"]["median"] == pytest.approx(2.0)
     assert summary["start_offset"]["tip_shift"]["median"] == pytest.approx(0.2)
+    assert summary["start_offset"]["redrawn"] == 0
     assert summary["queries_per_run"] == [2, 2]
     assert "target_jump" not in summary
 

@@ -13,8 +13,10 @@ a paired reference on the same model and queries:
   Reference: the undisturbed trial. Its size: the tip's peak deviation from
   the undisturbed path [m]; also the recovery time.
 - ``start_offset``: the robot and the spring-damper start at the start
-  posture plus ``start_offset`` on every joint with random signs. Reference:
-  the undisturbed trial. Its size: the largest joint offset.
+  posture plus ``start_offset`` on every joint with random signs, the first
+  of :data:`OFFSET_CANDIDATES` sign patterns whose start touches nothing
+  (:func:`clear_offset`). Reference: the undisturbed trial. Its size: the
+  largest joint offset.
 
 The jump directions and offset signs come from the run's own robustness seed
 stream (:func:`robustness_seed`), drawn for every query whatever the cases, so
@@ -35,6 +37,9 @@ from tpdrake.drake.robots import robot_plant, tip_frame
 from tpdrake.drake.simulation import DrakeExecutor
 from tpdrake.errors import UserError
 from tpdrake.numerics.task_model import TaskModel
+
+OFFSET_CANDIDATES = 16
+"""Sign patterns drawn per query for the start offset; the first whose start is clear is run."""
 
 SIZE_KEYS = {"target_jump": "jump_m", "push": "peak_deviation_m", "start_offset": "start_offset"}
 """The measured size of each case, as its results.json key."""
@@ -155,7 +160,7 @@ def run_cases(
     directions = rng.normal(size=(count, layout.n_goal))
     directions /= np.linalg.norm(directions, axis=1, keepdims=True)
     n_dof = scenario.n_dof
-    offsets = config.start_offset * rng.choice([-1.0, 1.0], size=(count, n_dof))
+    signs = rng.choice([-1.0, 1.0], size=(count, OFFSET_CANDIDATES, n_dof))
     push = the_push(scenario, executors.push_link)
     drake = executors.drake
     record: dict = {"queries": count}
@@ -174,6 +179,7 @@ def run_cases(
         cases["push"]["recovery_time_s"] = []
     if "start_offset" in cases:
         cases["start_offset"]["tip_shift_m"] = []
+        cases["start_offset"]["redraws"] = []
     for k, query in enumerate(queries):
         trajectory = model.predict(query)
         undisturbed = None
@@ -208,15 +214,37 @@ def run_cases(
             )
         if "start_offset" in cases:
             assert undisturbed is not None
-            started = drake.run(trajectory, query, start_offset=offsets[k])
+            start = undisturbed.joint_positions[0]
+            redraws, offset = clear_offset(drake, start, config.start_offset * signs[k])
+            started = drake.run(trajectory, query, start_offset=offset)
             entry = cases["start_offset"]
             _add_pair(entry, layout, query, started, undisturbed)
-            entry["start_offset"].append(float(np.abs(offsets[k]).max()))
+            entry["redraws"].append(redraws)
+            entry["start_offset"].append(float(np.abs(offset).max()))
             entry["tip_shift_m"].append(
                 float(np.linalg.norm(started.tip_positions[0] - undisturbed.tip_positions[0]))
             )
     record.update(cases)
     return record
+
+
+def clear_offset(
+    executor: DrakeExecutor, start: np.ndarray, candidates: np.ndarray
+) -> tuple[int, np.ndarray]:
+    """The first candidate offset (n_dof) whose start posture touches neither an obstacle nor
+    the robot itself, and how many were passed over.
+
+    A real arm cannot start inside an obstacle: such a start would count the
+    contact it begins with against the reproduction. When every candidate
+    touches, the last one is returned (and its trial fails as a contact).
+    """
+    checks = executor.path_diagnostics
+    for index, offset in enumerate(candidates):
+        q = start + offset
+        clear = not checks.obstacle_ids or checks.obstacle_distance(q) > 0.0
+        if clear and (not checks.self_pairs or checks.self_distance(q) > 0.0):
+            return index, offset
+    return len(candidates) - 1, candidates[-1]
 
 
 def _add_pair(entry: dict, layout, query: np.ndarray, disturbed, reference) -> None:
@@ -289,5 +317,6 @@ def summarise_robustness(scenario: Scenario, records: list[dict]) -> dict:
             result["tip_shift"] = _quartiles(
                 [value for run in per_run for value in run["tip_shift_m"]]
             )
+            result["redrawn"] = int(sum(n > 0 for run in per_run for n in run.get("redraws", [])))
         summary[case] = result
     return summary
