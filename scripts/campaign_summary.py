@@ -3,8 +3,8 @@
 A campaign's ``results.json`` holds every run's errors, queries and datasets
 (megabytes); ``summary.json`` keeps what the docs quote: per step the median,
 quartiles, extremes and mean over runs in mm, the learning curve, contacts
-and failures, the demonstrations replayed, K* per run and the command that
-produced the folder. Usage::
+and failures, the demonstrations replayed, K* per run, the robustness cases
+(``evaluate --robustness``) and the command that produced the folder. Usage::
 
     python scripts/campaign_summary.py results/wam --command "tpdrake evaluate wam -o results/wam"
 """
@@ -81,6 +81,9 @@ def summarize(results: dict, command: str) -> dict:
             summary[key] = results[key]
     components = Counter(str(k) for k in results["task_model_components"])
     summary["task_model_components"] = dict(sorted(components.items()))
+    if "robustness" in results:
+        # Small (a few numbers per run and case): kept whole, per-run lists included.
+        summary["robustness"] = results["robustness"]
     summary["wall_time_s"] = round(float(results["wall_time_s"]), 1)
     summary["jobs"] = results.get("jobs")
     return summary

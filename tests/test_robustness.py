@@ -2,6 +2,9 @@
 
 import dataclasses
 import json
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -231,6 +234,14 @@ def test_evaluate_robustness_end_to_end(tmp_path, capsys):
         assert len(entry[size]) == 2 and isinstance(entry["contacts"], int)
     assert robustness["queries_per_run"] == [1, 1]
     assert (out / "robustness.png").stat().st_size > 0
+    # results/ keeps a campaign's summary.json: the robustness object whole.
+    script = Path(__file__).parents[1] / "scripts" / "campaign_summary.py"
+    done = subprocess.run(
+        [sys.executable, str(script), str(out), "--command", "c"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert json.loads((out / "summary.json").read_text())["robustness"] == robustness
     # The folder holds a robustness campaign: asking for a plain one there is refused.
     assert main([*arguments, "-o", str(out)]) == 2
     assert "--robustness" in capsys.readouterr().err

@@ -87,6 +87,7 @@ def test_campaign_summary_keeps_the_step_statistics_of_a_campaign(tmp_path):
     results = json.loads((campaign_dir / "results.json").read_text())
     summary = json.loads((campaign_dir / "summary.json").read_text())
     assert summary["command"] == "the command" and summary["runs"] == 3
+    assert "robustness" not in summary  # only a campaign run with --robustness has it
     for step, errors in results["errors_m"].items():
         stats = summary["errors_mm"][step]
         assert stats["median_mm"] == round(float(np.median(errors)) * 1000, 4)
