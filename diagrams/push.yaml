@@ -144,3 +144,7 @@ robustness:
   # The task's goal is where the box ends, not a point the tip reaches: the
   # goal cannot jump during the motion.
   cases: [push, start_offset]
+  # The pusher is a compliant 1 kg Cartesian robot: 20 N for 0.1 s moves its
+  # tool over 5 cm off its path. Its joints are metres: 5 cm per axis.
+  push_force: 20.0
+  start_offset: 0.05
