@@ -1,4 +1,4 @@
-"""Shared fixtures: the paper's reaching scenario and a small demonstration set from it."""
+"""Shared fixtures: the paper's reaching scenario and demonstrations, a tiny WAM run."""
 
 import numpy as np
 import pytest
@@ -26,3 +26,12 @@ def reaching_demos() -> Demonstrations:
     in ``reaching`` and ``reaching-paper``."""
     scenario = load_scenario("reaching-paper")
     return reaching_demonstrations(scenario.demonstrations, np.random.default_rng(0))
+
+
+@pytest.fixture(scope="session")
+def wam_run() -> dict:
+    """A tiny WAM campaign run (run 0, seed 0, 2 trials, 1 test query), as
+    :func:`tpdrake.campaign.run.execute_run` returns it: its step-3 model and record."""
+    from tpdrake.campaign.run import RunSpec, execute_run
+
+    return execute_run(RunSpec(load_scenario("wam"), 0, 0, 2, 1))

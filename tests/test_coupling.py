@@ -14,7 +14,6 @@ import dataclasses
 import numpy as np
 import pytest
 
-from tpdrake.campaign.run import RunSpec, execute_run
 from tpdrake.config import ScenarioError, load_scenario
 from tpdrake.config.validation import validate_scenario
 from tpdrake.drake.diagrams import build_trial_diagram
@@ -35,12 +34,10 @@ def coupled(scenario, coupling: str, bound: float = 0.1, gain: float = 20.0):
 
 
 @pytest.fixture(scope="module")
-def wam_case():
+def wam_case(wam_run):
     """(scenario, step-3 trajectory model, query) of a tiny WAM run."""
-    scenario = load_scenario("wam")
-    output = execute_run(RunSpec(scenario, 0, 0, 2, 1))
-    query = np.asarray(output["record"]["queries"][0], dtype=float)
-    return scenario, output["model"].predict(query), query
+    query = np.asarray(wam_run["record"]["queries"][0], dtype=float)
+    return load_scenario("wam"), wam_run["model"].predict(query), query
 
 
 @pytest.fixture(scope="module")

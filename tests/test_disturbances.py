@@ -13,7 +13,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tpdrake.campaign.run import RunSpec, execute_run
 from tpdrake.config import load_scenario
 from tpdrake.drake.disturbances import DisturbanceError, Push
 from tpdrake.drake.simulation import DrakeExecutor
@@ -33,12 +32,10 @@ def load_script():
 
 
 @pytest.fixture(scope="module")
-def wam_case():
+def wam_case(wam_run):
     """(scenario, step-3 trajectory model, query) of a tiny WAM run."""
-    scenario = load_scenario("wam")
-    output = execute_run(RunSpec(scenario, 0, 0, 2, 1))
-    query = np.asarray(output["record"]["queries"][0], dtype=float)
-    return scenario, output["model"].predict(query), query
+    query = np.asarray(wam_run["record"]["queries"][0], dtype=float)
+    return load_scenario("wam"), wam_run["model"].predict(query), query
 
 
 @pytest.fixture(scope="module")

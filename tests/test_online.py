@@ -21,7 +21,6 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 from scipy.linalg import expm
 
-from tpdrake.campaign.run import RunSpec, execute_run
 from tpdrake.config import Scenario, load_scenario
 from tpdrake.drake.diagrams import add_explicit_control, add_plant
 from tpdrake.drake.disturbances import DisturbanceError, Push
@@ -264,11 +263,10 @@ def test_moving_targets_script_runs_tiny(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def wam_case():
+def wam_case(wam_run):
     """(scenario, step-3 task model, its test queries) of a tiny WAM campaign run."""
-    scenario = load_scenario("wam")
-    output = execute_run(RunSpec(scenario, 0, 0, 2, 1))
-    return scenario, output["model"], np.asarray(output["record"]["queries"], dtype=float)
+    queries = np.asarray(wam_run["record"]["queries"], dtype=float)
+    return load_scenario("wam"), wam_run["model"], queries
 
 
 def test_online_trials_have_the_executors_diagnostics(wam_case):

@@ -157,3 +157,26 @@ def recovery_time(
     if last == len(times) - 1:
         return None
     return max(0.0, float(times[last + 1] - start))
+
+
+def offset_start(start: np.ndarray, start_offset: np.ndarray | None) -> np.ndarray:
+    """``start`` (n_dof) plus ``start_offset`` (None: no offset), of the same shape."""
+    if start_offset is None:
+        return start
+    offset = np.asarray(start_offset, dtype=float)
+    if offset.shape != start.shape:
+        raise DisturbanceError(
+            f"start offset has shape {offset.shape}; give one value per joint {start.shape}"
+        )
+    return start + offset
+
+
+def set_trial_push(
+    source: PushSource | None, root_context: Context, push: Push | None, start_time: float = 0.0
+) -> None:
+    """Set the trial's push on a diagram's push source (None: the diagram has none, so
+    only no push can be set)."""
+    if source is not None:
+        source.SetPush(source.GetMyMutableContextFromRoot(root_context), push, start_time)
+    elif push is not None:
+        raise DisturbanceError("this executor cannot push: build it with pushes=True")

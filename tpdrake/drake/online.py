@@ -37,7 +37,12 @@ from tpdrake.drake.diagrams import (
     add_implicit_control,
     add_plant,
 )
-from tpdrake.drake.disturbances import DisturbanceError, Push, PushSource
+from tpdrake.drake.disturbances import (
+    Push,
+    PushSource,
+    offset_start,
+    set_trial_push,
+)
 from tpdrake.drake.simulation import PathDiagnostics, TipKinematics, contact_failure, logged_states
 from tpdrake.learner import start_position
 from tpdrake.numerics.task_model import TaskModel
@@ -267,18 +272,8 @@ class OnlineExecutor:
             scenario.trajectory.end_of_motion,
         )
         start = start_position(scenario, first)
-        if start_offset is not None:
-            offset = np.asarray(start_offset, dtype=float)
-            if offset.shape != start.shape:
-                raise DisturbanceError(
-                    f"start offset has shape {offset.shape}; give one value per joint {start.shape}"
-                )
-            start = start + offset
-        if self.push_source is not None:
-            push_context = self.push_source.GetMyMutableContextFromRoot(self._context)
-            self.push_source.SetPush(push_context, push)
-        elif push is not None:
-            raise DisturbanceError("this executor cannot push: build it with pushes=True")
+        start = offset_start(start, start_offset)
+        set_trial_push(self.push_source, self._context, push)
         self.ds_gmr.SetSpringDamperState(self._ds_context, start)
         self.plant.SetPositions(self._plant_context, self.robot, start)
         self.plant.SetVelocities(self._plant_context, self.robot, np.zeros(start.size))

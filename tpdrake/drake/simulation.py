@@ -41,7 +41,7 @@ from tpdrake.drake.distances import (
     self_collision_pairs,
     self_distance,
 )
-from tpdrake.drake.disturbances import DisturbanceError, Push
+from tpdrake.drake.disturbances import Push, offset_start, set_trial_push
 from tpdrake.drake.objects import MeasuredPoint
 from tpdrake.drake.robots import add_robot, tip_frame
 from tpdrake.learner import TrialOutcome, start_position
@@ -177,18 +177,8 @@ class DrakeExecutor:
         self._context.SetTimeStateAndParametersFrom(self._default_context)
         self._context.SetTime(start_time)
         start = start_position(self.scenario, np.asarray(task_params, dtype=float))
-        if start_offset is not None:
-            offset = np.asarray(start_offset, dtype=float)
-            if offset.shape != start.shape:
-                raise DisturbanceError(
-                    f"start offset has shape {offset.shape}; give one value per joint {start.shape}"
-                )
-            start = start + offset
-        if trial.push_source is not None:
-            push_context = trial.push_source.GetMyMutableContextFromRoot(self._context)
-            trial.push_source.SetPush(push_context, push, start_time)
-        elif push is not None:
-            raise DisturbanceError("this executor cannot push: build it with pushes=True")
+        start = offset_start(start, start_offset)
+        set_trial_push(trial.push_source, self._context, push, start_time)
         trial.ds_gmr.SetModel(
             self._ds_context,
             model,
