@@ -88,9 +88,11 @@ trajectory:
   reg_covar: 1.0e-4
   reconstruction_covar: 1.0e-4
   # 5 EM iterations: the push demonstrations' encodings reproduce their pushes
-  # best when EM stops early (docs/push.md); 200 in push-paper.
+  # best when EM stops early (docs/push.md); 200 in push-paper. tol 0 runs
+  # exactly max_iter iterations: the early stop is chosen, so no fit warns
+  # that it did not converge.
   max_iter: 5
-  tol: 1.0e-8
+  tol: 0.0
   # brake: the attractor's clock slows to a stop at the end of the motion, so
   # a reproduction ends at rest (docs/method.md); push-paper extrapolates.
   end_of_motion: brake
