@@ -232,3 +232,30 @@ def test_bad_coupling_settings_are_scenario_errors(field, value, match):
     with pytest.raises(ScenarioError, match=match) as error:
         validate_scenario(dataclasses.replace(scenario, simulation=simulation))
     assert "\n" not in str(error.value)
+
+
+def test_online_trials_follow_the_coupling(wam_run):
+    """The online executor wires the same coupling: with one schedule entry it is the
+    campaign's trial under the same push; phase stopping with gain 0 re-conditions
+    exactly as open loop does."""
+    from tpdrake.drake.online import OnlineExecutor
+
+    scenario, task_model = load_scenario("wam"), wam_run["model"]
+    query = np.asarray(wam_run["record"]["queries"][0], dtype=float)
+    moved = query + np.array([0.05, 0.0, 0.0])
+    jump = [(0.0, query), (0.6, moved)]
+
+    def online(coupling: str, schedule, **settings):
+        executor = OnlineExecutor(coupled(scenario, coupling, **settings), pushes=True)
+        return executor.run(task_model, schedule, push=PUSH)
+
+    reset = online("reset", [(0.0, query)])
+    trial = DrakeExecutor(coupled(scenario, "reset"), pushes=True).run(
+        task_model.predict(query), query, push=PUSH
+    )
+    assert np.array_equal(reset.final_tip, trial.tip_positions[-1])
+    # The reset fired: open loop ends elsewhere under the same push.
+    assert not np.array_equal(online("open_loop", [(0.0, query)]).final_tip, reset.final_tip)
+    open_loop = online("open_loop", jump)
+    stopped = online("phase_stop", jump, bound=0.01, gain=0.0)
+    assert np.array_equal(stopped.joint_positions, open_loop.joint_positions)
