@@ -234,8 +234,12 @@ exploration:
   elite_regularization: 1.0e-06
   # Components of the GMM over demonstrated task parameters queries are
   # sampled from: one per cluster of demonstrated tasks (the WAM's targets
-  # lie left and right of the obstacle).
-  query_components: 1
+  # lie left and right of the obstacle), or "auto" (the default): chosen per
+  # fit by BIC between 1 and max_query_components, at most one component
+  # per Np + 1 demonstrations (tpdrake.numerics.selection).
+  query_components: auto
+  # Largest count tried by query_components: auto.
+  max_query_components: 4
   # Regularisation of that query GMM [task-parameter units squared].
   query_reg_covar: 1.0e-06
   # Leave out of the dataset the trials whose arm touched an obstacle (a real

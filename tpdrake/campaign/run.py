@@ -158,11 +158,14 @@ class QuerySet:
         Which queries lie in the demonstrated region (``extended`` test region only).
     dropped : int
         Candidates left out because the robot cannot reach them (``extended``).
+    components : int
+        Components of the GMM over the demonstrated task parameters they come from.
     """
 
     queries: np.ndarray
     inside: np.ndarray | None = None
     dropped: int = 0
+    components: int = 1
 
 
 def draw_test_queries(
@@ -195,9 +198,9 @@ def draw_test_queries(
     if count == 0:
         empty = np.empty((0, demo_task_params.shape[1]))
         inside = None if config.test_region == "demonstrated" else np.zeros(0, dtype=bool)
-        return QuerySet(empty, inside)
+        return QuerySet(empty, inside, components=mixture.n_components)
     if config.test_region == "demonstrated":
-        return QuerySet(mixture.sample(count, rng))
+        return QuerySet(mixture.sample(count, rng), components=mixture.n_components)
     region = demonstrated_region(demo_task_params, mixture)
     try:
         queries, dropped = region.grow(config.extension).sample(
@@ -208,7 +211,7 @@ def draw_test_queries(
             f"extended test region: {error} (evaluation.extension = {config.extension}, "
             f"evaluation.max_candidates_per_test = {config.max_candidates_per_test})"
         ) from None
-    return QuerySet(queries, region.contains(queries), dropped)
+    return QuerySet(queries, region.contains(queries), dropped, mixture.n_components)
 
 
 @dataclass(frozen=True)
@@ -385,6 +388,12 @@ def execute_run(spec: RunSpec, on_trial: Callable[[int], None] | None = None) ->
         "learning_curve": curve,
         "task_model_components": int(result.step3.mixture.n_components),
         "task_model_input_features": result.step3.input_features,
+        # Components of the query GMMs (exploration.query_components: auto
+        # chooses them per fit): the learner's and the test queries'.
+        "query_components": {
+            "exploration": int(result.query_mixture.n_components),
+            "test": tests.components,
+        },
         "test_contacts": contacts,
         "test_self_contacts": self_contacts,
         "test_min_obstacle_distance_m": min_distance,

@@ -76,6 +76,7 @@ def summarise(
             name: [_statistics(values) for values in learning_curve[name]] for name in CURVE_STEPS
         },
         "task_model_components": [int(r["task_model_components"]) for r in records],
+        "query_components": [r.get("query_components") for r in records],
         "test_contacts": contacts,
         "test_self_contacts": self_contacts,
         "test_candidates_dropped": int(sum(r["test_candidates_dropped"] for r in records)),

@@ -137,7 +137,7 @@ def check_sizes(scenario: Scenario, n_demos: int, trials: int) -> None:
     from tpdrake.config import ScenarioError
 
     components = scenario.exploration.query_components
-    if components > n_demos:
+    if isinstance(components, int) and components > n_demos:
         raise ScenarioError(
             f"exploration.query_components is {components}, more than the {n_demos} "
             "demonstrations: lower it or give more demonstrations"

@@ -229,13 +229,27 @@ def _validate_exploration(scenario: Scenario, fail: Fail) -> None:
         fail("exploration.n_trials", "must be >= 0")
     if not 0 < explo.elite_fraction <= 1:
         fail("exploration.elite_fraction", "must be in (0, 1]")
-    if explo.query_components < 1:
-        fail("exploration.query_components", "must be >= 1")
-    if explo.query_components > count:
+    if isinstance(explo.query_components, str):
+        if explo.query_components != "auto":
+            fail(
+                "exploration.query_components",
+                f"is {explo.query_components!r}; use an integer >= 1 or auto",
+            )
+    elif explo.query_components < 1:
+        fail(
+            "exploration.query_components",
+            f"is {explo.query_components}; use an integer >= 1 or auto",
+        )
+    elif explo.query_components > count:
         fail(
             "exploration.query_components",
             f"is {explo.query_components}, more than the {count} demonstrations "
             "(demonstrations.count)",
+        )
+    if explo.max_query_components < 1:
+        fail(
+            "exploration.max_query_components",
+            f"is {explo.max_query_components}; use an integer >= 1",
         )
     if not explo.elite_regularization > 0 or explo.query_reg_covar < 0:
         fail("exploration", "needs elite_regularization > 0 and query_reg_covar >= 0")

@@ -2,6 +2,7 @@
 
 import dataclasses
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -9,6 +10,7 @@ from tpdrake.config import DemonstrationConfig, Scenario
 from tpdrake.numerics.demonstrations import Demonstrations, generate_reaching
 from tpdrake.numerics.exploration import ExplorationContext, QueryStrategy, make_strategy
 from tpdrake.numerics.gmm import GaussianMixture, fit_gmm
+from tpdrake.numerics.selection import select_query_components
 from tpdrake.numerics.task_model import TaskModel, fit_task_model
 from tpdrake.numerics.trajectory import (
     EncodedDemonstrations,
@@ -95,22 +97,31 @@ def scenario_strategy(scenario: Scenario, context: ExplorationContext) -> QueryS
 def fit_query_mixture(
     task_params: np.ndarray, scenario: Scenario, rng: np.random.Generator
 ) -> GaussianMixture:
-    """GMM over the demonstrated task parameters (queries are sampled from it)."""
+    """GMM over the demonstrated task parameters (queries are sampled from it).
+
+    ``exploration.query_components: auto`` sizes it by BIC between 1 and
+    ``exploration.max_query_components``, capped by what the demonstrations
+    can carry (:func:`tpdrake.numerics.selection.select_query_components`,
+    with ``rng``); its ``n_components`` is the count chosen.
+    """
     config = scenario.exploration
-    if config.query_components > task_params.shape[0]:
+    fit_options: dict[str, Any] = {
+        "n_init": 5,
+        "max_iter": 200,
+        "tol": 1e-10,
+        "reg_covar": config.query_reg_covar,
+    }
+    components = config.query_components
+    if isinstance(components, str):
+        components = select_query_components(
+            task_params, config.max_query_components, rng=rng, **fit_options
+        ).n_components
+    elif components > task_params.shape[0]:
         raise ValueError(
-            f"exploration.query_components = {config.query_components} exceeds the "
+            f"exploration.query_components = {components} exceeds the "
             f"{task_params.shape[0]} demonstrations"
         )
-    return fit_gmm(
-        task_params,
-        config.query_components,
-        rng=rng,
-        n_init=5,
-        max_iter=200,
-        tol=1e-10,
-        reg_covar=config.query_reg_covar,
-    ).mixture
+    return fit_gmm(task_params, components, rng=rng, **fit_options).mixture
 
 
 def encode(demos: Demonstrations, scenario: Scenario) -> EncodedDemonstrations:

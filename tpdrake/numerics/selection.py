@@ -3,7 +3,9 @@
 K* is chosen by cross-validated held-out likelihood, cross-validated GMR
 error of the trajectory vector, or BIC (:func:`select_n_components`,
 :data:`SELECTION_CRITERIA`); ``input_features: auto`` compares linear and
-quadratic inputs on the same folds (:func:`choose_input_features`).
+quadratic inputs on the same folds (:func:`choose_input_features`). The
+query GMM over the demonstrated task parameters is sized by BIC among the
+counts its data can carry (:func:`select_query_components`).
 """
 
 from __future__ import annotations
@@ -23,7 +25,9 @@ __all__ = [
     "choose_input_features",
     "cv_regression_score",
     "n_gmm_parameters",
+    "query_components_cap",
     "select_n_components",
+    "select_query_components",
 ]
 
 SELECTION_CRITERIA = ("cv", "cv_regression", "bic")
@@ -317,4 +321,71 @@ def select_n_components(
         scores[index] /= n_points
     return ComponentSelection(
         criterion, candidates, scores, int(candidates[np.argmax(scores)]), n_folds=int(n_folds)
+    )
+
+
+def query_components_cap(n_points: int, n_features: int) -> int:
+    """Most components a full-covariance GMM over ``n_points`` points in ``n_features``
+    dimensions can carry: ``max(1, n_points // (n_features + 1))``.
+
+    A component's covariance is non-singular only on ``n_features + 1`` points
+    in general position; with fewer, EM can shrink it onto them and the
+    likelihood grows without bound (held only by ``reg_covar``), which BIC's
+    penalty does not outweigh in few dimensions.
+    """
+    return max(1, int(n_points) // (int(n_features) + 1))
+
+
+def select_query_components(
+    task_params: np.ndarray,
+    max_components: int,
+    *,
+    rng: np.random.Generator,
+    reg_covar: float = 1e-6,
+    n_init: int = 5,
+    max_iter: int = 200,
+    tol: float = 1e-10,
+) -> ComponentSelection:
+    """``exploration.query_components: auto``: BIC over ``1..min(max_components, cap)``.
+
+    The query GMM models few points (one per demonstration) in few dimensions
+    (the task parameters), where BIC's penalty is small and a component
+    collapsed on a few points buys an unbounded likelihood; the candidates are
+    therefore capped by :func:`query_components_cap` so that every component
+    can hold a share of points its covariance needs. Ties go to the smaller
+    count (see :func:`select_n_components`, ``criterion="bic"``).
+
+    Parameters
+    ----------
+    task_params : array, shape (P, Np)
+        The demonstrated task parameters.
+    max_components : int
+        Largest count tried, >= 1.
+    rng : numpy.random.Generator
+        EM initialisations; the same generator state gives the same choice.
+    reg_covar, n_init, max_iter, tol
+        EM settings of every fit (see :func:`tpdrake.numerics.gmm.fit_gmm`).
+
+    Returns
+    -------
+    ComponentSelection
+        ``criterion="bic"``, the candidates tried and their BIC.
+    """
+    task_params = np.asarray(task_params, dtype=float)
+    if task_params.ndim != 2 or task_params.shape[0] < 1:
+        raise ValueError("task parameters must be an array of shape (P, Np) with P >= 1")
+    if int(max_components) != max_components or max_components < 1:
+        raise ValueError(
+            f"exploration.max_query_components is {max_components!r}; use an integer >= 1"
+        )
+    cap = query_components_cap(*task_params.shape)
+    return select_n_components(
+        task_params,
+        min(int(max_components), cap),
+        rng=rng,
+        criterion="bic",
+        reg_covar=reg_covar,
+        n_init=n_init,
+        max_iter=max_iter,
+        tol=tol,
     )
