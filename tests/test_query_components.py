@@ -112,6 +112,9 @@ def test_auto_is_the_default_and_the_built_in_scenarios_pin_their_counts():
         ("exploration.query_components=0", "exploration.query_components is 0"),
         ("exploration.query_components=20", "more than the 10 demonstrations"),
         ("exploration.max_query_components=0", "exploration.max_query_components is 0"),
+        ("evaluation.test_query_components=some", "evaluation.test_query_components is 'some'"),
+        ("evaluation.test_query_components=0", "evaluation.test_query_components is 0"),
+        ("evaluation.test_query_components=11", "from 1 to the 10 demonstrations"),
     ],
 )
 def test_bad_values_are_one_line_scenario_errors(override, fragment):
@@ -119,6 +122,30 @@ def test_bad_values_are_one_line_scenario_errors(override, fragment):
         apply_overrides(load_scenario("wam"), [override])
     message = str(raised.value)
     assert fragment in message and "\n" not in message
+
+
+def test_test_queries_can_keep_their_gmm_whatever_the_exploration_uses():
+    """evaluation.test_query_components fixes the test queries' GMM: campaigns that
+    differ in exploration.query_components are then scored on the same queries."""
+    from tpdrake.campaign.run import draw_test_queries
+
+    wam = load_scenario("wam")
+    data = two_clusters(np.random.default_rng(6))
+
+    def queries(*overrides):
+        scenario = apply_overrides(wam, list(overrides))
+        return draw_test_queries(scenario, data, 5, np.random.default_rng(1))
+
+    one = queries("exploration.query_components=1")
+    two = queries("exploration.query_components=2")
+    assert not np.array_equal(one.queries, two.queries)  # by default they follow it
+    fixed = [
+        queries(f"exploration.query_components={n}", "evaluation.test_query_components=2")
+        for n in (1, "auto")
+    ]
+    for each in fixed:
+        np.testing.assert_array_equal(each.queries, two.queries)
+        assert each.components == 2
 
 
 def test_check_sizes_leaves_auto_to_the_data():

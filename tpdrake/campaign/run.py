@@ -24,6 +24,7 @@ campaign layer's user error, lives here: every module that raises it (the
 pools, the folder, the campaign and the comparison) builds on the run.
 """
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -178,7 +179,8 @@ def draw_test_queries(
     """Test queries of the scenario's ``evaluation.test_region``.
 
     ``demonstrated``: ``count`` samples of the GMM over the demonstrated task
-    parameters (:func:`tpdrake.learner.fit_query_mixture`). ``extended``:
+    parameters (:func:`tpdrake.learner.fit_query_mixture`, with
+    ``evaluation.test_query_components`` components). ``extended``:
     uniform over the demonstrated region (:func:`tpdrake.numerics.regions.demonstrated_region`,
     one box per cluster of that GMM) grown by ``evaluation.extension`` on every
     side, candidates that ``reachable`` rejects dropped and counted.
@@ -193,6 +195,10 @@ def draw_test_queries(
     reachable : callable, optional
         ``reachable(task_params (N, Np)) -> bool (N,)``; None: all reachable.
     """
+    components = scenario.evaluation.test_query_components
+    if components != "exploration":
+        exploration = dataclasses.replace(scenario.exploration, query_components=components)
+        scenario = scenario.replace(exploration=exploration)
     mixture = fit_query_mixture(demo_task_params, scenario, rng)
     config = scenario.evaluation
     if count == 0:

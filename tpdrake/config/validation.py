@@ -13,15 +13,14 @@ import dataclasses
 import math
 from collections.abc import Callable
 
+from tpdrake.config.campaign_checks import validate_evaluation, validate_robustness
 from tpdrake.config.plant_checks import validate_plant
-from tpdrake.config.robustness import validate_robustness
 from tpdrake.config.schema import (
     COUPLINGS,
     DEMONSTRATION_OUTCOMES,
     GENERATORS,
     RENAMED_FIELDS,
     RENAMED_GENERATORS,
-    TEST_REGIONS,
     Scenario,
     ScenarioError,
 )
@@ -73,7 +72,7 @@ def validate_scenario(scenario: Scenario, source: str = "scenario") -> None:
     if scenario.simulation.settle < 0 or scenario.simulation.ds_period < 0:
         fail("simulation", "needs settle >= 0 and ds_period >= 0")
     _validate_coupling(scenario, fail)
-    _validate_evaluation(scenario, fail)
+    validate_evaluation(scenario, fail)
     _validate_objects_and_measurement(scenario, fail)
     _validate_reachability(scenario, fail)
     validate_robustness(scenario, fail)
@@ -342,24 +341,6 @@ def _validate_task_model(scenario: Scenario, fail: Fail) -> None:
         )
     if task.reg_covar < 0 or task.max_iter < 0 or task.tol < 0:
         fail("task_model", "needs reg_covar >= 0, max_iter >= 0 and tol >= 0")
-
-
-def _validate_evaluation(scenario: Scenario, fail: Fail) -> None:
-    """The campaign: run and test counts, checkpoints and the test region."""
-    evaluation = scenario.evaluation
-    if evaluation.runs < 1 or evaluation.tests < 1 or evaluation.recorded_reproductions < 0:
-        fail("evaluation", "needs runs >= 1, tests >= 1 and recorded_reproductions >= 0")
-    if any(n < 0 for n in evaluation.checkpoints):
-        fail("evaluation.checkpoints", f"are {evaluation.checkpoints}; trial counts must be >= 0")
-    if evaluation.test_region not in TEST_REGIONS:
-        fail(
-            "evaluation.test_region",
-            f"is {evaluation.test_region!r}; use one of {', '.join(TEST_REGIONS)}",
-        )
-    if not (math.isfinite(evaluation.extension) and evaluation.extension >= 0):
-        fail("evaluation.extension", f"is {evaluation.extension}; use a fraction >= 0")
-    if evaluation.max_candidates_per_test < 1:
-        fail("evaluation.max_candidates_per_test", "must be >= 1")
 
 
 def _validate_objects_and_measurement(scenario: Scenario, fail: Fail) -> None:
