@@ -393,6 +393,11 @@ evaluation:
   # Extended test region: candidates drawn per test query at most, before
   # giving up (unreachable candidates are dropped and counted).
   max_candidates_per_test: 50
+  # Components of the GMM over the demonstrated task parameters that test
+  # queries come from: "exploration" (exploration.query_components' count),
+  # "auto" or an integer; fixing it scores campaigns that differ in
+  # exploration.query_components on the same test queries.
+  test_query_components: exploration
 
 # What a trial measures as the task parameters it achieved.
 measurement:
