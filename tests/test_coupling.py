@@ -51,6 +51,12 @@ def open_loop(wam_case):
     return executor, plain, logs(executor)
 
 
+def step_matrix(scenario) -> np.ndarray:
+    """The spring-damper's zero-order-hold step matrix on the WAM's 4 joints, at 2 ms."""
+    damper = SpringDamper(scenario.trajectory.stiffness, scenario.trajectory.damping_gain)
+    return np.kron(np.asarray(damper.discretize(0.002)[0]), np.eye(4))
+
+
 def logs(executor: DrakeExecutor) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Times (S,), robot states (S, 2n) and desired states (S, 2n) of the latest trial."""
     trial, context = executor.trial_diagram, executor.simulator.get_context()
@@ -152,14 +158,7 @@ def test_reset_sets_the_desired_state_to_the_robot_state_where_the_bound_is_cros
     assert not np.array_equal(desired[first + 1], open_desired[first + 1])
     # Every update: the step from the robot's state where the error exceeds the bound,
     # from the desired state elsewhere (the system's own arithmetic, bit for bit).
-    transition = np.kron(
-        np.asarray(
-            SpringDamper(
-                scenario.trajectory.stiffness, scenario.trajectory.damping_gain
-            ).discretize(0.002)[0]
-        ),
-        np.eye(4),
-    )
+    transition = step_matrix(scenario)
     for k in range(desired.shape[0] - 1):
         start = states[k + 1] if errors[k] > bound else desired[k]
         expected = transition @ start + parameters.step_input(k)
@@ -188,14 +187,7 @@ def test_phase_stop_clock_slows_by_its_closed_form(wam_case):
     lag = executor.duration - system.GetClock(context)
     assert lag > 0.01
     # Each step plays the model's GMR at the clock's (fractional) model time.
-    transition = np.kron(
-        np.asarray(
-            SpringDamper(
-                scenario.trajectory.stiffness, scenario.trajectory.damping_gain
-            ).discretize(0.002)[0]
-        ),
-        np.eye(4),
-    )
+    transition = step_matrix(scenario)
     gain_b = parameters.input_gain
     for k in range(desired.shape[0] - 1):
         clock = model.attractor_clock(np.array([0.002 * clocks[k]]), scenario.duration, "brake")
